@@ -1,0 +1,6 @@
+# The quadland command line (SPEC §7). Needs the simulator.
+if(QUADLAND_BUILD_SIM)
+  file(GLOB QL_APP_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  add_executable(quadland ${QL_APP_SRC})
+  target_link_libraries(quadland PRIVATE quadland_sim CLI11::CLI11 nlohmann_json::nlohmann_json)
+endif()

@@ -1,0 +1,121 @@
+// quadland: the command line of SPEC §7. Exit 0 on success, 1 when a run fails, 2 for bad input.
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <iostream>
+#include <sstream>
+
+#include "app/commands.h"
+#include "common/config.h"
+
+namespace quadland::app {
+
+std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
+                                    const std::string& what) {
+  std::vector<double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      const double v = std::stod(item, &used);
+      if (used != item.size() || !std::isfinite(v)) throw std::invalid_argument(item);
+      out.push_back(v);
+    } catch (const std::exception&) {
+      throw UsageError(what + ": '" + item + "' is not a finite number");
+    }
+  }
+  if (out.size() != n) {
+    throw UsageError(what + ": expected " + std::to_string(n) + " comma-separated numbers, got " +
+                     std::to_string(out.size()));
+  }
+  return out;
+}
+
+}  // namespace quadland::app
+
+int main(int argc, char** argv) {
+  using namespace quadland::app;
+  CLI::App app{"quadland: vision-based quadcopter landing simulator and flight library"};
+  app.require_subcommand(1);
+
+  LandOptions land;
+  auto* c_land = app.add_subcommand("land", "one closed-loop landing trial");
+  c_land->add_option("scene", land.scene, "scene YAML")->required();
+  c_land->add_option("--seed", land.seed, "trial seed");
+  c_land->add_option("--out", land.out, "output directory");
+  c_land->add_flag("--video", land.video, "write camera.mp4");
+
+  SweepOptions sweep;
+  auto* c_sweep = app.add_subcommand("sweep", "Monte Carlo sweep of landing trials");
+  c_sweep->add_option("scene", sweep.scene, "scene YAML")->required();
+  c_sweep->add_option("--trials", sweep.trials, "number of trials")->required();
+  c_sweep->add_option("--jobs", sweep.jobs, "worker processes (default: cores)");
+  c_sweep->add_option("--seed", sweep.seed, "base seed");
+  c_sweep->add_option("--shard", sweep.shard, "K/M: run the K-th of M shards");
+  c_sweep->add_option("--out", sweep.out, "output directory")->required();
+
+  EstimateOptions est;
+  auto* c_est = app.add_subcommand("estimate", "run the estimator on image files");
+  c_est->add_option("--board", est.board, "marker board file")->required();
+  c_est->add_option("--camera", est.camera, "camera calibration YAML")->required();
+  c_est->add_option("--imu", est.imu, "roll,pitch [rad] attitude prior");
+  c_est->add_option("images", est.images, "image files")->required();
+
+  RenderOptions render;
+  auto* c_render = app.add_subcommand("render", "render the camera image for a body pose");
+  c_render->add_option("scene", render.scene, "scene YAML")->required();
+  c_render->add_option("--pose", render.pose, "x,y,z,roll,pitch,yaw [m, rad]")->required();
+  c_render->add_option("--out", render.out, "image file (.png)")->required();
+  c_render->add_option("--seed", render.seed, "noise seed");
+
+  StepResponseOptions step;
+  auto* c_step = app.add_subcommand("step-response", "autopilot attitude step response");
+  c_step->add_option("scene", step.scene, "scene YAML")->required();
+  c_step->add_option("--axis", step.axis, "roll, pitch or yaw")
+      ->check(CLI::IsMember({"roll", "pitch", "yaw"}));
+  c_step->add_option("--step", step.step, "step size [rad]");
+  c_step->add_option("--out", step.out, "CSV output (default step_response.csv)");
+  c_step->add_flag("--noise", step.noise, "autopilot noise and drift on");
+  c_step->add_option("--duration", step.duration, "[s]");
+  c_step->add_option("--seed", step.seed, "noise seed");
+
+  DynamicsOptions dyn;
+  auto* c_dyn = app.add_subcommand("dynamics", "open-loop dynamics from a table of U");
+  c_dyn->add_option("scene", dyn.scene, "scene YAML")->required();
+  c_dyn->add_option("--inputs", dyn.inputs, "CSV t,U1,U2,U3,U4")->required();
+  c_dyn->add_option("--out", dyn.out, "trajectory CSV")->required();
+
+  BoardOptions board;
+  auto* c_board = app.add_subcommand("board", "the printable marker board at true scale");
+  c_board->add_option("--board", board.board, "marker board file (default: the default board)");
+  c_board->add_option("--out", board.out, "output file (.png or .pdf)")->required();
+  c_board->add_option("--dpi", board.dpi, "resolution for PNG")->check(CLI::Range(72, 2400));
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+
+  try {
+    if (*c_land) return RunLand(land);
+    if (*c_sweep) return RunSweep(sweep);
+    if (*c_est) return RunEstimate(est);
+    if (*c_render) return RunRender(render);
+    if (*c_step) return RunStepResponse(step);
+    if (*c_dyn) return RunDynamics(dyn);
+    if (*c_board) return RunBoard(board);
+  } catch (const quadland::config::ConfigError& e) {
+    std::cerr << "quadland: error: " << e.what() << "\n";
+    return 2;
+  } catch (const UsageError& e) {
+    std::cerr << "quadland: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "quadland: run failed: " << e.what() << "\n";
+    return 1;
+  }
+  return 2;
+}

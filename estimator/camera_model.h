@@ -1,0 +1,45 @@
+// Pinhole camera with plumb_bob distortion (thesis Eq. 2.29–2.32, SPEC §3.2).
+//
+// Pixels follow OpenCV: (0,0) is the centre of the top-left pixel. Calibration files are the
+// YAML that ROS camera_calibration and OpenCV write:
+//   image_width, image_height, camera_name (optional),
+//   camera_matrix: {rows: 3, cols: 3, data: [fx, 0, cx, 0, fy, cy, 0, 0, 1]},
+//   distortion_model: plumb_bob,
+//   distortion_coefficients: {rows: 1, cols: 5, data: [k1, k2, p1, p2, k3]},
+//   rectification_matrix, projection_matrix (optional, accepted and checked for shape).
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/geometry.h"
+
+namespace quadland::estimator {
+
+struct CameraModel {
+  int width = 640;    // [px]
+  int height = 480;   // [px]
+  double fx = 772.5;  // [px]
+  double fy = 772.5;  // [px]
+  double cx = 319.5;  // [px]
+  double cy = 239.5;  // [px]
+  double skew = 0.0;  // [px] gamma of Eq. 2.30
+  std::array<double, 5> dist = {0, 0, 0, 0, 0};  // k1, k2, p1, p2, k3 (Eq. 2.32)
+  std::string name;
+
+  Eigen::Matrix3d K() const;
+  // Pixel of a point given in C (z > 0), with distortion. No bounds check.
+  Eigen::Vector2d Project(const Vec3& p_C) const;
+  // Normalised undistorted image coordinates (x/z, y/z) of a distorted pixel (iterative).
+  Eigen::Vector2d Undistort(const Eigen::Vector2d& pixel) const;
+};
+
+// Throws config::ConfigError (file, line, key, rule): missing keys, matrix of the wrong
+// dimensions, fx/fy <= 0, principal point outside the image, non-finite numbers, unknown keys,
+// distortion_model other than plumb_bob.
+CameraModel LoadCameraModel(const std::string& path);
+
+}  // namespace quadland::estimator

@@ -1,0 +1,11 @@
+#include "sim/autopilot.h"
+
+namespace quadland::sim {
+
+AutopilotParams ParseAutopilotParams(config::Map& m) {
+  AutopilotParams p;
+  m.Finish();
+  return p;
+}
+
+}  // namespace quadland::sim

@@ -1,0 +1,11 @@
+#include "sim/imu.h"
+
+namespace quadland::sim {
+
+ImuParams ParseImuParams(config::Map& m) {
+  ImuParams p;
+  m.Finish();
+  return p;
+}
+
+}  // namespace quadland::sim

@@ -1,0 +1,36 @@
+# One test executable per source folder; tests/<folder>/*_test.cpp mirror <folder>/.
+include(GoogleTest)
+set(QL_SOURCE_DIR ${PROJECT_SOURCE_DIR})
+
+function(quadland_test_folder folder libs)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  set(name test_${folder})
+  add_executable(${name} ${srcs})
+  target_link_libraries(${name} PRIVATE ${libs} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_compile_definitions(${name} PRIVATE QL_SOURCE_DIR="${QL_SOURCE_DIR}"
+                             QL_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  gtest_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 600)
+endfunction()
+
+quadland_test_folder(common quadland_common)
+quadland_test_folder(estimator quadland_estimator)
+quadland_test_folder(controller quadland_controller)
+if(QUADLAND_BUILD_SIM)
+  quadland_test_folder(sim "quadland_sim;nlohmann_json::nlohmann_json")
+  # Command-line tests run build/quadland as a user would.
+  file(GLOB app_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/*_test.cpp)
+  if(app_srcs)
+    add_executable(test_app ${app_srcs})
+    target_link_libraries(test_app PRIVATE GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json
+                          quadland_common)
+    target_compile_definitions(test_app PRIVATE QL_SOURCE_DIR="${QL_SOURCE_DIR}"
+                               QL_QUADLAND="$<TARGET_FILE:quadland>")
+    add_dependencies(test_app quadland)
+    gtest_discover_tests(test_app WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
+                         PROPERTIES TIMEOUT 600)
+  endif()
+endif()
