@@ -3,6 +3,8 @@
 #include <iostream>
 
 #include "app/commands.h"
+#include "sim/sweep.h"
+#include "sim/trial.h"
 
 namespace quadland::app {
 namespace {
@@ -13,11 +15,16 @@ int NotYet(const char* name, const char* issue) {
 }  // namespace
 
 int RunLand(const LandOptions&) { return NotYet("land", "issue 5"); }
-int RunSweep(const SweepOptions&) { return NotYet("sweep", "issue 5"); }
-int RunEstimate(const EstimateOptions&) { return NotYet("estimate", "issue 4"); }
 int RunRender(const RenderOptions&) { return NotYet("render", "issue 3"); }
-int RunStepResponse(const StepResponseOptions&) { return NotYet("step-response", "issue 2"); }
-int RunDynamics(const DynamicsOptions&) { return NotYet("dynamics", "issue 2"); }
 int RunBoard(const BoardOptions&) { return NotYet("board", "issue 3"); }
 
 }  // namespace quadland::app
+
+// The closed-loop trial that `quadland sweep` runs (issue 5 item 2). Delete this definition when
+// the real sim::RunLandingTrial lands. It stops the sweep (FatalTrialError: exit 1) before any
+// trial is recorded, so nothing pretends to be a result.
+namespace quadland::sim {
+TrialResult RunLandingTrial(const std::string&, std::uint64_t) {
+  throw FatalTrialError("sim::RunLandingTrial is not implemented yet (issue 5 item 2)");
+}
+}  // namespace quadland::sim

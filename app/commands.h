@@ -32,6 +32,7 @@ struct SweepOptions {
   std::uint64_t seed = 1;
   std::string shard;  // "K/M" or empty
   std::string out;
+  std::vector<std::string> merge;  // --merge DIR...: merge these sweep directories into out
 };
 int RunSweep(const SweepOptions& o);
 

@@ -48,12 +48,13 @@ int main(int argc, char** argv) {
 
   SweepOptions sweep;
   auto* c_sweep = app.add_subcommand("sweep", "Monte Carlo sweep of landing trials");
-  c_sweep->add_option("scene", sweep.scene, "scene YAML")->required();
-  c_sweep->add_option("--trials", sweep.trials, "number of trials")->required();
+  c_sweep->add_option("scene", sweep.scene, "scene YAML (not with --merge)");
+  c_sweep->add_option("--trials", sweep.trials, "number of trials (required unless --merge)");
   c_sweep->add_option("--jobs", sweep.jobs, "worker processes (default: cores)");
   c_sweep->add_option("--seed", sweep.seed, "base seed");
   c_sweep->add_option("--shard", sweep.shard, "K/M: run the K-th of M shards");
   c_sweep->add_option("--out", sweep.out, "output directory")->required();
+  c_sweep->add_option("--merge", sweep.merge, "merge these sweep directories (shards) into --out");
 
   EstimateOptions est;
   auto* c_est = app.add_subcommand("estimate", "run the estimator on image files");

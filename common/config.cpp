@@ -263,7 +263,8 @@ void Map::Finish() const {
       throw ConfigError(file_, LineOf(k), FullKey(name), "keys must be plain strings");
     }
     if (!taken_->count(name)) {
-      throw ConfigError(file_, LineOf(k), FullKey(name), "unknown key");
+      // A key inserted by scene randomisation has no mark: point at this mapping instead.
+      throw ConfigError(file_, LineOf(k) > 0 ? LineOf(k) : line(), FullKey(name), "unknown key");
     }
   }
 }
@@ -275,7 +276,7 @@ std::string ResolveRelative(const std::string& base_file, const std::string& rel
   return (fs::path(base_file).parent_path() / rel).lexically_normal().string();
 }
 
-Map LoadYamlFile(const std::string& path) {
+YAML::Node LoadYamlNode(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path, 0, "", "cannot open file");
   std::ostringstream buf;
@@ -295,7 +296,9 @@ Map LoadYamlFile(const std::string& path) {
   if (!root.IsDefined() || root.IsNull()) {
     throw ConfigError(path, 1, "", "file is empty: expected a mapping of key: value");
   }
-  return Map(root, path, "");
+  return root;
 }
+
+Map LoadYamlFile(const std::string& path) { return Map(LoadYamlNode(path), path, ""); }
 
 }  // namespace quadland::config

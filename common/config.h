@@ -125,6 +125,8 @@ int LineOf(const YAML::Node& node);
 // Reads and parses a YAML file whose root must be a mapping. Errors (unreadable, empty, syntax,
 // too deeply nested, not a mapping) are ConfigErrors naming the file and line.
 Map LoadYamlFile(const std::string& path);
+// The same checks, returning the root node (a mapping or not) for loaders that rewrite it.
+YAML::Node LoadYamlNode(const std::string& path);
 
 // Resolves `relative` against the directory containing `base_file` (absolute paths pass).
 std::string ResolveRelative(const std::string& base_file, const std::string& relative);

@@ -38,7 +38,7 @@ struct CameraModel {
 };
 
 // Throws config::ConfigError (file, line, key, rule): missing keys, matrix of the wrong
-// dimensions, fx/fy <= 0, principal point outside the image, non-finite numbers, unknown keys,
+// dimensions, fx/fy <= 0, skew != 0 (OpenCV ignores it), principal point outside the image, non-finite numbers, unknown keys,
 // distortion_model other than plumb_bob.
 CameraModel LoadCameraModel(const std::string& path);
 

@@ -19,6 +19,10 @@ endfunction()
 quadland_test_folder(common quadland_common)
 quadland_test_folder(estimator quadland_estimator)
 quadland_test_folder(controller quadland_controller)
+quadland_test_folder(onboard "quadland_onboard;nlohmann_json::nlohmann_json")
+if(TARGET test_onboard)
+  add_dependencies(test_onboard quadland-onboard)  # the node-mavlink test runs it
+endif()
 if(QUADLAND_BUILD_SIM)
   quadland_test_folder(sim "quadland_sim;nlohmann_json::nlohmann_json")
   # Command-line tests run build/quadland as a user would.

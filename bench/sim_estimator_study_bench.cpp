@@ -1,0 +1,170 @@
+// The estimator study (issue 4 must-show a and c): not a timing benchmark, a table generator on
+// images rendered by the simulator's OSMesa renderer. Lives under bench/ because it needs the
+// simulator and is no ctest (it takes minutes); its small-sample twin with assertions is
+// tests/sim/estimator_envelope_test.cpp. Deterministic for a given --seed.
+//
+//   LP_NUM_THREADS=1 build/sim_estimator_study_bench [--part envelope|fig54|vbhea|all]
+//       [--poses N (default 600, split evenly over the three height bands)] [--seed S]
+//
+// envelope: per height band (0.15-0.5, 0.5-1.5, 1.5-3.5 m) detection rate, Z error (median /
+//           p95, % of height) and XY error (median / p95) of VBPEA, VBHEA (thesis) and the
+//           IMU-aided estimate (see tests/sim/estimator_study.h for the pose distribution).
+// fig54:    thesis Fig. 5.4: boards of 1, 4, 8 markers of 6 cm (assets/boards/thesis_fig4_6_*),
+//           camera level above the reference point at 0.40, 0.50, ..., 1.40, 1.45 m; mean |Z
+//           error| of VBPEA over 10 noisy frames per height.
+// vbhea:    thesis 4.4.3 trials 1-3 (assets/boards/thesis_fig4_8_trial{1,2}.board and the default
+//           board), camera level at 1.0 m (the thesis does not state its height), displaced along
+//           Y_G in 5 cm steps; mean |error| of VBHEA (thesis), IMU-aided VBHEA and VBPEA.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "tests/sim/estimator_study.h"
+
+using namespace quadland;
+using namespace quadland::study;
+
+namespace {
+
+const double kNoise = 2.0;  // [grey] sensor noise sigma (see Capture)
+
+void Envelope(int poses, std::uint64_t seed) {
+  const Board board = estimator::LoadBoard(AssetBoard("default.board"));
+  const CameraModel cam =
+      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  sim::Renderer r(cam, board, DockFor(board));
+  Rng pose_rng(seed, Stream::kScene), noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
+  const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
+  std::printf("## Envelope, %d poses (seed %llu), default board and camera, noise %.1f grey\n",
+              poses, static_cast<unsigned long long>(seed), kNoise);
+  std::printf("| band | n | detection | Z median / p95 | XY median / p95 |\n");
+  for (const auto& band : bands) {
+    BandStats b;
+    b.h_lo = band[0];
+    b.h_hi = band[1];
+    for (int i = 0; i < poses / 3; ++i) {
+      const Sample s = RandomPose(pose_rng, cam, band[0], band[1]);
+      const cv::Mat img = Capture(r, s.T_G_C, kNoise, noise_rng);
+      b.Add(Evaluate(img, s, board, cam, imu_rng));
+    }
+    PrintBand(b);
+    std::printf("    detection with IMU prior %.1f %%\n", 100.0 * b.rate_imu());
+    std::fflush(stdout);
+  }
+}
+
+void Fig54(std::uint64_t seed) {
+  const CameraModel cam =
+      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  std::printf("## Thesis Fig. 5.4: VBPEA |Z error| [mm] (%% of height), mean of 10 frames\n");
+  std::printf("| h [m] | 1 marker | 4 markers | 8 markers |\n");
+  const char* files[3] = {"thesis_fig4_6_one.board", "thesis_fig4_6_four.board",
+                          "thesis_fig4_6_eight.board"};
+  std::vector<double> hs;
+  for (int k = 0; k <= 10; ++k) hs.push_back(0.40 + 0.1 * k);
+  hs.push_back(1.45);
+  std::vector<std::vector<std::string>> cells(hs.size());
+  std::vector<double> mean_pct(3, 0.0);
+  for (int b = 0; b < 3; ++b) {
+    const Board board = estimator::LoadBoard(AssetBoard(files[b]));
+    sim::Renderer r(cam, board, DockFor(board));
+    Rng noise_rng(seed + b, Stream::kCamera);
+    for (std::size_t i = 0; i < hs.size(); ++i) {
+      const Pose T = CameraPose(Vec3(0, 0, hs[i]), Mat3::Identity());
+      double sum = 0.0;
+      int n = 0;
+      for (int f = 0; f < 10; ++f) {
+        const cv::Mat img = Capture(r, T, kNoise, noise_rng);
+        estimator::EstimatorConfig cfg;
+        cfg.track_previous_pose = false;
+        estimator::FrameEstimator est(board, cam, estimator::CameraMount{}, cfg);
+        const auto e = est.Process(img, std::nullopt);
+        if (!e.ok()) continue;
+        sum += std::abs(e.vbpea.T_G_C.translation().z() - hs[i]);
+        ++n;
+      }
+      char buf[64];
+      if (n == 0) {
+        std::snprintf(buf, sizeof buf, "not detected");
+      } else {
+        std::snprintf(buf, sizeof buf, "%.2f (%.3f %%)%s", 1000 * sum / n, 100 * sum / n / hs[i],
+                      n < 10 ? "*" : "");
+        mean_pct[b] += 100 * sum / n / hs[i] / hs.size();
+      }
+      cells[i].push_back(buf);
+    }
+  }
+  for (std::size_t i = 0; i < hs.size(); ++i) {
+    std::printf("| %.2f | %s | %s | %s |\n", hs[i], cells[i][0].c_str(), cells[i][1].c_str(),
+                cells[i][2].c_str());
+  }
+  std::printf("| mean %% | %.3f | %.3f | %.3f |\n", mean_pct[0], mean_pct[1], mean_pct[2]);
+}
+
+void VbheaTrials(std::uint64_t seed) {
+  const CameraModel cam =
+      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  struct Trial {
+    const char* name;
+    const char* board;
+    double from, to;
+  };
+  const Trial trials[3] = {{"trial 1 (2 x 4 cm, along X_G)", "thesis_fig4_8_trial1.board", -0.25, 0.25},
+                           {"trial 2 (2 x 4 cm, along Y_G)", "thesis_fig4_8_trial2.board", -0.25, 0.25},
+                           {"trial 3 (default board)", "default.board", -0.15, 0.25}};
+  const double h = 1.0;
+  for (const Trial& t : trials) {
+    const Board board = estimator::LoadBoard(AssetBoard(t.board));
+    sim::Renderer r(cam, board, DockFor(board));
+    Rng noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
+    std::printf("## VBHEA %s, camera level at %.1f m, displaced along Y_G; mean |XY error| [mm] "
+                "over 10 frames\n",
+                t.name, h);
+    std::printf("| Y [m] | VBHEA thesis | VBHEA IMU-aided | VBPEA | thesis rel. %% |\n");
+    for (double y = t.from; y <= t.to + 1e-9; y += 0.05) {
+      const Sample s{h, Euler{}, CameraPose(Vec3(0, y, h), Mat3::Identity())};
+      double th = 0, im = 0, pe = 0;
+      int n = 0;
+      for (int f = 0; f < 10; ++f) {
+        const cv::Mat img = Capture(r, s.T_G_C, kNoise, noise_rng);
+        const FrameErrors e = Evaluate(img, s, board, cam, imu_rng);
+        if (!e.detected || !e.detected_imu) continue;
+        th += e.xy_thesis;
+        im += e.xy_imu;
+        pe += e.xy_vbpea;
+        ++n;
+      }
+      if (n == 0) {
+        std::printf("| %+.2f | not detected | | | |\n", y);
+        continue;
+      }
+      std::printf("| %+.2f | %.2f | %.2f | %.1f | %s |\n", y, 1000 * th / n, 1000 * im / n,
+                  1000 * pe / n,
+                  std::abs(y) > 1e-9 ? std::to_string(100 * th / n / std::abs(y)).substr(0, 5).c_str()
+                                     : "-");
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string part = "all";
+  int poses = 600;
+  std::uint64_t seed = 1;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--part")) part = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--poses")) poses = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--seed")) seed = std::strtoull(argv[i + 1], nullptr, 10);
+    else {
+      std::fprintf(stderr, "usage: %s [--part envelope|fig54|vbhea|all] [--poses N] [--seed S]\n",
+                   argv[0]);
+      return 2;
+    }
+  }
+  if (part == "envelope" || part == "all") Envelope(poses, seed);
+  if (part == "fig54" || part == "all") Fig54(seed);
+  if (part == "vbhea" || part == "all") VbheaTrials(seed);
+  return 0;
+}

@@ -1,0 +1,539 @@
+#include "controller/landing.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace quadland::controller {
+namespace {
+
+void Require(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("landing params: ") + what);
+}
+
+bool InOpenClosed(double v, double lo, double hi) { return v > lo && v <= hi; }
+bool InClosed(double v, double lo, double hi) { return v >= lo && v <= hi; }
+
+// Eq. 3.10 with alpha from a time constant: exact for a first-order lag sampled every dt.
+double Alpha(double dt, double tau) { return tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0; }
+
+}  // namespace
+
+const char* ToString(LandingState s) {
+  switch (s) {
+    case LandingState::kAcquire: return "acquire";
+    case LandingState::kAlign: return "align";
+    case LandingState::kDescend: return "descend";
+    case LandingState::kFinalDescent: return "final_descent";
+    case LandingState::kHoldLost: return "hold_lost";
+    case LandingState::kClimbSearch: return "climb_search";
+    case LandingState::kLandInPlace: return "land_in_place";
+    case LandingState::kAbortHover: return "abort_hover";
+    case LandingState::kMotorsOff: return "motors_off";
+  }
+  return "unknown";
+}
+
+void ValidateLandingParams(const LandingParams& p) {
+  Require(InClosed(p.target_x, -10, 10) && InClosed(p.target_y, -10, 10), "target in [-10, 10] m");
+  Require(InClosed(p.target_yaw, -M_PI, M_PI), "target_yaw in [-pi, pi]");
+  Require(InOpenClosed(p.max_height, 0, 20), "max_height in (0, 20] m");
+  Require(p.min_height > 0 && p.min_height < p.max_height, "min_height in (0, max_height)");
+  Require(InClosed(p.hover_height, 0, p.max_height), "hover_height in [0, max_height]");
+  Require(InOpenClosed(p.z_step, 0, 0.5), "z_step in (0, 0.5] m");
+  Require(InClosed(p.step_period, 0, 5), "step_period in [0, 5] s");
+  Require(InOpenClosed(p.descent_time_constant, 0, 60), "descent_time_constant in (0, 60] s");
+  Require(InOpenClosed(p.z_thresh, 0, 1), "z_thresh in (0, 1] m");
+  Require(InOpenClosed(p.mean_tau, 0, 60), "mean_tau in (0, 60] s");
+  Require(InOpenClosed(p.variability_tau, 0, 60), "variability_tau in (0, 60] s");
+  Require(InOpenClosed(p.max_variability, 0, 1), "max_variability in (0, 1] rad");
+  Require(InOpenClosed(p.center_region_fraction, 0, 1), "center_region_fraction in (0, 1]");
+  Require(InOpenClosed(p.max_image_speed, 0, 1e4), "max_image_speed in (0, 1e4] px/s");
+  Require(InClosed(p.image_speed_tau, 0, 10), "image_speed_tau in [0, 10] s");
+  Require(InOpenClosed(p.max_frame_gap, 0, 5), "max_frame_gap in (0, 5] s");
+  Require(InOpenClosed(p.max_yaw_error, 0, M_PI), "max_yaw_error in (0, pi] rad");
+  Require(InClosed(p.align_time, 0, 60), "align_time in [0, 60] s");
+  Require(InClosed(p.cut_height, 0, 0.15), "cut_height in [0, 0.15] m (thesis 3.4.3: 15 cm max)");
+  Require(InClosed(p.final_height, p.cut_height, 2), "final_height in [cut_height, 2] m");
+  Require(InOpenClosed(p.final_descent_speed, 0, 1), "final_descent_speed in (0, 1] m/s");
+  Require(InOpenClosed(p.final_max_xy_error, 0, 1), "final_max_xy_error in (0, 1] m");
+  Require(InClosed(p.blind_cut_height, 0, 0.15), "blind_cut_height in [0, 0.15] m");
+  Require(p.camera_position_B.allFinite() && p.camera_position_B.norm() <= 1,
+          "|camera_position_B| <= 1 m");
+  Require(InClosed(p.gear_below_camera, 0, 1), "gear_below_camera in [0, 1] m");
+  Require(p.gear_below_cm() >= 0 && p.gear_below_cm() < p.min_height,
+          "gear_below_cm (= -camera_position_B.z + gear_below_camera) in [0, min_height)");
+  Require(p.image_width >= 16 && p.image_width <= 10000, "image_width in [16, 10000] px");
+  Require(p.image_height >= 16 && p.image_height <= 10000, "image_height in [16, 10000] px");
+  Require(InOpenClosed(p.fx, 0, 1e5) && InOpenClosed(p.fy, 0, 1e5), "fx, fy in (0, 1e5] px");
+  Require(p.cx >= 0 && p.cx < p.image_width, "cx in [0, image_width)");
+  Require(p.cy >= 0 && p.cy < p.image_height, "cy in [0, image_height)");
+  Require(InOpenClosed(p.lost_timeout, 0, 10), "lost_timeout in (0, 10] s");
+  Require(InOpenClosed(p.max_pose_age, 0, 10), "max_pose_age in (0, 10] s");
+  Require(InOpenClosed(p.acquire_timeout, 0, 600), "acquire_timeout in (0, 600] s");
+  Require(InClosed(p.acquire_climb, 0, 5), "acquire_climb in [0, 5] m");
+  Require(InClosed(p.hold_timeout, 0, 60), "hold_timeout in [0, 60] s");
+  Require(InClosed(p.search_climb, 0, 5), "search_climb in [0, 5] m");
+  Require(InOpenClosed(p.search_climb_accel, 0, 5), "search_climb_accel in (0, 5] m/s^2");
+  Require(InOpenClosed(p.search_timeout, 0, 600), "search_timeout in (0, 600] s");
+  Require(p.max_retries >= 0 && p.max_retries <= 100, "max_retries in [0, 100]");
+  Require(InOpenClosed(p.land_speed, 0, 2), "land_speed in (0, 2] m/s");
+  Require(InOpenClosed(p.land_accel, 0, 5), "land_accel in (0, 5] m/s^2");
+  Require(InOpenClosed(p.land_timeout, 0, 600), "land_timeout in (0, 600] s");
+}
+
+LandingParams ParseLandingParams(config::Map& m) {
+  using config::Range;
+  const auto oc = [](double lo, double hi) { return Range{lo, hi, true, false}; };
+  LandingParams p;
+  p.mode = m.Choice("mode", {"land", "hover"}, "land") == "land" ? Mode::kLand : Mode::kHover;
+  if (m.Has("target")) {
+    const auto xy = m.Numbers("target", 2, Range::Closed(-10, 10));
+    p.target_x = xy[0];
+    p.target_y = xy[1];
+  }
+  p.target_yaw = m.Number("target_yaw", p.target_yaw, Range::Closed(-M_PI, M_PI));
+  p.max_height = m.Number("max_height", p.max_height, oc(0, 20));
+  p.min_height = m.Number("min_height", p.min_height, Range{0, p.max_height, true, true});
+  p.hover_height = m.Number("hover_height", p.hover_height, Range::Closed(0, p.max_height));
+  p.z_step = m.Number("z_step", p.z_step, oc(0, 0.5));
+  p.step_period = m.Number("step_period", p.step_period, Range::Closed(0, 5));
+  p.descent_time_constant =
+      m.Number("descent_time_constant", p.descent_time_constant, oc(0, 60));
+  p.z_thresh = m.Number("z_thresh", p.z_thresh, oc(0, 1));
+  p.mean_tau = m.Number("mean_tau", p.mean_tau, oc(0, 60));
+  p.variability_tau = m.Number("variability_tau", p.variability_tau, oc(0, 60));
+  p.max_variability = m.Number("max_variability", p.max_variability, oc(0, 1));
+  p.center_region_fraction = m.Number("center_region_fraction", p.center_region_fraction, oc(0, 1));
+  p.max_image_speed = m.Number("max_image_speed", p.max_image_speed, oc(0, 1e4));
+  p.image_speed_tau = m.Number("image_speed_tau", p.image_speed_tau, Range::Closed(0, 10));
+  p.max_frame_gap = m.Number("max_frame_gap", p.max_frame_gap, oc(0, 5));
+  p.max_yaw_error = m.Number("max_yaw_error", p.max_yaw_error, oc(0, M_PI));
+  p.align_time = m.Number("align_time", p.align_time, Range::Closed(0, 60));
+  p.cut_height = m.Number("cut_height", p.cut_height, Range::Closed(0, 0.15));
+  p.final_height = m.Number("final_height", p.final_height, Range::Closed(p.cut_height, 2));
+  p.final_descent_speed = m.Number("final_descent_speed", p.final_descent_speed, oc(0, 1));
+  p.final_max_xy_error = m.Number("final_max_xy_error", p.final_max_xy_error, oc(0, 1));
+  p.blind_cut_height = m.Number("blind_cut_height", p.blind_cut_height, Range::Closed(0, 0.15));
+  p.camera_position_B =
+      m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
+  p.gear_below_camera = m.Number("gear_below_camera", p.gear_below_camera, Range::Closed(0, 1));
+  p.image_width = m.Integer("image_width", p.image_width, Range::Closed(16, 10000));
+  p.image_height = m.Integer("image_height", p.image_height, Range::Closed(16, 10000));
+  p.fx = m.Number("fx", p.fx, oc(0, 1e5));
+  p.fy = m.Number("fy", p.fy, oc(0, 1e5));
+  p.cx = m.Number("cx", p.cx, Range{0, double(p.image_width), false, true});
+  p.cy = m.Number("cy", p.cy, Range{0, double(p.image_height), false, true});
+  p.lost_timeout = m.Number("lost_timeout", p.lost_timeout, oc(0, 10));
+  p.max_pose_age = m.Number("max_pose_age", p.max_pose_age, oc(0, 10));
+  p.acquire_timeout = m.Number("acquire_timeout", p.acquire_timeout, oc(0, 600));
+  p.acquire_climb = m.Number("acquire_climb", p.acquire_climb, Range::Closed(0, 5));
+  p.hold_timeout = m.Number("hold_timeout", p.hold_timeout, Range::Closed(0, 60));
+  p.search_climb = m.Number("search_climb", p.search_climb, Range::Closed(0, 5));
+  p.search_climb_accel = m.Number("search_climb_accel", p.search_climb_accel, oc(0, 5));
+  p.search_timeout = m.Number("search_timeout", p.search_timeout, oc(0, 600));
+  p.max_retries = m.Integer("max_retries", p.max_retries, Range::Closed(0, 100));
+  p.last_resort =
+      m.Choice("last_resort", {"land", "hover"}, "land") == "land" ? LastResort::kLand
+                                                                  : LastResort::kHover;
+  p.land_speed = m.Number("land_speed", p.land_speed, oc(0, 2));
+  p.land_accel = m.Number("land_accel", p.land_accel, oc(0, 5));
+  p.land_timeout = m.Number("land_timeout", p.land_timeout, oc(0, 600));
+  // The one rule spanning keys that the ranges above do not already express.
+  if (!(p.gear_below_cm() >= 0.0 && p.gear_below_cm() < p.min_height)) {
+    m.Fail(m.Has("gear_below_camera") ? "gear_below_camera" : "camera_position_B",
+           "the landing gear must be below the CM and less than min_height below it: "
+           "-camera_position_B.z + gear_below_camera = " + std::to_string(p.gear_below_cm()) +
+               " m");
+  }
+  m.Finish();
+  ValidateLandingParams(p);  // cannot fail after the checks above; kept as the single truth
+  return p;
+}
+
+LandingController::LandingController(const HoverParams& hover, const LandingParams& landing)
+    : hover_params_(hover), params_(landing), hover_(hover) {
+  ValidateLandingParams(params_);
+}
+
+bool LandingController::PoseUsable(double t, const PoseEstimate& pose) const {
+  return pose.valid && std::isfinite(pose.t) && pose.p_G_B.allFinite() &&
+         std::isfinite(pose.yaw) && std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
+         (!pose.has_velocity || pose.v_G_B.allFinite()) && t - pose.t <= params_.max_pose_age;
+}
+
+bool LandingController::BoardVisible(double t, const LandingInputs& in) const {
+  return PoseUsable(t, in.pose) && std::isfinite(in.t_detection) &&
+         t - in.t_detection <= params_.lost_timeout;
+}
+
+Vec3 LandingController::PositionNow(double t, const PoseEstimate& pose) const {
+  const Vec3 v = pose.has_velocity ? pose.v_G_B : hover_.last_velocity_G();
+  const double lead = std::clamp(t - pose.t, 0.0, hover_params_.max_prediction);
+  return pose.p_G_B + v * lead;
+}
+
+double LandingController::ClampZd(double z) const {
+  return std::clamp(z, params_.gear_below_cm(), params_.max_height);
+}
+
+bool LandingController::ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const {
+  // Eq. 2.31 without distortion: the reference point is G's origin.
+  const Mat3 R_G_B = RotationFromEuler({pose.roll, pose.pitch, pose.yaw});
+  const Vec3 p_G_cam = pose.p_G_B + R_G_B * params_.camera_position_B;
+  const Mat3 R_G_C = R_G_B * DownwardCameraRotation();
+  const Vec3 p_C = R_G_C.transpose() * (Vec3::Zero() - p_G_cam);
+  if (!(p_C.z() > 1e-6)) return false;
+  *px = Eigen::Vector2d(params_.fx * p_C.x() / p_C.z() + params_.cx,
+                        params_.fy * p_C.y() / p_C.z() + params_.cy);
+  return px->allFinite();
+}
+
+void LandingController::UpdatePerception(double t, double dt, const LandingInputs& in) {
+  const LandingParams& P = params_;
+  // (a) command variability: deviation of the last command from its slow mean, low-passed.
+  const Eigen::Vector2d c(cmd_.roll, cmd_.pitch);
+  cmd_mean_ += Alpha(dt, P.mean_tau) * (c - cmd_mean_);
+  variability_ += Alpha(dt, P.variability_tau) * ((c - cmd_mean_).norm() - variability_);
+
+  const bool visible = BoardVisible(t, in);
+  // (b), (c): once per new detection.
+  if (visible && in.t_detection > last_frame_t_) {
+    Eigen::Vector2d px;
+    bool ok;
+    if (in.has_ref_pixel && in.ref_pixel.allFinite()) {
+      px = in.ref_pixel;
+      ok = true;
+    } else {
+      ok = ProjectReference(in.pose, &px);
+    }
+    if (ok) {
+      const double gap = in.t_detection - last_frame_t_;
+      if (have_frame_ && gap <= P.max_frame_gap) {
+        const double raw = (px - last_pixel_).norm() / gap;  // Eq. 3.11
+        image_speed_ = have_speed_ ? image_speed_ + Alpha(gap, P.image_speed_tau) * (raw - image_speed_)
+                                   : raw;
+        have_speed_ = true;
+      } else {
+        have_speed_ = false;
+        image_speed_ = std::numeric_limits<double>::infinity();
+      }
+      last_pixel_ = px;
+      have_frame_ = true;
+    } else {
+      have_frame_ = have_speed_ = false;
+      image_speed_ = std::numeric_limits<double>::infinity();
+    }
+    last_frame_t_ = in.t_detection;
+  }
+  if (!visible) {
+    // A restart of the image-speed estimate is needed after any loss.
+    have_speed_ = false;
+    image_speed_ = std::numeric_limits<double>::infinity();
+  }
+
+  cond_ = DescentConditions{};
+  cond_.variability = variability_;
+  cond_.stable = variability_ <= P.max_variability;
+  cond_.has_pixel = have_frame_;
+  cond_.pixel = last_pixel_;
+  cond_.image_speed = image_speed_;
+  if (visible && have_frame_) {
+    const double half_w = 0.5 * P.center_region_fraction * P.image_width;
+    const double half_h = 0.5 * P.center_region_fraction * P.image_height;
+    cond_.centered = std::abs(last_pixel_.x() - 0.5 * (P.image_width - 1)) <= half_w &&
+                     std::abs(last_pixel_.y() - 0.5 * (P.image_height - 1)) <= half_h;
+  }
+  cond_.image_slow = visible && have_speed_ && image_speed_ <= P.max_image_speed;
+  if (PoseUsable(t, in.pose)) {
+    const Vec3 p = PositionNow(t, in.pose);
+    cond_.height_ok = p.z() <= z_d_ + P.z_thresh;
+    cond_.yaw_ok = std::abs(WrapAngle(P.target_yaw - in.pose.yaw)) <= P.max_yaw_error;
+    last_gear_height_ = GearHeight(p.z());
+    last_p_G_ = p;
+    have_last_p_ = true;
+  }
+}
+
+void LandingController::Transition(LandingState next, double t, const char* reason,
+                                   const LandingInputs& in, bool run_entry) {
+  const LandingState prev = state_;
+  state_ = next;
+  state_entry_t_ = t;
+  reason_ = reason;
+  changed_ = true;
+  if (!run_entry) return;
+  const bool usable = PoseUsable(t, in.pose);
+  const double z_now = usable ? PositionNow(t, in.pose).z() : (have_last_p_ ? last_p_G_.z() : z_d_);
+  switch (next) {
+    case LandingState::kAlign:
+      z_d_ = params_.hover_height > 0.0 ? params_.hover_height : z_now;
+      z_d_ = std::clamp(z_d_, std::max(params_.min_height, params_.gear_below_cm()),
+                        params_.max_height);
+      conditions_since_ = std::numeric_limits<double>::quiet_NaN();
+      // (a) must settle again: start the mean at the current command and the variability high.
+      cmd_mean_ = Eigen::Vector2d(cmd_.roll, cmd_.pitch);
+      variability_ = hover_params_.max_tilt;
+      break;
+    case LandingState::kDescend:
+      last_step_t_ = -std::numeric_limits<double>::infinity();
+      break;
+    case LandingState::kFinalDescent:
+      // Start the ramp where the vehicle is: a leading Z_d would carry it down faster than
+      // final_descent_speed and past the horizontal guard of the ramp.
+      z_d_ = ClampZd(z_now);
+      break;
+    case LandingState::kHoldLost:
+      resume_state_ = prev;
+      z_d_ = ClampZd(std::max(z_d_, z_now));  // hold, do not finish the step under way
+      break;
+    case LandingState::kClimbSearch:
+      ++retries_used_;
+      climb_target_z_ = std::min(std::max(z_d_, z_now) + params_.search_climb, params_.max_height);
+      blind_climb_ = std::max(0.0, climb_target_z_ - z_now);
+      break;
+    case LandingState::kLandInPlace:
+    case LandingState::kAbortHover:
+      hold_p_G_ = have_last_p_ ? last_p_G_ : Vec3(params_.target_x, params_.target_y, z_d_);
+      if (usable) hold_p_G_ = PositionNow(t, in.pose);
+      z_d_ = ClampZd(hold_p_G_.z());
+      blind_since_ = t;
+      break;
+    default:
+      break;
+  }
+}
+
+void LandingController::EnterLastResort(double t, const char* reason, const LandingInputs& in) {
+  Transition(params_.last_resort == LastResort::kLand ? LandingState::kLandInPlace
+                                                      : LandingState::kAbortHover,
+             t, reason, in);
+}
+
+bool LandingController::HandleLoss(double t, const LandingInputs& in) {
+  if (BoardVisible(t, in)) return false;
+  const bool descending =
+      state_ == LandingState::kDescend || state_ == LandingState::kFinalDescent;
+  if (descending && std::isfinite(last_gear_height_) &&
+      last_gear_height_ <= params_.blind_cut_height) {
+    // Climbing back from a few centimetres is riskier than dropping them (thesis 3.4.3:
+    // cutting at up to 15 cm is safe).
+    Transition(LandingState::kMotorsOff, t, "board lost below blind_cut_height: rotors cut", in);
+  } else {
+    Transition(LandingState::kHoldLost, t, "board lost", in);
+  }
+  return true;
+}
+
+HoverTarget LandingController::Target(double z) const {
+  HoverTarget target;
+  target.p_G_d = Vec3(params_.target_x, params_.target_y, z);
+  target.yaw_d = params_.target_yaw;
+  target.v_G_d = Vec3(0.0, 0.0, z_d_rate_);
+  return target;
+}
+
+void LandingController::Lower(double dz) {
+  const double before = z_d_;
+  z_d_ = ClampZd(z_d_ - dz);
+  lowered_ += before - z_d_;
+}
+
+void LandingController::StepAcquire(double t, double dt, const LandingInputs& in) {
+  if (BoardVisible(t, in)) return Transition(LandingState::kAlign, t, "board acquired", in);
+  if (t - state_entry_t_ >= params_.acquire_timeout) {
+    return EnterLastResort(t, "board never seen: acquire_timeout", in);
+  }
+  cmd_ = hover_.Blind(t, ClimbProfile(t - state_entry_t_, params_.acquire_climb));
+}
+
+double LandingController::ClimbProfile(double tau, double climb) const {
+  // Bang-bang: +a for T, -a for T, climb = a T^2 (assuming the trim holds the weight).
+  const double a = params_.search_climb_accel;
+  const double T = std::sqrt(climb / a);
+  return tau < T ? a : (tau < 2.0 * T ? -a : 0.0);
+}
+
+void LandingController::StepAlign(double t, double dt, const LandingInputs& in) {
+  if (HandleLoss(t, in)) return;
+  if (params_.mode == Mode::kLand && cond_.All()) {
+    if (std::isnan(conditions_since_)) conditions_since_ = t;
+    if (t - conditions_since_ >= params_.align_time) {
+      return Transition(LandingState::kDescend, t, "aligned: descent conditions held", in);
+    }
+  } else {
+    conditions_since_ = std::numeric_limits<double>::quiet_NaN();
+  }
+  // Turn to the target heading only once the reference point is central: yawing about the
+  // camera axis with the board near the image edge would swing it out of view.
+  HoverTarget target = Target(z_d_);
+  if (!cond_.centered) target.yaw_d = in.pose.yaw;
+  cmd_ = hover_.Step(t, dt, target, in.pose);
+}
+
+void LandingController::StepDescend(double t, double dt, const LandingInputs& in) {
+  if (HandleLoss(t, in)) return;
+  if (last_gear_height_ <= params_.final_height) {
+    return Transition(LandingState::kFinalDescent, t, "final_height reached", in);
+  }
+  // Fig. 3.11: lower Z_d by Z_step only when all conditions hold; near the surface, less often
+  // (speed limit h_gear / descent_time_constant, floor final_descent_speed).
+  const double v_limit = std::max(params_.final_descent_speed,
+                                  last_gear_height_ / params_.descent_time_constant);
+  const double period = std::max(params_.step_period, params_.z_step / v_limit);
+  if (cond_.All() && t - last_step_t_ >= period) {
+    Lower(params_.z_step);
+    last_step_t_ = t;
+  }
+  cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
+}
+
+void LandingController::StepFinalDescent(double t, double dt, const LandingInputs& in) {
+  if (HandleLoss(t, in)) return;
+  if (last_gear_height_ <= params_.cut_height) {
+    return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
+  }
+  const Vec3 p = PositionNow(t, in.pose);
+  const double xy_error = std::hypot(params_.target_x - p.x(), params_.target_y - p.y());
+  if (xy_error <= params_.final_max_xy_error && cond_.height_ok) {
+    Lower(params_.final_descent_speed * dt);
+  }
+  cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
+}
+
+void LandingController::StepHoldLost(double t, double dt, const LandingInputs& in) {
+  if (BoardVisible(t, in)) {
+    return Transition(resume_state_, t, "board reacquired: resuming", in, /*run_entry=*/false);
+  }
+  if (t - state_entry_t_ >= params_.hold_timeout) {
+    if (retries_used_ < params_.max_retries) {
+      return Transition(LandingState::kClimbSearch, t, "hold_timeout: climbing to search", in);
+    }
+    return EnterLastResort(t, "board lost: retries exhausted", in);
+  }
+  cmd_ = PoseUsable(t, in.pose) ? hover_.Step(t, dt, Target(z_d_), in.pose) : hover_.Blind(t, 0.0);
+}
+
+void LandingController::StepClimbSearch(double t, double dt, const LandingInputs& in) {
+  if (BoardVisible(t, in)) return Transition(LandingState::kAlign, t, "board reacquired: retry", in);
+  if (t - state_entry_t_ >= params_.search_timeout) {
+    return EnterLastResort(t, "board not found: search_timeout", in);
+  }
+  if (PoseUsable(t, in.pose)) {
+    cmd_ = hover_.Step(t, dt, Target(climb_target_z_), in.pose);
+    return;
+  }
+  cmd_ = hover_.Blind(t, ClimbProfile(t - state_entry_t_, blind_climb_));
+}
+
+void LandingController::StepLandInPlace(double t, double dt, const LandingInputs& in) {
+  if (t - state_entry_t_ >= params_.land_timeout) {
+    return Transition(LandingState::kMotorsOff, t, "land_timeout: rotors cut", in);
+  }
+  if (PoseUsable(t, in.pose)) {
+    if (last_gear_height_ <= params_.cut_height) {
+      return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height (land in place)",
+                        in);
+    }
+    blind_since_ = t;
+    Lower(params_.land_speed * dt);
+    HoverTarget target;
+    target.p_G_d = Vec3(hold_p_G_.x(), hold_p_G_.y(), z_d_);
+    target.yaw_d = in.pose.yaw;  // no heading demand: land as we are
+    target.v_G_d = Vec3(0.0, 0.0, z_d_rate_);
+    cmd_ = hover_.Step(t, dt, target, in.pose);
+    return;
+  }
+  // Blind: accelerate down to land_speed, then coast at constant speed until touchdown.
+  const double tau = t - blind_since_;
+  cmd_ = hover_.Blind(t, tau < params_.land_speed / params_.land_accel ? -params_.land_accel : 0.0);
+}
+
+void LandingController::StepAbortHover(double t, double dt, const LandingInputs& in) {
+  if (PoseUsable(t, in.pose)) {
+    HoverTarget target;
+    target.p_G_d = hold_p_G_;
+    target.yaw_d = in.pose.yaw;
+    cmd_ = hover_.Step(t, dt, target, in.pose);
+  } else {
+    cmd_ = hover_.Blind(t, 0.0);
+  }
+}
+
+void LandingController::StepMotorsOff(double t, double dt, const LandingInputs& in) {
+  cmd_ = Trpy{};
+}
+
+LandingOutputs LandingController::Step(double t, double dt, const LandingInputs& in) {
+  if (!std::isfinite(t) || !std::isfinite(dt) || !(dt > 0.0)) return out_;
+  if (!started_) {
+    started_ = true;
+    state_entry_t_ = t;
+    reason_ = "start";
+  }
+  changed_ = false;
+  lowered_ = 0.0;
+  UpdatePerception(t, dt, in);
+  if (in.touchdown_detected && state_ != LandingState::kMotorsOff) {
+    Transition(LandingState::kMotorsOff, t, "touchdown detected", in);
+  }
+  // A transition hands the step to the new state's function (guards run before any command is
+  // computed, so no PID is updated twice in one step). Chains are short; 8 bounds them.
+  for (int i = 0; i < 8; ++i) {
+    const LandingState s = state_;
+    switch (s) {
+      case LandingState::kAcquire: StepAcquire(t, dt, in); break;
+      case LandingState::kAlign: StepAlign(t, dt, in); break;
+      case LandingState::kDescend: StepDescend(t, dt, in); break;
+      case LandingState::kFinalDescent: StepFinalDescent(t, dt, in); break;
+      case LandingState::kHoldLost: StepHoldLost(t, dt, in); break;
+      case LandingState::kClimbSearch: StepClimbSearch(t, dt, in); break;
+      case LandingState::kLandInPlace: StepLandInPlace(t, dt, in); break;
+      case LandingState::kAbortHover: StepAbortHover(t, dt, in); break;
+      case LandingState::kMotorsOff: StepMotorsOff(t, dt, in); break;
+    }
+    if (state_ == s) break;
+  }
+  // Feed-forward of the descent rate for the next step: steps of Z_d averaged over
+  // 2 step_period (ramps are exact after the filter settles); any other state stops it.
+  const bool descending = state_ == LandingState::kDescend ||
+                          state_ == LandingState::kFinalDescent ||
+                          state_ == LandingState::kLandInPlace;
+  if (!descending) {
+    z_d_rate_ = 0.0;
+  } else {
+    const double tau = std::max(2.0 * params_.step_period, 0.2);
+    z_d_rate_ += Alpha(dt, tau) * (-lowered_ / dt - z_d_rate_);
+  }
+
+  LandingOutputs out;
+  out.trpy = cmd_;
+  out.motors_on = state_ != LandingState::kMotorsOff;
+  out.state = state_;
+  out.reason = reason_;
+  out.state_changed = changed_;
+  out.state_entry_t = state_entry_t_;
+  switch (state_) {
+    case LandingState::kLandInPlace:
+    case LandingState::kAbortHover:
+      out.target.p_G_d = Vec3(hold_p_G_.x(), hold_p_G_.y(),
+                              state_ == LandingState::kAbortHover ? hold_p_G_.z() : z_d_);
+      out.target.yaw_d = in.pose.yaw;
+      break;
+    case LandingState::kClimbSearch:
+      out.target = Target(climb_target_z_);
+      break;
+    default:
+      out.target = Target(z_d_);
+  }
+  out.gear_height = last_gear_height_;
+  out.board_visible = BoardVisible(t, in);
+  out.retries_used = retries_used_;
+  out.conditions = cond_;
+  out.final = state_ == LandingState::kMotorsOff || state_ == LandingState::kAbortHover;
+  out_ = out;
+  return out;
+}
+
+}  // namespace quadland::controller

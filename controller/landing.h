@@ -1,0 +1,281 @@
+// Landing state machine (thesis 3.4.3, Fig. 3.11) with board-loss failsafes (beyond the thesis,
+// after PX4 `precland` and ArduPilot `AC_PrecLand` PLND_STRICT / PLND_RET_MAX).
+//
+// Frames: G has its origin at the board's reference point on the board's top surface, Z_G up
+// (SPEC §2), so the landing surface is the plane Z_G = 0. The pose estimate is that of the
+// centre of mass (CM); the rotor cut-off rule uses the landing gear height
+//     h_gear = Z_CM - gear_below_cm,   gear_below_cm = -camera_position_B.z + gear_below_camera
+// (camera below the CM, gear 8 cm below the camera, thesis 3.5.1), i.e. the height of the
+// lowest point of the level vehicle above the surface.
+//
+// States and transitions (guards in brackets; every state records its entry time):
+//   kAcquire ──[board seen: valid pose and a detection younger than lost_timeout]──► kAlign
+//   kAcquire ──[acquire_timeout without the board]──► last resort
+//   kAlign   ──[mode land and conditions (a)-(d) + yaw hold for align_time]──► kDescend
+//   kDescend : Z_d -= z_step when (a)-(d) + yaw hold, at most once per step_period (Fig. 3.11)
+//              and at most at h_gear / descent_time_constant on average
+//              (the mean descent rate, low-passed over 2 step_period, is fed forward as the
+//              set point's velocity, HoverTarget::v_G_d, so the D term does not brake it)
+//   kDescend ──[h_gear <= final_height]──► kFinalDescent   (Z_d := current Z)
+//   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
+//                   <= final_max_xy_error and (d) holds
+//   kFinalDescent ──[h_gear <= cut_height]──► kMotorsOff   ("rotors cut at cut_height")
+//   kAlign/kDescend/kFinalDescent ──[board lost]──► kHoldLost, except
+//   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height]──► kMotorsOff
+//   kHoldLost ──[board seen again]──► the state it came from (Z_d kept)
+//   kHoldLost ──[hold_timeout, retries_used < max_retries]──► kClimbSearch (retries_used++)
+//   kHoldLost ──[hold_timeout, retries exhausted]──► last resort
+//   kClimbSearch ──[board seen]──► kAlign (Z_d := current height: a new attempt)
+//   kClimbSearch ──[search_timeout]──► last resort
+//   last resort = kLandInPlace (last_resort: land) or kAbortHover (last_resort: hover)
+//   kLandInPlace ──[h_gear <= cut_height (with a usable pose) or touchdown_detected or
+//                   land_timeout]──► kMotorsOff
+//   any airborne state ──[touchdown_detected]──► kMotorsOff
+//   kAbortHover, kMotorsOff: final (kAbortHover hovers until the caller stops the flight).
+// "Board lost" = no usable pose, or the latest detection older than lost_timeout. A usable pose
+// is valid, finite and no older than max_pose_age.
+//
+// Descent conditions (thesis 3.4.3), evaluated every step:
+//  (a) stable: the command variability, Eq. 3.10 applied twice: m = LPF(c; mean_tau) is the
+//      slow mean of c = (roll, pitch) command, variability = LPF(|c - m|; variability_tau)
+//      [rad]; stable iff variability <= max_variability. (The thesis' "low-pass filtered
+//      variability of the roll/pitch command"; the deviation from a slow mean keeps a constant
+//      trim, e.g. against the autopilot's pitch drift or wind, from counting as unstable.)
+//      Each LPF is y += alpha (x - y), alpha = 1 - exp(-dt / tau) (Eq. 3.10 with alpha from a
+//      time constant, so it does not depend on the control rate).
+//  (b) centred: the reference point's pixel lies in the central rectangle of the image, of
+//      center_region_fraction of the width and height, centred on ((W-1)/2, (H-1)/2). The pixel
+//      is the input's ref_pixel when given, else the projection (Eq. 2.31, pinhole, no
+//      distortion) of G's origin through the pose estimate (roll, pitch, yaw) and the camera
+//      mount (camera_position_B, R_B_C = DownwardCameraRotation()).
+//  (c) image slow: Eq. 3.11, v = |u_i - u_{i-1}| / (t_i - t_{i-1}) over consecutive detections
+//      (gaps > max_frame_gap restart it), low-pass filtered with image_speed_tau; slow iff
+//      v <= max_image_speed [px/s]. Unknown (fewer than two frames) counts as not slow.
+//  (d) height: Z <= Z_d + z_thresh (thesis: "will not get lower while the quadcopter is above
+//      Z_d + Z_thresh").
+//  (+) yaw (beyond the thesis): |wrap(yaw_d - yaw)| <= max_yaw_error.
+//
+// Flying without a usable pose (kAcquire, kHoldLost, kClimbSearch, kLandInPlace) uses
+// HoverController::Blind: attitude = learnt trim, thrust = learnt hover thrust plus an
+// open-loop vertical acceleration profile (climb in kAcquire and kClimbSearch: +a then -a over
+// sqrt(climb/a) each, a = search_climb_accel; land: -a until land_speed, then coast at constant
+// speed).
+//
+// Pure: Step(t, dt, inputs) has no clock, no files, no allocation; same inputs => same outputs.
+#pragma once
+
+#include <array>
+#include <limits>
+
+#include "common/config.h"
+#include "controller/hover.h"
+#include "controller/types.h"
+
+namespace quadland::controller {
+
+enum class LandingState {
+  kAcquire,       // waiting for the first sight of the board (blind climb of acquire_climb)
+  kAlign,         // hover above the target at the initial Z_d until conditions hold
+  kDescend,       // thesis 3.4.3: step Z_d down while the conditions hold
+  kFinalDescent,  // last centimetres: slow ramp, cut at cut_height
+  kHoldLost,      // board lost: hold position / attitude, wait hold_timeout
+  kClimbSearch,   // climb search_climb and wait up to search_timeout for the board
+  kLandInPlace,   // last resort "land": descend where we are, cut on touchdown
+  kAbortHover,    // last resort "hover": hold, never descend (final)
+  kMotorsOff,     // rotors cut (final)
+};
+const char* ToString(LandingState s);
+
+enum class Mode { kLand, kHover };          // kHover: thesis Case 1, never leaves kAlign
+enum class LastResort { kLand, kHover };    // PLND_STRICT 0 (land) / 2 (hover)
+
+struct LandingParams {
+  Mode mode = Mode::kLand;
+  double target_x = 0.0;        // [m] hover/landing point in G, [-10, 10]
+  double target_y = 0.0;        // [m] [-10, 10]
+  double target_yaw = 0.0;      // [rad] desired heading, [-pi, pi]
+  double hover_height = 0.0;    // [m] CM height Z_d at acquisition; 0 = the current height
+  double min_height = 0.3;      // [m] lower clamp of the initial Z_d, (0, max_height)
+  double max_height = 3.0;      // [m] upper clamp of Z_d (also of the search climb), (0, 20]
+  // Descent (thesis 3.4.3).
+  double z_step = 0.05;           // [m] Z_step, (0, 0.5]
+  double step_period = 0.2;       // [s] at most one Z_step per period, [0, 5]
+  // [s] near the surface the step rate is also limited to a descent speed of
+  // h_gear / descent_time_constant (but not below final_descent_speed), so the vehicle arrives
+  // at final_height slowly enough to stop. (0, 60]
+  double descent_time_constant = 2.0;
+  double z_thresh = 0.12;         // [m] Z_thresh, (0, 1]
+  double mean_tau = 2.0;          // [s] slow mean of the roll/pitch command, (0, 60]
+  double variability_tau = 0.5;   // [s] Eq. 3.10 on |c - mean|, (0, 60]
+  double max_variability = 0.02;  // [rad] threshold of (a), (0, 1]
+  double center_region_fraction = 0.5;  // (b): central region, fraction of W and H, (0, 1]
+  double max_image_speed = 60.0;  // [px/s] threshold of (c), (0, 1e4]
+  double image_speed_tau = 0.2;   // [s] LPF of Eq. 3.11, [0, 10] (0 = raw)
+  double max_frame_gap = 0.25;    // [s] (c) restarts across longer gaps, (0, 5]
+  double max_yaw_error = 0.1;     // [rad] (+), (0, pi]
+  double align_time = 1.0;        // [s] conditions held before leaving kAlign, [0, 60]
+  // Final descent and rotor cut-off.
+  double final_height = 0.15;        // [m] h_gear entering kFinalDescent, [cut_height, 2]
+  double final_descent_speed = 0.1;  // [m/s] Z_d ramp, (0, 1]
+  double final_max_xy_error = 0.015; // [m] ramp pauses above this horizontal error, (0, 1]
+  double cut_height = 0.05;          // [m] h_gear at which the rotors are cut, [0, 0.15]
+  double blind_cut_height = 0.10;    // [m] board lost below this h_gear: cut, [0, 0.15]
+  Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B, |.| <= 1
+  double gear_below_camera = 0.08;   // [m] gear bottom below the camera, [0, 1]
+  // Pinhole for (b) when no pixel is given (plain numbers from the calibration).
+  int image_width = 640;   // [px] [16, 10000]
+  int image_height = 480;  // [px] [16, 10000]
+  double fx = 772.5;       // [px] (0, 1e5]
+  double fy = 772.5;       // [px] (0, 1e5]
+  double cx = 319.5;       // [px] [0, image_width)
+  double cy = 239.5;       // [px] [0, image_height)
+  // Failsafes.
+  double lost_timeout = 0.5;     // [s] detection age meaning "board lost", (0, 10]
+  double max_pose_age = 0.4;     // [s] older estimates are not used, (0, 10]
+  double acquire_timeout = 10.0; // [s] board never seen => last resort, (0, 600]
+  double acquire_climb = 0.5;    // [m] blind climb in kAcquire to widen the view, [0, 5]
+  double hold_timeout = 2.0;     // [s] kHoldLost duration (PX4 PLD_BTOUT), [0, 60]
+  double search_climb = 0.5;     // [m] climb of kClimbSearch, [0, 5]
+  double search_climb_accel = 0.5;  // [m/s^2] open-loop climb profile, (0, 5]
+  double search_timeout = 8.0;   // [s] kClimbSearch duration (PX4 PLD_SRCH_TOUT), (0, 600]
+  int max_retries = 3;           // climb-and-search attempts (PLND_RET_MAX), [0, 100]
+  LastResort last_resort = LastResort::kLand;
+  double land_speed = 0.3;       // [m/s] kLandInPlace descent speed, (0, 2]
+  double land_accel = 0.5;       // [m/s^2] blind descent profile, (0, 5]
+  double land_timeout = 30.0;    // [s] kLandInPlace: cut after this, (0, 600]
+
+  double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
+};
+
+// Throws std::invalid_argument when a value is out of the ranges above or inconsistent.
+void ValidateLandingParams(const LandingParams& p);
+
+// Section `controller.landing`: the keys above (mode: land|hover, last_resort: land|hover,
+// target: [x, y], camera_position_B: [x, y, z]); absent keys keep the defaults. Calls Finish().
+LandingParams ParseLandingParams(config::Map& m);
+
+struct LandingInputs {
+  PoseEstimate pose;
+  // Capture time [s] of the latest camera frame in which the board was detected; -inf = never.
+  double t_detection = -std::numeric_limits<double>::infinity();
+  // Pixel [px] of the reference point in that frame, when the estimator provides it.
+  bool has_ref_pixel = false;
+  Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();
+  // Land detector (contact with the surface), when available.
+  bool touchdown_detected = false;
+};
+
+struct DescentConditions {
+  bool stable = false;      // (a)
+  bool centered = false;    // (b)
+  bool image_slow = false;  // (c)
+  bool height_ok = false;   // (d)
+  bool yaw_ok = false;      // (+)
+  double variability = 0.0;  // [rad]
+  bool has_pixel = false;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // [px] reference point, latest frame
+  double image_speed = std::numeric_limits<double>::infinity();  // [px/s] filtered Eq. 3.11
+  bool All() const { return stable && centered && image_slow && height_ok && yaw_ok; }
+};
+
+struct LandingOutputs {
+  Trpy trpy;                 // command for the autopilot (zero thrust when motors are off)
+  bool motors_on = true;     // false: rotors cut (kMotorsOff)
+  LandingState state = LandingState::kAcquire;
+  const char* reason = "";   // why the current state was entered (static string)
+  bool state_changed = false;  // a transition happened during this step
+  double state_entry_t = 0.0;  // [s]
+  HoverTarget target;          // set point in use (p_G_d.z = Z_d)
+  double gear_height = std::numeric_limits<double>::quiet_NaN();  // [m] h_gear estimate
+  bool board_visible = false;
+  int retries_used = 0;
+  DescentConditions conditions;
+  bool final = false;  // kMotorsOff or kAbortHover
+};
+
+class LandingController {
+ public:
+  // Throws std::invalid_argument for invalid parameters.
+  LandingController(const HoverParams& hover, const LandingParams& landing);
+
+  // One control step at time t [s] with step dt [s] (> 0). Non-finite t or dt <= 0 repeat the
+  // previous outputs without changing the state.
+  LandingOutputs Step(double t, double dt, const LandingInputs& in);
+
+  LandingState state() const { return state_; }
+  double state_entry_time() const { return state_entry_t_; }
+  const LandingParams& params() const { return params_; }
+  const HoverController& hover() const { return hover_; }
+
+ private:
+  // One function per state; each returns after producing the command or after a transition
+  // (the new state's function then runs in the same step).
+  void StepAcquire(double t, double dt, const LandingInputs& in);
+  void StepAlign(double t, double dt, const LandingInputs& in);
+  void StepDescend(double t, double dt, const LandingInputs& in);
+  void StepFinalDescent(double t, double dt, const LandingInputs& in);
+  void StepHoldLost(double t, double dt, const LandingInputs& in);
+  void StepClimbSearch(double t, double dt, const LandingInputs& in);
+  void StepLandInPlace(double t, double dt, const LandingInputs& in);
+  void StepAbortHover(double t, double dt, const LandingInputs& in);
+  void StepMotorsOff(double t, double dt, const LandingInputs& in);
+
+  // Enters `next` at t; run_entry = false resumes a state without its entry actions.
+  void Transition(LandingState next, double t, const char* reason, const LandingInputs& in,
+                  bool run_entry = true);
+  void EnterLastResort(double t, const char* reason, const LandingInputs& in);
+  // Handles a board loss in a vision-guided state; true if it transitioned.
+  bool HandleLoss(double t, const LandingInputs& in);
+  void UpdatePerception(double t, double dt, const LandingInputs& in);
+  bool PoseUsable(double t, const PoseEstimate& pose) const;
+  bool BoardVisible(double t, const LandingInputs& in) const;
+  // CM position brought forward to t with the velocity in use (as the hover controller does).
+  Vec3 PositionNow(double t, const PoseEstimate& pose) const;
+  double GearHeight(double z_cm) const { return z_cm - params_.gear_below_cm(); }
+  bool ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const;
+  double ClampZd(double z) const;
+  void Lower(double dz);  // Z_d -= dz (clamped), recorded for the feed-forward
+  HoverTarget Target(double z) const;  // (target_x, target_y, z), target_yaw
+  // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m].
+  double ClimbProfile(double tau, double climb) const;
+
+  HoverParams hover_params_;
+  LandingParams params_;
+  HoverController hover_;
+
+  bool started_ = false;
+  LandingState state_ = LandingState::kAcquire;
+  LandingState resume_state_ = LandingState::kAlign;  // kHoldLost returns here
+  double state_entry_t_ = 0.0;
+  const char* reason_ = "start";
+  bool changed_ = false;
+
+  double z_d_ = 0.0;              // [m] CM height set point
+  double lowered_ = 0.0;          // [m] Z_d lowered during this step
+  double z_d_rate_ = 0.0;         // [m/s] low-passed rate of the descent (feed-forward)
+  Vec3 hold_p_G_ = Vec3::Zero();  // [m] where kLandInPlace / kAbortHover hold
+  double climb_target_z_ = 0.0;   // [m]
+  double last_step_t_ = -std::numeric_limits<double>::infinity();
+  double conditions_since_ = std::numeric_limits<double>::quiet_NaN();
+  double last_gear_height_ = std::numeric_limits<double>::quiet_NaN();
+  Vec3 last_p_G_ = Vec3::Zero();  // [m] last usable CM position (brought to its step's t)
+  bool have_last_p_ = false;
+  double blind_climb_ = 0.0;      // [m] open-loop climb height of kClimbSearch
+  double blind_since_ = 0.0;      // [s] start of the blind descent of kLandInPlace
+  int retries_used_ = 0;
+
+  // Perception filters.
+  Eigen::Vector2d cmd_mean_ = Eigen::Vector2d::Zero();
+  double variability_ = 0.0;
+  double last_frame_t_ = -std::numeric_limits<double>::infinity();
+  bool have_frame_ = false;
+  Eigen::Vector2d last_pixel_ = Eigen::Vector2d::Zero();
+  bool have_speed_ = false;
+  double image_speed_ = std::numeric_limits<double>::infinity();
+  DescentConditions cond_;
+
+  Trpy cmd_;
+  LandingOutputs out_;
+};
+
+}  // namespace quadland::controller

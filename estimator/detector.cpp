@@ -1,0 +1,344 @@
+#include "estimator/detector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace quadland::estimator {
+
+DetectorConfig DetectorConfig::Stock() {
+  DetectorConfig c;
+  const cv::aruco::DetectorParameters d;
+  c.threshold_window_min = d.adaptiveThreshWinSizeMin;
+  c.threshold_window_max = d.adaptiveThreshWinSizeMax;
+  c.threshold_window_step = d.adaptiveThreshWinSizeStep;
+  c.threshold_constant = d.adaptiveThreshConstant;
+  c.min_marker_perimeter_rate = d.minMarkerPerimeterRate;
+  c.polygonal_approx_accuracy_rate = d.polygonalApproxAccuracyRate;
+  c.min_distance_to_border = d.minDistanceToBorder;
+  c.subpixel = false;  // stock: CORNER_REFINE_NONE
+  c.refinement = "none";
+  c.pyramid = false;
+  c.track_roi = false;
+  return c;
+}
+
+cv::Ptr<cv::aruco::DetectorParameters> DetectorConfig::ToOpenCv() const {
+  auto p = cv::aruco::DetectorParameters::create();
+  p->adaptiveThreshWinSizeMin = threshold_window_min;
+  p->adaptiveThreshWinSizeMax = threshold_window_max;
+  p->adaptiveThreshWinSizeStep = threshold_window_step;
+  p->adaptiveThreshConstant = threshold_constant;
+  p->minMarkerPerimeterRate = min_marker_perimeter_rate;
+  p->polygonalApproxAccuracyRate = polygonal_approx_accuracy_rate;
+  p->minDistanceToBorder = min_distance_to_border;
+  // Subpixel refinement is done here (Detect), at full resolution and with a window that
+  // shrinks with the marker, so OpenCV's own refinement stays off.
+  p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
+  p->useAruco3Detection = pyramid;
+  p->minSideLengthCanonicalImg = pyramid_min_side_canonical;
+  p->minMarkerLengthRatioOriginalImg = static_cast<float>(pyramid_min_marker_length_ratio);
+  return p;
+}
+
+DetectorConfig ParseDetectorConfig(config::Map& m) {
+  using config::Range;
+  DetectorConfig c;
+  c.threshold_window_min =
+      m.Integer("threshold_window_min", c.threshold_window_min, Range::Closed(3, 151));
+  c.threshold_window_max =
+      m.Integer("threshold_window_max", c.threshold_window_max, Range::Closed(3, 151));
+  c.threshold_window_step =
+      m.Integer("threshold_window_step", c.threshold_window_step, Range::Closed(1, 100));
+  c.threshold_constant =
+      m.Number("threshold_constant", c.threshold_constant, Range::Closed(0, 100));
+  c.min_marker_perimeter_rate = m.Number("min_marker_perimeter_rate", c.min_marker_perimeter_rate,
+                                         Range::Closed(0.005, 1.0));
+  c.polygonal_approx_accuracy_rate =
+      m.Number("polygonal_approx_accuracy_rate", c.polygonal_approx_accuracy_rate,
+               Range::Closed(0.005, 0.2));
+  c.min_distance_to_border =
+      m.Integer("min_distance_to_border", c.min_distance_to_border, Range::Closed(0, 50));
+  c.refinement = m.Choice("refinement", {"edges", "corner", "none"}, c.refinement);
+  c.subpixel = m.Boolean("subpixel", c.subpixel);
+  c.subpixel_window = m.Integer("subpixel_window", c.subpixel_window, Range::Closed(1, 20));
+  c.subpixel_max_iterations =
+      m.Integer("subpixel_max_iterations", c.subpixel_max_iterations, Range::Closed(1, 200));
+  c.subpixel_min_accuracy =
+      m.Number("subpixel_min_accuracy", c.subpixel_min_accuracy, Range::Closed(1e-4, 1.0));
+  c.pyramid = m.Boolean("pyramid", c.pyramid);
+  c.pyramid_min_side_canonical =
+      m.Integer("pyramid_min_side_canonical", c.pyramid_min_side_canonical, Range::Closed(8, 128));
+  c.pyramid_min_marker_length_ratio = m.Number(
+      "pyramid_min_marker_length_ratio", c.pyramid_min_marker_length_ratio, Range::Closed(0, 1));
+  c.track_roi = m.Boolean("track_roi", c.track_roi);
+  c.roi_margin_rate = m.Number("roi_margin_rate", c.roi_margin_rate, Range::Closed(0, 2));
+  c.roi_margin_min = m.Integer("roi_margin_min", c.roi_margin_min, Range::Closed(0, 640));
+  if (c.threshold_window_min % 2 == 0) {
+    m.Fail("threshold_window_min", "must be odd, got " + std::to_string(c.threshold_window_min));
+  }
+  if (c.threshold_window_max < c.threshold_window_min) {
+    m.Fail("threshold_window_max", "must be >= threshold_window_min (" +
+                                       std::to_string(c.threshold_window_min) + "), got " +
+                                       std::to_string(c.threshold_window_max));
+  }
+  m.Finish();
+  return c;
+}
+
+cv::Ptr<cv::aruco::Dictionary> BoardDictionary() {
+  return cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
+}
+
+MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
+                               std::optional<CameraModel> camera)
+    : board_(board),
+      config_(config),
+      camera_(std::move(camera)),
+      dictionary_(BoardDictionary()),
+      params_(config.ToOpenCv()) {}
+
+Detections MarkerDetector::Detect(const cv::Mat& image,
+                                  const std::optional<cv::Rect>& roi_hint) const {
+  if (image.empty()) throw std::invalid_argument("detector: empty image");
+  cv::Mat grey;
+  if (image.type() == CV_8UC1) {
+    grey = image;
+  } else if (image.type() == CV_8UC3) {
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  } else {
+    throw std::invalid_argument("detector: image must be 8-bit grey or BGR");
+  }
+  const cv::Rect full(0, 0, grey.cols, grey.rows);
+  if (config_.track_roi && roi_hint) {
+    const cv::Rect roi = *roi_hint & full;
+    if (roi.area() > 0 && roi != full) {
+      Detections d = DetectIn(grey, roi);
+      if (!d.markers.empty()) {
+        d.used_roi = true;
+        return d;
+      }
+    }
+  }
+  return DetectIn(grey, full);
+}
+
+Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region) const {
+  Detections out;
+  out.searched = region;
+  const cv::Mat view = grey(region);
+
+  // The perimeter limits are rates of the searched image's larger side; keep them fixed in
+  // pixels of the full frame so a region finds exactly the markers the full frame would.
+  cv::Ptr<cv::aruco::DetectorParameters> params = params_;
+  const double scale = static_cast<double>(std::max(grey.cols, grey.rows)) /
+                       static_cast<double>(std::max(region.width, region.height));
+  if (region.size() != grey.size()) {
+    params = cv::makePtr<cv::aruco::DetectorParameters>(*params_);
+    params->minMarkerPerimeterRate = config_.min_marker_perimeter_rate * scale;
+    params->maxMarkerPerimeterRate = params_->maxMarkerPerimeterRate * scale;
+    params->minMarkerLengthRatioOriginalImg =
+        static_cast<float>(config_.pyramid_min_marker_length_ratio * scale);
+  }
+
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  cv::aruco::detectMarkers(view, dictionary_, corners, ids, params);
+
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    const BoardMarker* bm = board_.Find(ids[i]);
+    if (bm == nullptr) {
+      out.unknown_ids.push_back(ids[i]);
+      continue;
+    }
+    if (corners[i].size() != 4) continue;
+    MarkerDetection m;
+    m.id = ids[i];
+    m.size = bm->size;
+    m.positioned = bm->p_G.has_value();
+    for (int k = 0; k < 4; ++k) {
+      m.corners[k] = corners[i][k] + cv::Point2f(static_cast<float>(region.x),
+                                                 static_cast<float>(region.y));
+    }
+    out.markers.push_back(m);
+  }
+  // A duplicated id (two prints of one marker, or a false decode) makes the correspondence
+  // ambiguous: drop every copy rather than guess.
+  std::sort(out.markers.begin(), out.markers.end(),
+            [](const MarkerDetection& a, const MarkerDetection& b) { return a.id < b.id; });
+  std::vector<MarkerDetection> unique;
+  for (std::size_t i = 0; i < out.markers.size(); ++i) {
+    const bool dup_prev = i > 0 && out.markers[i - 1].id == out.markers[i].id;
+    const bool dup_next = i + 1 < out.markers.size() && out.markers[i + 1].id == out.markers[i].id;
+    if (!dup_prev && !dup_next) unique.push_back(out.markers[i]);
+  }
+  out.markers = std::move(unique);
+
+  if (config_.refinement == "edges") {
+    for (MarkerDetection& m : out.markers) RefineEdges(grey, &m);
+  } else if (config_.refinement == "corner" && config_.subpixel && !out.markers.empty()) {
+    // Full-resolution refinement. The half window is at most half a code cell (side / 14) so
+    // the window never reaches the marker's inner bits or the edge of the sheet (the default
+    // board leaves only 6 mm, about a quarter cell, between its big markers and the sheet edge).
+    const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
+                                config_.subpixel_max_iterations, config_.subpixel_min_accuracy);
+    for (MarkerDetection& m : out.markers) {
+      double side = 0.0;
+      for (int k = 0; k < 4; ++k) {
+        side += cv::norm(m.corners[k] - m.corners[(k + 1) % 4]);
+      }
+      side /= 4.0;
+      const int half = std::clamp(static_cast<int>(std::floor(side / 14.0)), 1,
+                                  config_.subpixel_window);
+      if (half < 1) continue;  // a marker under 14 px: keep the polygon's corners
+      std::vector<cv::Point2f> pts(m.corners.begin(), m.corners.end());
+      cv::cornerSubPix(grey, pts, cv::Size(half, half), cv::Size(-1, -1), crit);
+      for (int k = 0; k < 4; ++k) m.corners[k] = pts[k];
+    }
+  }
+  return out;
+}
+
+namespace {
+
+// Bilinear grey value at (x, y); false outside the image.
+bool Sample(const cv::Mat& g, double x, double y, double* v) {
+  if (!(x >= 0.0 && y >= 0.0 && x <= g.cols - 1.001 && y <= g.rows - 1.001)) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const double fx = x - x0, fy = y - y0;
+  const unsigned char* r0 = g.ptr<unsigned char>(y0);
+  const unsigned char* r1 = g.ptr<unsigned char>(y0 + 1);
+  *v = (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
+  return true;
+}
+
+}  // namespace
+
+void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const {
+  // Why: cv::cornerSubPix on the outer corner of a black square converges a fraction of a pixel
+  // inside it (the gradients near the rounded, blurred tip are diagonal). That shrinks the
+  // marker, biasing Z by 2 b / side and the tilt by the difference between markers. Edges, by
+  // contrast, are located without bias by their half-level crossing.
+  std::array<cv::Point2d, 4> c;
+  for (int k = 0; k < 4; ++k) c[k] = cv::Point2d(m->corners[k].x, m->corners[k].y);
+  const cv::Point2d centre = (c[0] + c[1] + c[2] + c[3]) * 0.25;
+  double side = 0.0;
+  for (int k = 0; k < 4; ++k) side += cv::norm(c[(k + 1) % 4] - c[k]);
+  side /= 4.0;
+  const double cell = side / kMarkerCells;
+  if (cell < 1.5) return;  // too small to profile; keep the polygon
+  // Search range across the edge: half a cell each way, at most 4 px (the quiet zone outside
+  // may be as narrow as a quarter cell at the sheet edge, the first code cell inside may be
+  // white, so never further than half a cell).
+  const double reach = std::min(0.5 * cell, 4.0);
+  const double step = 0.25;
+  const int n_prof = static_cast<int>(std::ceil(reach / step));
+  std::array<cv::Vec4d, 4> lines;  // (vx, vy, x0, y0) in the fitting domain
+  const cv::Mat K = camera_ ? (cv::Mat_<double>(3, 3) << camera_->fx, camera_->skew, camera_->cx,
+                               0, camera_->fy, camera_->cy, 0, 0, 1)
+                            : cv::Mat();
+  cv::Mat D;
+  if (camera_) {
+    D = cv::Mat(1, 5, CV_64F);
+    for (int k = 0; k < 5; ++k) D.at<double>(k) = camera_->dist[k];
+  }
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d a = c[k], b = c[(k + 1) % 4];
+    const cv::Point2d dir = (b - a) / std::max(1e-9, cv::norm(b - a));
+    cv::Point2d nrm(dir.y, -dir.x);
+    if ((0.5 * (a + b) - centre).dot(nrm) < 0) nrm = -nrm;  // outward
+    // Stay a cell away from both corners (the other side's edge and the tip's blur).
+    const double len = cv::norm(b - a);
+    const double margin = std::max(1.0 * cell, 2.0);
+    const int n_samp = std::clamp(static_cast<int>((len - 2 * margin) / 1.0), 0, 40);
+    std::vector<cv::Point2d> pts;
+    for (int i = 0; i < n_samp; ++i) {
+      const double s = margin + (len - 2 * margin) * (i + 0.5) / n_samp;
+      const cv::Point2d p0 = a + dir * s;
+      std::vector<double> prof(2 * n_prof + 1);
+      bool inside = true;
+      for (int j = -n_prof; j <= n_prof && inside; ++j) {
+        const cv::Point2d q = p0 + nrm * (j * step);
+        inside = Sample(grey, q.x, q.y, &prof[j + n_prof]);
+      }
+      if (!inside) continue;
+      const auto [lo_it, hi_it] = std::minmax_element(prof.begin(), prof.end());
+      const double lo = *lo_it, hi = *hi_it;
+      if (hi - lo < 20.0) continue;  // no edge contrast here
+      const double mid = 0.5 * (lo + hi);
+      // The crossing nearest the initial edge position (j = 0), dark (inside) to bright.
+      double best = 1e9;
+      for (int j = 0; j + 1 < static_cast<int>(prof.size()); ++j) {
+        if (prof[j] < mid && prof[j + 1] >= mid) {
+          const double t = (mid - prof[j]) / (prof[j + 1] - prof[j]);
+          const double off = (j + t - n_prof) * step;
+          if (std::abs(off) < std::abs(best)) best = off;
+        }
+      }
+      if (std::abs(best) > reach) continue;
+      pts.push_back(p0 + nrm * best);
+    }
+    if (pts.size() < 4) return;  // keep the polygon corners of this marker
+    std::vector<cv::Point2d> fit = pts;
+    if (camera_) cv::undistortPoints(pts, fit, K, D);
+    cv::Vec4d line;
+    cv::fitLine(fit, line, cv::DIST_L2, 0, 1e-6, 1e-6);
+    lines[k] = line;
+  }
+  // Corner k is where side k-1 (from corner k-1 to k) meets side k.
+  std::array<cv::Point2f, 4> out;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Vec4d& l1 = lines[(k + 3) % 4];
+    const cv::Vec4d& l2 = lines[k];
+    const double det = l1[0] * (-l2[1]) - l1[1] * (-l2[0]);
+    if (std::abs(det) < 1e-9) return;
+    const double dx = l2[2] - l1[2], dy = l2[3] - l1[3];
+    const double t = (dx * (-l2[1]) - dy * (-l2[0])) / det;
+    double x = l1[2] + t * l1[0], y = l1[3] + t * l1[1];
+    if (camera_) {
+      const Eigen::Vector2d px = camera_->Project(Vec3(x, y, 1.0));
+      x = px.x();
+      y = px.y();
+    }
+    if (!std::isfinite(x) || !std::isfinite(y)) return;
+    if (std::hypot(x - c[k].x, y - c[k].y) > std::max(2.0, 0.5 * cell)) return;  // implausible
+    out[k] = cv::Point2f(static_cast<float>(x), static_cast<float>(y));
+  }
+  m->corners = out;
+}
+
+std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& camera,
+                                        const Pose& T_G_C, const DetectorConfig& config) {
+  const Pose T_C_G = T_G_C.inverse();
+  double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
+  int n = 0;
+  for (const BoardMarker& m : board.markers) {
+    if (!m.p_G) continue;
+    for (const Vec3& p_G : m.CornersG()) {
+      const Vec3 p_C = T_C_G * p_G;
+      if (!(p_C.z() > 1e-3)) return std::nullopt;  // board (partly) behind the camera
+      const Eigen::Vector2d uv = camera.Project(p_C);
+      if (!uv.allFinite()) return std::nullopt;
+      umin = std::min(umin, uv.x());
+      umax = std::max(umax, uv.x());
+      vmin = std::min(vmin, uv.y());
+      vmax = std::max(vmax, uv.y());
+      ++n;
+    }
+  }
+  if (n == 0) return std::nullopt;
+  const double mu = std::max(config.roi_margin_rate * (umax - umin), 1.0 * config.roi_margin_min);
+  const double mv = std::max(config.roi_margin_rate * (vmax - vmin), 1.0 * config.roi_margin_min);
+  const double x0 = std::max(0.0, std::floor(umin - mu));
+  const double y0 = std::max(0.0, std::floor(vmin - mv));
+  const double x1 = std::min(static_cast<double>(camera.width), std::ceil(umax + mu) + 1.0);
+  const double y1 = std::min(static_cast<double>(camera.height), std::ceil(vmax + mv) + 1.0);
+  if (x1 <= x0 || y1 <= y0) return std::nullopt;
+  return cv::Rect(static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(x1 - x0),
+                  static_cast<int>(y1 - y0));
+}
+
+}  // namespace quadland::estimator

@@ -1,0 +1,136 @@
+// ArUco marker detection for the board of the docking station (thesis 3.2.1–3.2.2, SPEC §5).
+//
+// OpenCV 4.6 contrib aruco, dictionary DICT_ARUCO_ORIGINAL. All marker sizes are found in one
+// pass (the size of a marker is looked up by id in the board after decoding, thesis 3.2.2); ids
+// that are not on the board are dropped (and counted). Corners are refined to subpixel accuracy
+// (cv::cornerSubPix on the full-resolution image).
+//
+// Speed (issue 4 e): three measures, each switchable in DetectorConfig.
+//  1. One adaptive-threshold window instead of stock's three (3, 13, 23 px).
+//  2. A pyramid: the candidate search runs on a downscaled image (OpenCV's Aruco3 strategy,
+//     Romero-Ramirez et al. 2018, `useAruco3Detection`), the bits are read and the corners refined
+//     at the resolution that suits each marker.
+//  3. A region of interest: when the caller knows where the board was (the previous camera pose
+//     or fused pose), only the box around the projected board plus a margin is searched; when
+//     that finds no board marker the whole frame is searched again, so tracking never loses
+//     detections that a full-frame search would make.
+// The stock baseline (all OpenCV defaults) is available as DetectorConfig::Stock().
+//
+// Pixels follow OpenCV: (0,0) is the centre of the top-left pixel. Corner order per marker:
+// top-left, top-right, bottom-right, bottom-left of the printed marker (board.h).
+#pragma once
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/aruco.hpp>
+#include <opencv2/core.hpp>
+
+#include "common/config.h"
+#include "common/geometry.h"
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+
+namespace quadland::estimator {
+
+struct DetectorConfig {
+  // Adaptive thresholding (cv::aruco::DetectorParameters adaptiveThreshWinSize*): windows
+  // min, min+step, ... <= max. [px], odd, 3..151.
+  int threshold_window_min = 9;
+  int threshold_window_max = 9;
+  int threshold_window_step = 10;  // [px] 1..100
+  double threshold_constant = 7.0;  // [grey levels] 0..100 (adaptiveThreshConstant)
+  // Smallest marker contour perimeter as a fraction of the larger image side (of the full
+  // frame, also when a region of interest is searched). [-] 0.005..1. 0.03 = a 5 px side at 640.
+  double min_marker_perimeter_rate = 0.03;
+  // Polygon approximation accuracy as a fraction of the perimeter [-] 0.005..0.2.
+  double polygonal_approx_accuracy_rate = 0.03;
+  // Minimum corner distance to the (searched region's) border [px] 0..50.
+  int min_distance_to_border = 3;
+
+  // Subpixel corner refinement. "edges" (default): each side's edge is located to subpixel
+  // precision at many points along it (the dark-to-bright half-level crossing across the edge,
+  // searched within half a code cell), the points are undistorted with the lens model, a line
+  // is fitted per side and adjacent lines are intersected; unbiased for straight edges and
+  // symmetric blur. "corner": cv::cornerSubPix, which pulls the corner of a black square
+  // inwards by 0.1-0.5 px (more the smaller the marker). "none": the contour polygon.
+  std::string refinement = "edges";
+  bool subpixel = true;  // "corner" mode on/off (kept for the config key `subpixel`)
+  int subpixel_window = 3;            // [px] half window, 1..20 (capped at half a cell)
+  int subpixel_max_iterations = 30;   // [-] 1..200
+  double subpixel_min_accuracy = 0.01;  // [px] 1e-4..1
+
+  // Pyramid (Aruco3): the candidate search image is scaled so that a marker of side
+  // min_side_canonical + ratio * max(w, h) pixels becomes min_side_canonical pixels.
+  bool pyramid = true;
+  int pyramid_min_side_canonical = 24;       // [px] 8..128
+  double pyramid_min_marker_length_ratio = 0.0;  // [-] 0..1
+
+  // Region-of-interest tracking (used when Detect() is given a hint).
+  bool track_roi = true;
+  double roi_margin_rate = 0.25;  // [-] 0..2, margin added on each side, fraction of box size
+  int roi_margin_min = 16;        // [px] 0..640, at least this margin on each side
+
+  // All OpenCV defaults, no ROI, no pyramid: the stock baseline of the benchmark.
+  static DetectorConfig Stock();
+  // Fills cv::aruco::DetectorParameters from this config.
+  cv::Ptr<cv::aruco::DetectorParameters> ToOpenCv() const;
+};
+
+// Reads the detector section (keys as the fields above, same units and ranges); rejects unknown
+// keys (config::Map::Finish) and a window max below its min or an even window size.
+DetectorConfig ParseDetectorConfig(config::Map& m);
+
+struct MarkerDetection {
+  int id = 0;
+  double size = 0.0;                      // [m] from the board
+  bool positioned = false;                // the board gives its position (takes part in pose)
+  std::array<cv::Point2f, 4> corners;     // [px] TL, TR, BR, BL
+};
+
+struct Detections {
+  std::vector<MarkerDetection> markers;  // board markers only, ascending id
+  std::vector<int> unknown_ids;          // decoded ids that are not on the board (ignored)
+  bool used_roi = false;                 // the result came from the region of interest
+  cv::Rect searched;                     // the region that produced the result [px]
+};
+
+class MarkerDetector {
+ public:
+  // camera: the lens model for "edges" refinement (edges are straight only once undistorted);
+  // without it the lines are fitted in pixels.
+  MarkerDetector(const Board& board, const DetectorConfig& config,
+                 std::optional<CameraModel> camera = std::nullopt);
+
+  // Precondition: image is CV_8UC1 or CV_8UC3 (BGR, converted to grey), non-empty.
+  // Throws std::invalid_argument otherwise. roi_hint: the region where the board is expected
+  // (PredictBoardRoi); ignored when config.track_roi is false.
+  Detections Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint = {}) const;
+
+  const DetectorConfig& config() const { return config_; }
+  const Board& board() const { return board_; }
+
+ private:
+  Detections DetectIn(const cv::Mat& grey, const cv::Rect& region) const;
+
+  void RefineEdges(const cv::Mat& grey, MarkerDetection* m) const;
+
+  Board board_;
+  DetectorConfig config_;
+  std::optional<CameraModel> camera_;
+  cv::Ptr<cv::aruco::Dictionary> dictionary_;
+  cv::Ptr<cv::aruco::DetectorParameters> params_;
+};
+
+// The image box of the positioned board markers seen from camera pose T_G_C (camera in G),
+// grown by the config's margin and clipped to the image. nullopt when the board is behind the
+// camera or the box misses the image.
+std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& camera,
+                                        const Pose& T_G_C, const DetectorConfig& config);
+
+// DICT_ARUCO_ORIGINAL (the 10-bit code of thesis 3.2.1).
+cv::Ptr<cv::aruco::Dictionary> BoardDictionary();
+
+}  // namespace quadland::estimator

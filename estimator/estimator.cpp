@@ -1,0 +1,93 @@
+#include "estimator/estimator.h"
+
+#include <stdexcept>
+
+namespace quadland::estimator {
+
+EstimatorConfig ParseEstimatorConfig(config::Map& m) {
+  using config::Range;
+  EstimatorConfig c;
+  if (auto d = m.OptionalSubMap("detector")) c.detector = ParseDetectorConfig(*d);
+  if (auto v = m.OptionalSubMap("vbpea")) c.vbpea = ParseVbpeaConfig(*v);
+  if (auto n = m.OptionalSubMap("noise")) {
+    c.noise.xy_base = n->Number("xy_base", c.noise.xy_base, Range::Closed(0, 1));
+    c.noise.xy_per_m = n->Number("xy_per_m", c.noise.xy_per_m, Range::Closed(0, 1));
+    c.noise.z_base = n->Number("z_base", c.noise.z_base, Range::Closed(0, 1));
+    c.noise.z_per_m = n->Number("z_per_m", c.noise.z_per_m, Range::Closed(0, 1));
+    c.noise.yaw = n->Number("yaw", c.noise.yaw, Range{0.0, 1.0, true, false});
+    n->Finish();
+  }
+  c.track_previous_pose = m.Boolean("track_previous_pose", c.track_previous_pose);
+  m.Finish();
+  return c;
+}
+
+Vec3 FrameEstimate::BestBodyPosition() const {
+  if (vbhea_imu.ok) return vbhea_imu.p_G_B;
+  return vbpea.T_G_B.translation();
+}
+
+FrameEstimator::FrameEstimator(Board board, CameraModel camera, CameraMount mount,
+                               EstimatorConfig config)
+    : board_(std::move(board)),
+      camera_(std::move(camera)),
+      mount_(mount),
+      config_(config),
+      detector_(board_, config_.detector, camera_) {}
+
+FrameEstimate FrameEstimator::Process(const cv::Mat& image, const std::optional<Euler>& attitude) {
+  if (image.empty()) throw std::invalid_argument("empty image");
+  if (image.cols != camera_.width || image.rows != camera_.height) {
+    throw std::invalid_argument("image is " + std::to_string(image.cols) + "x" +
+                                std::to_string(image.rows) + ", the camera model is " +
+                                std::to_string(camera_.width) + "x" +
+                                std::to_string(camera_.height));
+  }
+  FrameEstimate e;
+  std::optional<cv::Rect> roi;
+  if (config_.track_previous_pose && previous_) {
+    roi = PredictBoardRoi(board_, camera_, *previous_, config_.detector);
+  }
+  e.detections = detector_.Detect(image, roi);
+  VbpeaPrior prior;
+  prior.attitude = attitude;
+  if (config_.track_previous_pose) prior.T_G_C_previous = previous_;
+  e.vbpea = EstimatePose(e.detections, board_, camera_, mount_, config_.vbpea, prior);
+  if (!e.vbpea.ok) {
+    previous_.reset();
+    return e;
+  }
+  previous_ = e.vbpea.T_G_C;
+  e.reference = FindReferencePixel(e.detections, board_, camera_);
+  if (!e.reference) return e;
+  VbheaInput in;
+  in.z_camera = e.vbpea.T_G_C.translation().z();
+  in.yaw = EulerFromRotation(e.vbpea.T_G_B.linear()).yaw;
+  e.vbhea_thesis = EstimateHorizontal(*e.reference, in, camera_, mount_, VbheaMode::kThesis);
+  if (attitude) {
+    in.attitude = *attitude;
+    e.vbhea_imu = EstimateHorizontal(*e.reference, in, camera_, mount_, VbheaMode::kImuAided);
+  } else {
+    e.vbhea_imu.reason = "no attitude prior";
+  }
+  return e;
+}
+
+VisionMeasurement FrameEstimator::Measurement(const FrameEstimate& e, double t_capture) const {
+  VisionMeasurement z;
+  z.t_capture = t_capture;
+  z.p_G_B = e.BestBodyPosition();
+  z.yaw = EulerFromRotation(e.vbpea.T_G_B.linear()).yaw;
+  const double h = std::max(0.0, e.vbpea.T_G_C.translation().z());
+  const VisionNoiseModel& n = config_.noise;
+  double s_xy = n.xy_base + n.xy_per_m * h;
+  if (!e.vbhea_imu.ok) s_xy *= 10.0;  // VBPEA alone: the planar ambiguity (thesis 3.3.2)
+  const double s_z = n.z_base + n.z_per_m * h;
+  z.covariance.setZero();
+  z.covariance(0, 0) = z.covariance(1, 1) = s_xy * s_xy;
+  z.covariance(2, 2) = s_z * s_z;
+  z.covariance(3, 3) = n.yaw * n.yaw;
+  return z;
+}
+
+}  // namespace quadland::estimator

@@ -1,0 +1,83 @@
+// The estimator's narrow public facade: one camera frame in, VBPEA + VBHEA out, and the
+// measurement the fusion (fusion.h) takes. Used by `quadland estimate`, the simulator loop, the
+// benchmarks and the onboard program alike.
+//
+// FrameEstimator keeps the last good camera pose (for the detector's region of interest and
+// the VBPEA ambiguity choice when no IMU prior is given); Reset() forgets it. Process() is
+// otherwise a pure function of its arguments.
+#pragma once
+
+#include <optional>
+
+#include <opencv2/core.hpp>
+
+#include "common/config.h"
+#include "common/geometry.h"
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+#include "estimator/detector.h"
+#include "estimator/fusion.h"
+#include "estimator/vbhea.h"
+#include "estimator/vbpea.h"
+
+namespace quadland::estimator {
+
+// Vision measurement noise for the fusion, as a function of the camera height h [m]:
+// sigma = a + b * h (fitted to the envelope study, tests/sim/estimator_envelope_test.cpp).
+struct VisionNoiseModel {
+  double xy_base = 0.001;   // [m] [0, 1]
+  double xy_per_m = 0.004;  // [m/m] [0, 1]
+  double z_base = 0.001;    // [m] [0, 1]
+  double z_per_m = 0.004;   // [m/m] [0, 1]
+  double yaw = 0.01;        // [rad] [0, 1]
+};
+
+struct EstimatorConfig {
+  DetectorConfig detector;
+  VbpeaConfig vbpea;
+  VisionNoiseModel noise;
+  bool track_previous_pose = true;  // ROI + ambiguity from the last good pose
+};
+
+// Reads {detector: {...}, vbpea: {...}, noise: {...}, track_previous_pose} (all optional);
+// rejects unknown keys.
+EstimatorConfig ParseEstimatorConfig(config::Map& m);
+
+struct FrameEstimate {
+  Detections detections;
+  VbpeaResult vbpea;
+  std::optional<ReferencePixel> reference;
+  VbheaResult vbhea_thesis;     // Eq. 3.5 (roll = pitch = 0)
+  VbheaResult vbhea_imu;        // IMU-aided (only ok with an attitude prior)
+  bool ok() const { return vbpea.ok; }
+  // The best position of the body in G: IMU-aided VBHEA when available, else VBPEA.
+  Vec3 BestBodyPosition() const;
+};
+
+class FrameEstimator {
+ public:
+  FrameEstimator(Board board, CameraModel camera, CameraMount mount, EstimatorConfig config);
+
+  // image: 8-bit grey or BGR, the camera's size (std::invalid_argument otherwise).
+  // attitude: IMU roll/pitch prior [rad] (yaw ignored), or nullopt.
+  FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude);
+  void Reset() { previous_.reset(); }
+
+  // The fusion measurement of a good estimate taken at t_capture [s].
+  VisionMeasurement Measurement(const FrameEstimate& e, double t_capture) const;
+
+  const Board& board() const { return board_; }
+  const CameraModel& camera() const { return camera_; }
+  const CameraMount& mount() const { return mount_; }
+  const EstimatorConfig& config() const { return config_; }
+
+ private:
+  Board board_;
+  CameraModel camera_;
+  CameraMount mount_;
+  EstimatorConfig config_;
+  MarkerDetector detector_;
+  std::optional<Pose> previous_;  // T_G_C of the last good frame
+};
+
+}  // namespace quadland::estimator

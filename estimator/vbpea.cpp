@@ -1,0 +1,217 @@
+#include "estimator/vbpea.h"
+
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+
+namespace quadland::estimator {
+
+VbpeaConfig ParseVbpeaConfig(config::Map& m) {
+  using config::Range;
+  VbpeaConfig c;
+  c.max_reprojection_error = m.Number("max_reprojection_error", c.max_reprojection_error,
+                                      Range{0.0, 50.0, true, false});
+  c.min_markers = m.Integer("min_markers", c.min_markers, Range::Closed(1, 100));
+  c.refine = m.Boolean("refine", c.refine);
+  c.gravity_gate = m.Number("gravity_gate", c.gravity_gate, Range{0.0, M_PI, true, false});
+  m.Finish();
+  return c;
+}
+
+Pose CameraMount::T_B_C() const { return MakePose(R_B_C, p_B_C); }
+
+const char* ToString(AmbiguityChoice c) {
+  switch (c) {
+    case AmbiguityChoice::kSingle:
+      return "single";
+    case AmbiguityChoice::kGravity:
+      return "gravity";
+    case AmbiguityChoice::kPreviousPose:
+      return "previous_pose";
+    case AmbiguityChoice::kReprojection:
+      return "reprojection";
+  }
+  return "?";
+}
+
+cv::Mat CameraMatrix(const CameraModel& camera) {
+  return (cv::Mat_<double>(3, 3) << camera.fx, camera.skew, camera.cx, 0, camera.fy, camera.cy, 0,
+          0, 1);
+}
+
+cv::Mat DistortionVector(const CameraModel& camera) {
+  cv::Mat d(1, 5, CV_64F);
+  for (int k = 0; k < 5; ++k) d.at<double>(k) = camera.dist[k];
+  return d;
+}
+
+void BoardCorrespondences(const Detections& detections, const Board& board,
+                          std::vector<cv::Point3d>* object_G, std::vector<cv::Point2d>* image_px,
+                          std::vector<int>* ids) {
+  object_G->clear();
+  image_px->clear();
+  if (ids) ids->clear();
+  for (const MarkerDetection& d : detections.markers) {
+    const BoardMarker* bm = board.Find(d.id);
+    if (bm == nullptr || !bm->p_G) continue;
+    const std::array<Vec3, 4> c_G = bm->CornersG();  // TL, TR, BR, BL as the detector's order
+    for (int k = 0; k < 4; ++k) {
+      object_G->emplace_back(c_G[k].x(), c_G[k].y(), c_G[k].z());
+      image_px->emplace_back(d.corners[k].x, d.corners[k].y);
+    }
+    if (ids) ids->push_back(d.id);
+  }
+}
+
+namespace {
+
+struct Candidate {
+  cv::Mat rvec, tvec;
+  Mat3 R_C_G;
+  Vec3 t_C;  // board origin in C
+  double rms = 0.0;
+};
+
+Candidate MakeCandidate(const cv::Mat& rvec, const cv::Mat& tvec) {
+  Candidate c;
+  c.rvec = rvec.clone();
+  c.tvec = tvec.clone();
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  cv::cv2eigen(R, c.R_C_G);
+  c.t_C = Vec3(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  return c;
+}
+
+double Rms(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+           const cv::Mat& rvec, const cv::Mat& tvec, const cv::Mat& K, const cv::Mat& D) {
+  std::vector<cv::Point2d> proj;
+  cv::projectPoints(obj, rvec, tvec, K, D, proj);
+  double s = 0.0;
+  for (std::size_t i = 0; i < img.size(); ++i) {
+    const cv::Point2d e = proj[i] - img[i];
+    s += e.dot(e);
+  }
+  return std::sqrt(s / static_cast<double>(img.size()));
+}
+
+bool Finite(const Candidate& c) { return c.R_C_G.allFinite() && c.t_C.allFinite(); }
+
+}  // namespace
+
+VbpeaResult EstimatePose(const Detections& detections, const Board& board,
+                         const CameraModel& camera, const CameraMount& mount,
+                         const VbpeaConfig& config, const VbpeaPrior& prior) {
+  VbpeaResult r;
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  BoardCorrespondences(detections, board, &obj, &img, &r.ids);
+  r.markers_used = static_cast<int>(r.ids.size());
+  r.corners_used = static_cast<int>(img.size());
+  if (r.markers_used < config.min_markers || r.corners_used < 4) {
+    r.reason = "too few positioned markers (" + std::to_string(r.markers_used) + ")";
+    return r;
+  }
+  const cv::Mat K = CameraMatrix(camera);
+  const cv::Mat D = DistortionVector(camera);
+
+  std::vector<cv::Mat> rvecs, tvecs;
+  cv::Mat errs;
+  try {
+    cv::solvePnPGeneric(obj, img, K, D, rvecs, tvecs, false, cv::SOLVEPNP_IPPE, cv::noArray(),
+                        cv::noArray(), errs);
+  } catch (const cv::Exception& e) {
+    r.reason = std::string("solvePnP failed: ") + e.what();
+    return r;
+  }
+  std::vector<Candidate> cands;
+  for (std::size_t i = 0; i < rvecs.size(); ++i) {
+    Candidate c = MakeCandidate(rvecs[i], tvecs[i]);
+    if (!Finite(c)) continue;
+    c.rms = Rms(obj, img, c.rvec, c.tvec, K, D);
+    cands.push_back(c);
+  }
+  if (cands.empty()) {
+    r.reason = "no finite PnP solution";
+    return r;
+  }
+
+  std::size_t pick = 0;  // IPPE orders by reprojection error
+  r.choice = cands.size() == 1 ? AmbiguityChoice::kSingle : AmbiguityChoice::kReprojection;
+  if (cands.size() > 1) {
+    bool decided = false;
+    if (prior.attitude) {
+      // Z_G seen in C from the prior: R_C_B * R_B_G * e_z; yaw does not move Z_G.
+      const Mat3 R_G_B_tilt = RotationFromEuler({prior.attitude->roll, prior.attitude->pitch, 0});
+      const Vec3 up_C = mount.R_B_C.transpose() * R_G_B_tilt.transpose() * Vec3::UnitZ();
+      double best = 1e9;
+      std::size_t bi = 0;
+      for (std::size_t i = 0; i < cands.size(); ++i) {
+        const double a = std::acos(std::clamp(cands[i].R_C_G.col(2).dot(up_C), -1.0, 1.0));
+        if (a < best) {
+          best = a;
+          bi = i;
+        }
+      }
+      if (best <= config.gravity_gate) {
+        pick = bi;
+        r.choice = AmbiguityChoice::kGravity;
+        decided = true;
+      }
+    }
+    if (!decided && prior.T_G_C_previous) {
+      const Mat3 R_G_C_prev = prior.T_G_C_previous->linear();
+      double best = 1e9;
+      for (std::size_t i = 0; i < cands.size(); ++i) {
+        const double a = RotationDistance(cands[i].R_C_G.transpose(), R_G_C_prev);
+        if (a < best) {
+          best = a;
+          pick = i;
+        }
+      }
+      r.choice = AmbiguityChoice::kPreviousPose;
+    }
+    const std::size_t other = pick == 0 ? 1 : 0;
+    r.rms_other_px = cands[other].rms;
+    r.rotation_gap = RotationDistance(cands[0].R_C_G, cands[1].R_C_G);
+  }
+
+  Candidate best = cands[pick];
+  if (config.refine) {
+    cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
+    cv::solvePnPRefineLM(obj, img, K, D, rv, tv,
+                         cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20,
+                                          1e-10));
+    Candidate refined = MakeCandidate(rv, tv);
+    if (Finite(refined)) {
+      refined.rms = Rms(obj, img, rv, tv, K, D);
+      if (refined.rms <= best.rms + 1e-9) best = refined;
+    }
+  }
+  r.rms_px = best.rms;
+
+  // Eq. 3.2: the camera pose in G.
+  const Mat3 R_G_C = best.R_C_G.transpose();
+  const Vec3 p_G_C = -R_G_C * best.t_C;
+  if (!R_G_C.allFinite() || !p_G_C.allFinite()) {
+    r.reason = "non-finite pose";
+    return r;
+  }
+  // Re-orthonormalise (Rodrigues output is orthonormal to rounding).
+  const Eigen::Quaterniond q(R_G_C);
+  r.T_G_C = MakePose(q.normalized().toRotationMatrix(), p_G_C);
+  r.T_G_B = r.T_G_C * mount.T_B_C().inverse();
+  if (!(p_G_C.z() > 0.0)) {
+    r.reason = "camera not above the board plane";
+    return r;
+  }
+  if (!(r.rms_px <= config.max_reprojection_error)) {
+    r.reason = "reprojection error " + std::to_string(r.rms_px) + " px above the limit";
+    return r;
+  }
+  r.ok = true;
+  return r;
+}
+
+}  // namespace quadland::estimator

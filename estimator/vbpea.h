@@ -1,0 +1,90 @@
+// VBPEA — vision-based pose estimation (thesis 3.3.1, Table 3.3, Eq. 3.2; SPEC §5).
+//
+// One PnP over all corners of all detected *positioned* board markers (N x 4 2-D/3-D
+// correspondences, the 3-D points built as Table 3.3: each marker's corners at its board
+// position relative to the reference point). The board is planar, so PnP has two local minima
+// (the two IPPE solutions, Collins & Bartoli 2014): seen straight from above they reproject
+// almost equally well and differ by a tilt of the board of a few degrees, which moves the
+// camera horizontally by Z * tilt — the thesis' VBPEA XY noise. Both solutions are computed
+// (cv::solvePnPGeneric, SOLVEPNP_IPPE) and one is chosen:
+//   1. by the gravity direction when an attitude prior (IMU roll/pitch) is given: the solution
+//      whose Z_G axis, seen in C, is closest to the prior's;
+//   2. else by the previous pose when given: the solution closest in rotation;
+//   3. else by the lower reprojection error (IPPE's own order).
+// The chosen solution is refined (cv::solvePnPRefineLM) on the distorted pixels with the lens
+// model, then inverted to the camera pose in G (Eq. 3.2: R_G_C = R_C_G^T, p_G_C = -R_C_G^T t)
+// and carried to the body through the mount (T_G_B = T_G_C * T_B_C^-1).
+// Rejected (ok = false, reason set): fewer than min_corners corners, non-finite results, RMS
+// reprojection error above the limit, camera not above the board plane.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/config.h"
+#include "common/geometry.h"
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+#include "estimator/detector.h"
+
+namespace quadland::estimator {
+
+struct VbpeaConfig {
+  double max_reprojection_error = 1.5;  // [px] RMS over the corners used, (0, 50]
+  int min_markers = 1;                  // [-] positioned markers needed, 1..100
+  bool refine = true;                   // Levenberg–Marquardt refinement of the chosen solution
+  // With a gravity prior, a solution whose gravity direction is further than this from the
+  // prior is not trusted for the choice (falls back to the next rule). [rad] (0, pi]
+  double gravity_gate = 0.35;
+};
+
+// Reads the vbpea section (keys as the fields above); rejects unknown keys.
+VbpeaConfig ParseVbpeaConfig(config::Map& m);
+
+// The camera mount: T_B_C (camera in the body frame). R_B_C is DownwardCameraRotation() for
+// the SPEC vehicle; p_B_C comes from the vehicle asset [m].
+struct CameraMount {
+  Mat3 R_B_C = DownwardCameraRotation();
+  Vec3 p_B_C = Vec3::Zero();  // [m]
+  Pose T_B_C() const;
+};
+
+// Prior knowledge for the ambiguity choice; all optional.
+struct VbpeaPrior {
+  std::optional<Euler> attitude;      // body roll and pitch [rad] (yaw unused), e.g. from the IMU
+  std::optional<Pose> T_G_C_previous;  // the previous camera pose in G
+};
+
+enum class AmbiguityChoice { kSingle, kGravity, kPreviousPose, kReprojection };
+const char* ToString(AmbiguityChoice c);
+
+struct VbpeaResult {
+  bool ok = false;
+  std::string reason;        // why not ok ("" when ok)
+  Pose T_G_C = Pose::Identity();  // camera pose in G
+  Pose T_G_B = Pose::Identity();  // body pose in G
+  double rms_px = 0.0;       // [px] RMS reprojection error of the final pose
+  int markers_used = 0;
+  int corners_used = 0;
+  AmbiguityChoice choice = AmbiguityChoice::kSingle;
+  double rms_other_px = -1.0;     // [px] the rejected IPPE solution's RMS (-1: none)
+  double rotation_gap = 0.0;      // [rad] angle between the two IPPE solutions
+  std::vector<int> ids;           // markers used
+};
+
+// Runs VBPEA on a detector result. Pure; no state kept between calls.
+VbpeaResult EstimatePose(const Detections& detections, const Board& board,
+                         const CameraModel& camera, const CameraMount& mount,
+                         const VbpeaConfig& config, const VbpeaPrior& prior = {});
+
+// Collects the 2-D/3-D correspondences of the positioned markers (Table 3.3).
+void BoardCorrespondences(const Detections& detections, const Board& board,
+                          std::vector<cv::Point3d>* object_G, std::vector<cv::Point2d>* image_px,
+                          std::vector<int>* ids);
+
+// OpenCV's camera matrix and distortion vector of a camera model.
+cv::Mat CameraMatrix(const CameraModel& camera);
+cv::Mat DistortionVector(const CameraModel& camera);
+
+}  // namespace quadland::estimator

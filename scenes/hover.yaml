@@ -1,0 +1,24 @@
+# Hover scene: the vehicle holds 1 m above the board's reference point in light turbulence.
+# Paths are relative to this file; see scenes/landing.yaml for every key's unit and range.
+
+vehicle: ../assets/vehicles/ux4001.yaml
+camera: ../assets/cameras/quickcam_messenger.yaml
+board: ../assets/boards/default.board
+
+physics:
+  rate: 1000.0               # [Hz]
+  gravity: 9.81              # [m/s^2]
+
+dock:
+  size: [0.5, 0.5, 0.3]      # [m]
+  centre: [0.09, 0.05]       # [m]
+
+initial:
+  position: [0.0, 0.0, 1.0]  # [m]
+  yaw: 0.0                   # [rad]
+
+wind:
+  mean: [0.5, 0.0, 0.0]      # [m/s] light breeze from the south (toward +X_G)
+  w20: 1.0                   # [m/s] light turbulence
+
+duration: 30.0               # [s]

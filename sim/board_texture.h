@@ -1,0 +1,52 @@
+// Board textures generated from the ArUco dictionary at load time (issue 3; never a stored
+// picture). Used by the OSMesa renderer (sim/renderer.h) and by `quadland board` (printing).
+//
+// A DICT_ARUCO_ORIGINAL marker is 7 x 7 cells: a black border one cell wide around the 5 x 5
+// code bits of the dictionary (bit 1 = white). The cell grid is drawn exactly: cell edges lie on
+// texel edges, so with bilinear filtering an edge between a black and a white cell lies exactly
+// where the geometry puts it, at every mipmap level whose cell is at least one texel wide.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "estimator/board.h"
+
+namespace quadland::sim {
+
+// Albedos (reflectance, 0..1) of the printed sheet.
+struct PrintAlbedo {
+  double paper = 0.90;  // [-] white paper
+  double ink = 0.04;    // [-] black laser-printer toner
+};
+
+// The 7x7 cells of marker `id` (CV_8UC1, 0 = black, 1 = white), from the dictionary's bytes.
+// Precondition: 0 <= id <= 1023.
+cv::Mat MarkerCells(int id);
+
+// A marker texture: the 7x7 cells at `texels_per_cell` each, surrounded by a white quiet zone of
+// `margin_texels` on every side; grey levels = albedo * 255. Size 7 * tpc + 2 * margin square.
+cv::Mat MarkerTexture(int id, int texels_per_cell, int margin_texels, const PrintAlbedo& albedo);
+
+// Box-filtered mipmap chain of `level0` (each level the exact 2x2 mean of the previous),
+// `levels` images including level 0. Precondition: the size is divisible by 2^(levels-1).
+std::vector<cv::Mat> MipChain(const cv::Mat& level0, int levels);
+
+// The reference-dot texture: a black disc of diameter 0.75 * size centred on a white square
+// (anti-aliased by 8x8 supersampling). size in texels.
+cv::Mat ReferenceDotTexture(int size, const PrintAlbedo& albedo);
+// Physical size [m] of the reference-dot texture's square and of the black disc.
+inline constexpr double kReferenceDotSquare = 0.004;
+inline constexpr double kReferenceDotDiameter = 0.003;
+
+// Procedural ground texture: smooth multi-octave value noise (concrete/grass-like blotches),
+// grey levels in about [60, 170], tileable, fixed seed (deterministic). Low contrast and no
+// sharp square edges so it never forms a marker candidate. size must be a power of two.
+cv::Mat GroundTexture(int size);
+
+// The printable sheet at `px_per_m` (CV_8UC1, white 255, black 0): markers at their place,
+// the reference dot at the origin, the sheet as in board.sheet. Image rows run along -X_G
+// (top = +X_G, printed top), columns along -Y_G (left = +Y_G). Only positioned markers are
+// drawn. Cell edges are rounded to the nearest pixel (error <= half a pixel).
+cv::Mat PrintableSheet(const estimator::Board& board, double px_per_m);
+
+}  // namespace quadland::sim

@@ -1,0 +1,99 @@
+// OSMesa (software OpenGL, llvmpipe, no display, no GPU) render of the docking station as the
+// calibrated camera sees it (issue 3, SPEC §4 "Camera render").
+//
+// Scene, all in G (SPEC §2): a textured ground plane at z = -dock.height (procedural blotches,
+// tiled every 2 m), the dock box (top face at z = 0, centred at dock.centre_x/y, extent
+// size_x x size_y x height), the printed sheet on the dock top (white), the reference dot at the
+// origin and every positioned board marker (textures from the dictionary, sim/board_texture.h).
+// Lighting: each face's grey level = albedo * (ambient + sun * max(0, n . l)) (Lambert with an
+// ambient term), n the face normal, l the unit direction towards the sun.
+//
+// Projection: exactly K of the calibration with OpenCV's pixel-centre convention — pixel (u, v)
+// is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
+// image is rendered on a canvas grown by margin() pixels on every side (principal point moved by
+// the margin) so that the distortion remap (Eq. 2.32) has every source pixel it needs:
+// output pixel p takes the canvas at K * Undistort(p) + margin (bilinear), the map precomputed
+// once. With all distortion coefficients zero there is no remap and no margin.
+//
+// Threading: one OSMesa context per Renderer, created once, reused for every frame and made
+// current on the calling thread when needed; a Renderer is used by one thread at a time.
+// LP_NUM_THREADS is set to 1 unless the environment sets it (deterministic, one core).
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+
+#include "common/geometry.h"
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+#include "sim/board_texture.h"
+#include "sim/dynamics.h"
+
+namespace quadland::sim {
+
+struct LightingParams {
+  double ambient = 0.45;  // [-] ambient irradiance, fraction of full scale, [0, 2]
+  double sun = 0.55;      // [-] directional irradiance on a face towards the sun, [0, 2]
+  Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (normalised), z > 0
+};
+
+struct SceneAlbedo {
+  PrintAlbedo print;    // paper and ink
+  double dock = 0.55;   // [-] the dock's painted box
+  double ground = 1.0;  // [-] multiplies the ground texture (grey levels ~60..170)
+};
+
+// Camera pose in G from the body pose and the mount (SPEC §2): T_G_C = T_G_B * T_B_C with
+// R_B_C = DownwardCameraRotation() and the camera at p_B_C [m] in B.
+Pose CameraPoseInG(const Pose& T_G_B, const Vec3& p_B_C);
+
+class Renderer {
+ public:
+  // Throws std::runtime_error when OSMesa cannot create a context. The board's positioned
+  // markers, the sheet and the dock are drawn; the camera's intrinsics (and distortion unless
+  // `distortion` is false) define the image.
+  Renderer(const estimator::CameraModel& camera, const estimator::Board& board,
+           const DockParams& dock, const LightingParams& lighting = {},
+           const SceneAlbedo& albedo = {}, bool distortion = true);
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // Ideal pinhole image (no distortion) for the camera at T_G_C: CV_8UC1 of canvas_size(), a
+  // view of the internal buffer valid until the next render. Pixel (u, v) of the camera image
+  // is canvas pixel (u + margin(), v + margin()) before distortion.
+  const cv::Mat& RenderPinhole(const Pose& T_G_C);
+
+  // The camera image for T_G_C: width x height CV_8UC1, distorted per the calibration. `out`
+  // is (re)allocated only if its size or type differ.
+  void Render(const Pose& T_G_C, cv::Mat* out);
+  cv::Mat Render(const Pose& T_G_C);
+
+  // The distortion step alone: canvas-sized CV_8UC1 -> width x height (used by CameraSim after
+  // averaging motion-blur sub-frames). Without distortion it copies.
+  void Distort(const cv::Mat& canvas, cv::Mat* out) const;
+
+  int margin() const { return margin_; }
+  cv::Size canvas_size() const { return {canvas_w_, canvas_h_}; }
+  const estimator::CameraModel& camera() const { return camera_; }
+  bool distortion() const { return distort_; }
+  void set_lighting(const LightingParams& l) { lighting_ = l; }
+
+ private:
+  struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
+  void DrawScene(const Pose& T_G_C);
+
+  estimator::CameraModel camera_;
+  estimator::Board board_;
+  DockParams dock_;
+  LightingParams lighting_;
+  SceneAlbedo albedo_;
+  bool distort_ = false;
+  int margin_ = 0;
+  int canvas_w_ = 0, canvas_h_ = 0;
+  cv::Mat canvas_;      // CV_8UC1 canvas (pinhole image)
+  cv::Mat map1_, map2_; // fixed-point distortion remap (cv::convertMaps)
+  std::unique_ptr<Gl> gl_;
+};
+
+}  // namespace quadland::sim

@@ -1,0 +1,66 @@
+// A scene file (scenes/*.yaml): which assets, the physics and world, the initial condition, wind,
+// duration and the camera simulation. Loaded strictly (config::Map): unknown or missing keys,
+// wrong types and out-of-range values are config::ConfigErrors naming file, line and key.
+//
+// Top-level keys:
+//   vehicle: PATH            required, vehicle asset (sim/vehicle.h), relative to the scene file
+//   camera: PATH             required, camera calibration YAML (estimator::LoadCameraModel)
+//   board: PATH              required, marker board file (estimator board loader)
+//   physics: {rate [Hz] (0, 100000], default 1000; gravity [m/s^2] [0, 100], default 9.81}
+//   dock: {size [m] 3-vector (x, y, height), default [0.5, 0.5, 0.3]; centre [m] (x, y) of the
+//          top face in G, default [0.09, 0.05]; friction [-] [0, 2], default 0.9}
+//   initial: {position [m] 3-vector in G (required); velocity [m/s] 3-vector, default 0;
+//             yaw [rad] [-pi, pi], default 0}
+//   wind: optional, sim/wind.h ParseWindParams
+//   duration: [s] (0, 36000], required
+//   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "sim/camera_sim.h"
+#include "sim/dynamics.h"
+#include "sim/vehicle.h"
+#include "sim/wind.h"
+
+namespace quadland::sim {
+
+struct PhysicsParams {
+  double rate = 1000.0;   // [Hz] fixed physics step rate
+  double gravity = 9.81;  // [m/s^2]
+};
+
+struct InitialParams {
+  Vec3 position{0, 0, 1};  // [m] CM in G
+  Vec3 velocity{0, 0, 0};  // [m/s] in G
+  double yaw = 0.0;        // [rad]
+};
+
+struct Scene {
+  std::string file;          // the scene file itself
+  std::string vehicle_path;  // resolved asset paths
+  std::string camera_path;
+  std::string board_path;
+  VehicleParams vehicle;
+  PhysicsParams physics;
+  DockParams dock;
+  InitialParams initial;
+  WindParams wind;
+  double duration = 10.0;  // [s]
+  std::optional<CameraSimParams> camera_sim;
+
+  // World of VehicleSim for this scene (contact on).
+  WorldParams World() const;
+  // The initial state: level, at initial.position, yaw initial.yaw, motors off.
+  InitialState Initial() const;
+  double dt() const { return 1.0 / physics.rate; }  // [s]
+};
+
+// Loads and validates a scene and the vehicle asset it names. Throws config::ConfigError.
+Scene LoadScene(const std::string& path);
+
+// Reads an already opened scene mapping (file = m.file()). Later issues extend this.
+Scene ParseScene(config::Map& m);
+
+}  // namespace quadland::sim

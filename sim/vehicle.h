@@ -1,0 +1,54 @@
+// The vehicle asset (SPEC §3.3, assets/vehicles/*.yaml): mass properties, rotors, motors, drag,
+// camera mount, landing gear, and the autopilot and IMU sections.
+//
+// Frames: B is FLU with its origin at the centre of mass (SPEC §2). The camera looks straight
+// down (R_B_C = DownwardCameraRotation()) from p_B_C, below the CM; the landing gear's feet reach
+// gear.drop below the camera (thesis 3.5.1: 8 cm).
+//
+// Every number is validated on load (finite, in the range stated beside it); a bad asset is a
+// config::ConfigError naming file, line and key (exit 2 at the command line).
+#pragma once
+
+#include <string>
+
+#include "common/config.h"
+#include "common/geometry.h"
+#include "sim/autopilot.h"
+#include "sim/imu.h"
+#include "sim/mixer.h"
+
+namespace quadland::sim {
+
+// Landing gear: four spherical feet on the diagonals between the arms, centred at
+// (±spread, ±spread, p_B_C.z - drop + foot_radius) in B, so that their lowest point is `drop`
+// below the camera.
+struct LandingGearParams {
+  double drop = 0.08;         // [m] feet's lowest point below the camera, (0, 0.5]
+  double spread = 0.12;       // [m] |x|=|y| of each foot in B, (0, 1]
+  double foot_radius = 0.01;  // [m] radius of the spherical feet, (0, 0.05]
+  double friction = 0.9;      // [-] Coulomb friction coefficient of the feet, [0, 2]
+  double restitution = 0.0;   // [-] restitution of the feet, [0, 1]
+};
+
+struct VehicleParams {
+  double mass = 1.0;                        // [kg] (0, 100]
+  Vec3 inertia = Vec3(0.0105, 0.0105, 0.019);  // [kg m^2] diagonal Ixx, Iyy, Izz in B, each (0, 100]
+  RotorParams rotors;                       // b, d, l, speed limits (sim/mixer.h, Eq. 2.11)
+  double motor_time_constant = 0.03;        // [s] first-order motor lag, [0, 1] (0: no lag)
+  double linear_drag = 0.1;                 // [N s/m] force -c * (v_G - wind_G), [0, 100]
+  Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);       // [m] camera position in B; z < 0 (below the CM)
+  LandingGearParams gear;
+  AutopilotParams autopilot;  // sim/autopilot.h (helper B)
+  ImuParams imu;              // sim/imu.h (helper B)
+};
+
+// The lowest point of the landing gear in B [m] (negative): p_B_C.z - gear.drop.
+double GearBottomZ(const VehicleParams& v);
+
+// Reads a vehicle mapping (the whole asset file, already opened). Rejects unknown keys.
+VehicleParams ParseVehicle(config::Map& m);
+
+// Loads and validates an asset file. Throws config::ConfigError.
+VehicleParams LoadVehicle(const std::string& path);
+
+}  // namespace quadland::sim

@@ -1,0 +1,770 @@
+// Landing state machine (controller/landing.h): every transition, the guards that block each,
+// entry times, final states, the reference-point projection, determinism and a property test.
+// Inputs are synthetic (no plant): the vehicle is wherever the test says it is.
+#include "controller/landing.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+
+#include "common/rng.h"
+#include "controller/params.h"
+
+namespace quadland::controller {
+namespace {
+
+const Eigen::Vector2d kCentre(319.5, 239.5);
+
+// Drives a LandingController with synthetic inputs at 50 Hz.
+class Driver {
+ public:
+  explicit Driver(const LandingParams& lp = {}, const HoverParams& hp = {}) : ctl(hp, lp) {}
+
+  // The board is seen in this step: a fresh pose at p (yaw) and its reference pixel.
+  LandingOutputs Seen(const Vec3& p, double yaw = 0.0, const Eigen::Vector2d& px = kCentre) {
+    in.pose.valid = true;
+    in.pose.t = t;
+    in.pose.p_G_B = p;
+    in.pose.yaw = yaw;
+    in.pose.has_velocity = true;
+    in.pose.v_G_B.setZero();
+    in.t_detection = t;
+    in.has_ref_pixel = true;
+    in.ref_pixel = px;
+    return StepNow();
+  }
+  // Nothing new arrives: the last pose and detection age.
+  LandingOutputs Nothing() { return StepNow(); }
+  // No estimate at all.
+  LandingOutputs NoPose() {
+    in.pose.valid = false;
+    return StepNow();
+  }
+  LandingOutputs StepNow() {
+    out = ctl.Step(t, dt, in);
+    t += dt;
+    return out;
+  }
+  // Repeats f until the state is s (true) or max_t seconds pass (false).
+  bool Until(LandingState s, double max_t, const std::function<LandingOutputs()>& f) {
+    const double t_end = t + max_t;
+    while (t < t_end) {
+      if (f().state == s) return true;
+    }
+    return false;
+  }
+  // Repeats f for duration seconds; false if the state changed.
+  bool Stays(double duration, const std::function<LandingOutputs()>& f) {
+    const LandingState s = ctl.state();
+    const double t_end = t + duration;
+    while (t < t_end) {
+      if (f().state != s) return false;
+    }
+    return true;
+  }
+
+  LandingController ctl;
+  LandingInputs in;
+  LandingOutputs out;
+  double t = 0.0;
+  double dt = 0.02;
+};
+
+const Vec3 kAbove(0.0, 0.0, 1.0);  // CM 1 m above the reference point: gear at 0.87 m
+
+// Brings a driver to kAlign at kAbove.
+void ToAlign(Driver& d) {
+  ASSERT_EQ(d.Seen(kAbove).state, LandingState::kAlign);
+  EXPECT_EQ(d.ctl.state_entry_time(), 0.0);
+}
+
+void ToDescend(Driver& d) {
+  ToAlign(d);
+  ASSERT_TRUE(d.Until(LandingState::kDescend, 10.0, [&] { return d.Seen(kAbove); }));
+}
+
+// ---------------------------------------------------------------------------------------------
+// kAcquire
+
+TEST(Landing, StartsInAcquireAndEntersAlignWhenTheBoardIsSeen) {
+  Driver d;
+  EXPECT_EQ(d.ctl.state(), LandingState::kAcquire);
+  d.t = 3.0;
+  const LandingOutputs o = d.Seen(kAbove);
+  EXPECT_EQ(o.state, LandingState::kAlign);
+  EXPECT_TRUE(o.state_changed);
+  EXPECT_STREQ(o.reason, "board acquired");
+  EXPECT_EQ(o.state_entry_t, 3.0);
+  EXPECT_NEAR(o.target.p_G_d.z(), 1.0, 1e-12) << "Z_d starts at the current height";
+}
+
+TEST(Landing, AcquireGuardNeedsFreshDetectionAndUsablePose) {
+  Driver d;
+  // A valid pose but no detection ever.
+  d.in.pose.valid = true;
+  d.in.pose.p_G_B = kAbove;
+  for (int i = 0; i < 50; ++i) {
+    d.in.pose.t = d.t;
+    ASSERT_EQ(d.StepNow().state, LandingState::kAcquire);
+  }
+  // A detection older than lost_timeout.
+  d.in.t_detection = d.t - 0.6;
+  d.in.pose.t = d.t;
+  EXPECT_EQ(d.StepNow().state, LandingState::kAcquire);
+  // A fresh detection, but the pose is older than max_pose_age.
+  d.in.t_detection = d.t;
+  d.in.pose.t = d.t - 0.45;
+  EXPECT_EQ(d.StepNow().state, LandingState::kAcquire);
+  // A fresh detection but a non-finite pose.
+  d.in.pose.t = d.t;
+  d.in.pose.p_G_B.x() = NAN;
+  EXPECT_EQ(d.StepNow().state, LandingState::kAcquire);
+}
+
+TEST(Landing, BoardNeverSeenGoesToTheLastResortAtAcquireTimeout) {
+  for (LastResort lr : {LastResort::kLand, LastResort::kHover}) {
+    LandingParams p;
+    p.acquire_timeout = 4.0;
+    p.last_resort = lr;
+    Driver d(p);
+    ASSERT_TRUE(d.Stays(3.98, [&] { return d.NoPose(); }));
+    const LandingState expected =
+        lr == LastResort::kLand ? LandingState::kLandInPlace : LandingState::kAbortHover;
+    ASSERT_TRUE(d.Until(expected, 0.1, [&] { return d.NoPose(); }));
+    EXPECT_NEAR(d.out.state_entry_t, 4.0, 1e-9);
+    EXPECT_STREQ(d.out.reason, "board never seen: acquire_timeout");
+    EXPECT_EQ(d.out.final, lr == LastResort::kHover);
+  }
+}
+
+TEST(Landing, AcquireClimbsBlindToWidenTheView) {
+  Driver d;
+  double mean_thrust_first = 0, mean_thrust_second = 0;
+  const double T = std::sqrt(0.5 / 0.5);  // acquire_climb / search_climb_accel
+  for (int i = 0; i < 100; ++i) {  // 2 s
+    const LandingOutputs o = d.NoPose();
+    (d.t - d.dt < T ? mean_thrust_first : mean_thrust_second) += o.trpy.thrust;
+  }
+  EXPECT_NEAR(mean_thrust_first / 50, 9.81 + 0.5, 0.02);
+  EXPECT_NEAR(mean_thrust_second / 50, 9.81 - 0.5, 0.02);
+  EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9) << "then hover thrust";
+}
+
+// ---------------------------------------------------------------------------------------------
+// kAlign -> kDescend and the four conditions of thesis 3.4.3
+
+TEST(Landing, AlignEntersDescendOnceConditionsHeldForAlignTime) {
+  Driver d;
+  ToAlign(d);
+  double first_all = NAN;
+  while (d.t < 10.0) {
+    const LandingOutputs o = d.Seen(kAbove);
+    if (std::isnan(first_all) && o.conditions.All()) first_all = d.t - d.dt;
+    if (o.state == LandingState::kDescend) break;
+  }
+  ASSERT_EQ(d.out.state, LandingState::kDescend);
+  ASSERT_FALSE(std::isnan(first_all));
+  EXPECT_GT(first_all, 0.5) << "the variability filter starts high and must settle";
+  EXPECT_NEAR(d.out.state_entry_t - first_all, 1.0, 0.021) << "align_time";
+  EXPECT_STREQ(d.out.reason, "aligned: descent conditions held");
+}
+
+TEST(Landing, HoverModeNeverDescends) {
+  LandingParams p;
+  p.mode = Mode::kHover;
+  p.hover_height = 1.2;
+  Driver d(p);
+  ToAlign(d);
+  EXPECT_NEAR(d.out.target.p_G_d.z(), 1.2, 1e-12);
+  EXPECT_TRUE(d.Stays(30.0, [&] { return d.Seen(Vec3(0, 0, 1.2)); }));
+  EXPECT_TRUE(d.out.conditions.All());
+}
+
+// Each condition alone blocks the descent.
+TEST(Landing, ConditionAVariabilityBlocksDescent) {
+  Driver d;
+  ToAlign(d);
+  // The estimate jitters +-20 cm horizontally every step (the pixel stays central): the
+  // commands vary by ~+-0.03 rad and (a) fails.
+  int k = 0;
+  EXPECT_TRUE(d.Stays(8.0, [&] {
+    return d.Seen(kAbove + Vec3((k++ % 2) ? 0.2 : -0.2, 0, 0));
+  }));
+  EXPECT_FALSE(d.out.conditions.stable);
+  EXPECT_GT(d.out.conditions.variability, 0.02);
+  EXPECT_TRUE(d.out.conditions.centered && d.out.conditions.image_slow &&
+              d.out.conditions.height_ok && d.out.conditions.yaw_ok);
+}
+
+TEST(Landing, ConditionBCentralRegionBlocksDescent) {
+  Driver d;
+  ToAlign(d);
+  // Central region = half of 640 x 480: |u - 319.5| <= 160, |v - 239.5| <= 120.
+  const Eigen::Vector2d outside = kCentre + Eigen::Vector2d(161, 0);
+  EXPECT_TRUE(d.Stays(8.0, [&] { return d.Seen(kAbove, 0.0, outside); }));
+  EXPECT_FALSE(d.out.conditions.centered);
+  EXPECT_TRUE(d.out.conditions.stable);
+  const Eigen::Vector2d inside = kCentre + Eigen::Vector2d(159, 119);
+  EXPECT_TRUE(d.Until(LandingState::kDescend, 5.0, [&] { return d.Seen(kAbove, 0.0, inside); }));
+}
+
+TEST(Landing, ConditionCImageVelocityBlocksDescent) {
+  Driver d;
+  ToAlign(d);
+  // A triangle wave of the pixel, 2 px per 20 ms frame = 100 px/s > 60 px/s, staying central.
+  const auto triangle = [](int k) { return std::abs((k % 80) - 40) - 20.0; };
+  int k = 0;
+  EXPECT_TRUE(d.Stays(8.0, [&] {
+    return d.Seen(kAbove, 0.0, kCentre + Eigen::Vector2d(2.0 * triangle(k++), 0));
+  }));
+  EXPECT_FALSE(d.out.conditions.image_slow);
+  EXPECT_GT(d.out.conditions.image_speed, 60.0);
+  EXPECT_TRUE(d.out.conditions.centered);
+  // 1 px per frame = 50 px/s passes (Eq. 3.11 with the frame interval).
+  EXPECT_TRUE(d.Until(LandingState::kDescend, 5.0, [&] {
+    return d.Seen(kAbove, 0.0, kCentre + Eigen::Vector2d(triangle(k++), 0));
+  }));
+}
+
+TEST(Landing, ConditionDHeightBlocksDescent) {
+  LandingParams p;
+  p.hover_height = 1.0;
+  Driver d(p);
+  // Z = 1.13 > Z_d + Z_thresh = 1.12.
+  ASSERT_EQ(d.Seen(Vec3(0, 0, 1.13)).state, LandingState::kAlign);
+  EXPECT_TRUE(d.Stays(8.0, [&] { return d.Seen(Vec3(0, 0, 1.13)); }));
+  EXPECT_FALSE(d.out.conditions.height_ok);
+  EXPECT_TRUE(d.out.conditions.stable && d.out.conditions.centered);
+  EXPECT_TRUE(d.Until(LandingState::kDescend, 5.0, [&] { return d.Seen(Vec3(0, 0, 1.11)); }));
+}
+
+TEST(Landing, YawConditionBlocksDescent) {
+  Driver d;
+  ASSERT_EQ(d.Seen(kAbove, 0.15).state, LandingState::kAlign);
+  EXPECT_TRUE(d.Stays(8.0, [&] { return d.Seen(kAbove, 0.15); }));
+  EXPECT_FALSE(d.out.conditions.yaw_ok);
+  EXPECT_TRUE(d.Until(LandingState::kDescend, 5.0, [&] { return d.Seen(kAbove, 0.05); }));
+}
+
+TEST(Landing, ConditionsMustHoldContinuouslyForAlignTime) {
+  Driver d;
+  ToAlign(d);
+  // Let the filters settle, then break (b) for one frame every 0.8 s: never 1 s in a row.
+  ASSERT_TRUE(d.Stays(1.5, [&] { return d.Seen(kAbove, 0.0, kCentre + Eigen::Vector2d(170, 0)); }));
+  int k = 0;
+  EXPECT_TRUE(d.Stays(6.0, [&] {
+    const bool out_frame = (k++ % 40) == 0;
+    return d.Seen(kAbove, 0.0, out_frame ? kCentre + Eigen::Vector2d(0.0, 121) : kCentre);
+  }));
+}
+
+TEST(Landing, YawIsHeldUntilTheReferencePointIsCentral) {
+  Driver d;
+  const Eigen::Vector2d off = kCentre + Eigen::Vector2d(200, 0);
+  ASSERT_EQ(d.Seen(kAbove, 1.0, off).state, LandingState::kAlign);
+  d.Seen(kAbove, 1.0, off);
+  EXPECT_NEAR(d.out.trpy.yaw_rate, 0.0, 1e-9);
+  d.Seen(kAbove, 1.0, kCentre);
+  EXPECT_LT(d.out.trpy.yaw_rate, -0.5);
+}
+
+// ---------------------------------------------------------------------------------------------
+// kDescend
+
+TEST(Landing, DescendLowersZdByZStepOnlyWhenConditionsHold) {
+  Driver d;
+  ToDescend(d);
+  double z_d = d.out.target.p_G_d.z();
+  // Conditions hold: Z_d drops by z_step at most once per step_period (0.2 s) -- at 0.87 m gear
+  // height the speed limit h/2 s = 0.43 m/s does not bind.
+  int steps = 0;
+  for (int i = 0; i < 50; ++i) {  // 1 s
+    d.Seen(Vec3(0, 0, d.out.target.p_G_d.z()));
+    const double nz = d.out.target.p_G_d.z();
+    if (nz < z_d - 1e-12) {
+      EXPECT_NEAR(z_d - nz, 0.05, 1e-12);
+      ++steps;
+    }
+    z_d = nz;
+  }
+  EXPECT_GE(steps, 4);
+  EXPECT_LE(steps, 6);
+  // A failed condition (pixel off-centre) freezes Z_d.
+  const double frozen = d.out.target.p_G_d.z();
+  EXPECT_TRUE(d.Stays(3.0, [&] {
+    return d.Seen(Vec3(0, 0, frozen), 0.0, kCentre + Eigen::Vector2d(0, 130));
+  }));
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), frozen);
+  EXPECT_EQ(d.out.state, LandingState::kDescend);
+  // (d): the vehicle lags more than z_thresh above Z_d -> frozen too.
+  EXPECT_TRUE(d.Stays(3.0, [&] { return d.Seen(Vec3(0, 0, frozen + 0.13)); }));
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), frozen);
+}
+
+TEST(Landing, DescentRateSlowsNearTheSurface) {
+  Driver d;
+  ToDescend(d);
+  // Follow Z_d exactly and measure the time per z_step at a gear height of ~0.2 m.
+  const double gear_below_cm = LandingParams{}.gear_below_cm();
+  double t_first = NAN, t_last = NAN;
+  int steps = 0;
+  double prev = d.out.target.p_G_d.z();
+  while (d.t < 60 && d.out.state == LandingState::kDescend) {
+    d.Seen(Vec3(0, 0, d.out.target.p_G_d.z()));
+    const double z = d.out.target.p_G_d.z();
+    if (z < prev - 1e-12 && z - gear_below_cm < 0.25 && z - gear_below_cm > 0.16) {
+      if (std::isnan(t_first)) t_first = d.t;
+      t_last = d.t;
+      ++steps;
+    }
+    prev = z;
+  }
+  ASSERT_GE(steps, 2);
+  const double period = (t_last - t_first) / (steps - 1);
+  EXPECT_GT(period, 0.4) << "h/2 s limits the speed to ~0.1 m/s = one 5 cm step per ~0.5 s";
+}
+
+TEST(Landing, DescendEntersFinalDescentAtFinalHeight) {
+  Driver d;
+  ToDescend(d);
+  const double gear = LandingParams{}.gear_below_cm();  // 0.13 m
+  EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0, 0, gear + 0.16)); }));
+  const LandingOutputs o = d.Seen(Vec3(0, 0, gear + 0.149));
+  EXPECT_EQ(o.state, LandingState::kFinalDescent);
+  EXPECT_STREQ(o.reason, "final_height reached");
+  EXPECT_NEAR(o.target.p_G_d.z(), gear + 0.149, 0.01) << "Z_d restarts at the vehicle";
+}
+
+// ---------------------------------------------------------------------------------------------
+// kFinalDescent and the rotor cut
+
+void ToFinal(Driver& d) {
+  ToDescend(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  ASSERT_EQ(d.Seen(Vec3(0, 0, gear + 0.14)).state, LandingState::kFinalDescent);
+}
+
+TEST(Landing, FinalDescentRampsAndCutsRotorsAtCutHeight) {
+  Driver d;
+  ToFinal(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  const double z0 = d.out.target.p_G_d.z();
+  for (int i = 0; i < 50; ++i) d.Seen(Vec3(0, 0, gear + 0.14));
+  EXPECT_NEAR(z0 - d.out.target.p_G_d.z(), 0.1 * 1.0, 0.01) << "final_descent_speed";
+  // Guard: gear at 5.1 cm keeps the rotors on; at 5 cm they are cut.
+  EXPECT_TRUE(d.out.motors_on);
+  EXPECT_EQ(d.Seen(Vec3(0, 0, gear + 0.051)).state, LandingState::kFinalDescent);
+  const LandingOutputs o = d.Seen(Vec3(0, 0, gear + 0.0499));
+  EXPECT_EQ(o.state, LandingState::kMotorsOff);
+  EXPECT_STREQ(o.reason, "rotors cut at cut_height");
+  EXPECT_FALSE(o.motors_on);
+  EXPECT_EQ(o.trpy.thrust, 0.0);
+  EXPECT_TRUE(o.final);
+}
+
+TEST(Landing, CutRuleUsesGearHeightFromTheCameraMount) {
+  // Camera 10 cm below the CM and gear 8 cm below the camera: cut when Z_CM <= 0.18 + 0.05.
+  LandingParams p;
+  p.camera_position_B = Vec3(0, 0, -0.10);
+  Driver d(p);
+  ToFinal(d);
+  EXPECT_EQ(d.Seen(Vec3(0, 0, 0.2305)).state, LandingState::kFinalDescent);
+  EXPECT_EQ(d.Seen(Vec3(0, 0, 0.2295)).state, LandingState::kMotorsOff);
+}
+
+TEST(Landing, FinalDescentPausesWhileOffCentre) {
+  Driver d;
+  ToFinal(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  const double z0 = d.out.target.p_G_d.z();
+  // 2 cm horizontal error > final_max_xy_error (1.5 cm): Z_d holds.
+  EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0.02, 0, gear + 0.14)); }));
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z0);
+  // 1 cm: the ramp continues.
+  d.Seen(Vec3(0.01, 0, gear + 0.14));
+  EXPECT_LT(d.out.target.p_G_d.z(), z0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Board lost: kHoldLost, kClimbSearch, retries, last resort, blind cut
+
+TEST(Landing, LossInAlignHoldsAndResumesAlign) {
+  Driver d;
+  ToAlign(d);
+  for (int i = 0; i < 10; ++i) d.Seen(kAbove);
+  const double last_seen = d.t - d.dt;
+  // Nothing new: the pose (not propagated) ages past max_pose_age (0.4 s) before the
+  // detection passes lost_timeout (0.5 s).
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.Nothing(); }));
+  EXPECT_NEAR(d.out.state_entry_t - last_seen, 0.42, 0.021);
+  EXPECT_STREQ(d.out.reason, "board lost");
+  const LandingOutputs o = d.Seen(kAbove);
+  EXPECT_EQ(o.state, LandingState::kAlign);
+  EXPECT_STREQ(o.reason, "board reacquired: resuming");
+  EXPECT_EQ(o.retries_used, 0);
+}
+
+TEST(Landing, WithAPropagatedPoseLossIsDeclaredAtLostTimeout) {
+  Driver d;
+  ToAlign(d);
+  d.Seen(kAbove);
+  const double last_seen = d.t - d.dt;
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] {
+    d.in.pose.t = d.t;  // e.g. IMU-propagated by the fusion
+    return d.StepNow();
+  }));
+  EXPECT_NEAR(d.out.state_entry_t - last_seen, 0.52, 0.021);
+  // While the propagated pose is usable, the hold is a position hold (not blind).
+  EXPECT_NEAR(d.out.target.p_G_d.z(), 1.0, 1e-9);
+}
+
+TEST(Landing, LossInDescendResumesDescendWithZdKept) {
+  Driver d;
+  ToDescend(d);
+  for (int i = 0; i < 30; ++i) d.Seen(Vec3(0, 0, d.out.target.p_G_d.z()));
+  const double z_d = d.out.target.p_G_d.z();
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  EXPECT_GE(d.out.target.p_G_d.z(), z_d) << "hold does not finish a step under way";
+  EXPECT_TRUE(d.Stays(1.0, [&] { return d.NoPose(); }));
+  const LandingOutputs o = d.Seen(Vec3(0, 0, z_d));
+  EXPECT_EQ(o.state, LandingState::kDescend);
+  EXPECT_NEAR(o.target.p_G_d.z(), z_d, 0.051);
+}
+
+TEST(Landing, HoldTimeoutClimbsToSearchThenRetriesInAlign) {
+  Driver d;
+  ToDescend(d);
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  const double t_hold = d.out.state_entry_t;
+  // Guard: before hold_timeout (2 s) it stays.
+  EXPECT_TRUE(d.Stays(1.95, [&] { return d.NoPose(); }));
+  ASSERT_TRUE(d.Until(LandingState::kClimbSearch, 0.1, [&] { return d.NoPose(); }));
+  EXPECT_NEAR(d.out.state_entry_t - t_hold, 2.0, 0.021);
+  EXPECT_STREQ(d.out.reason, "hold_timeout: climbing to search");
+  EXPECT_EQ(d.out.retries_used, 1);
+  // Blind climb: thrust above hover first.
+  EXPECT_GT(d.NoPose().trpy.thrust, 9.81);
+  const LandingOutputs o = d.Seen(Vec3(0, 0, 1.4));
+  EXPECT_EQ(o.state, LandingState::kAlign);
+  EXPECT_STREQ(o.reason, "board reacquired: retry");
+  EXPECT_NEAR(o.target.p_G_d.z(), 1.4, 1e-9) << "a new attempt from the current height";
+}
+
+TEST(Landing, SearchTimeoutGoesToLastResort) {
+  LandingParams p;
+  p.search_timeout = 3.0;
+  Driver d(p);
+  ToAlign(d);
+  ASSERT_TRUE(d.Until(LandingState::kClimbSearch, 3.0, [&] { return d.NoPose(); }));
+  EXPECT_TRUE(d.Stays(2.95, [&] { return d.NoPose(); }));
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 0.1, [&] { return d.NoPose(); }));
+  EXPECT_STREQ(d.out.reason, "board not found: search_timeout");
+}
+
+TEST(Landing, RetriesAreLimitedByMaxRetries) {
+  LandingParams p;
+  p.max_retries = 2;
+  p.last_resort = LastResort::kHover;
+  Driver d(p);
+  ToAlign(d);
+  for (int attempt = 1; attempt <= 2; ++attempt) {
+    ASSERT_TRUE(d.Until(LandingState::kClimbSearch, 3.0, [&] { return d.NoPose(); }));
+    EXPECT_EQ(d.out.retries_used, attempt);
+    ASSERT_EQ(d.Seen(kAbove).state, LandingState::kAlign);
+  }
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  ASSERT_TRUE(d.Until(LandingState::kAbortHover, 3.0, [&] { return d.NoPose(); }));
+  EXPECT_STREQ(d.out.reason, "board lost: retries exhausted");
+  EXPECT_EQ(d.out.retries_used, 2);
+  // kAbortHover is final: the board coming back changes nothing.
+  EXPECT_TRUE(d.Stays(2.0, [&] { return d.Seen(kAbove); }));
+  EXPECT_TRUE(d.out.final);
+  EXPECT_TRUE(d.out.motors_on);
+}
+
+TEST(Landing, ZeroRetriesGoesStraightToLastResortAfterHold) {
+  LandingParams p;
+  p.max_retries = 0;
+  Driver d(p);
+  ToAlign(d);
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 2.1, [&] { return d.NoPose(); }));
+  EXPECT_STREQ(d.out.reason, "board lost: retries exhausted");
+}
+
+TEST(Landing, LossBelowBlindCutHeightCutsTheRotors) {
+  Driver d;
+  ToFinal(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  d.Seen(Vec3(0, 0, gear + 0.09));  // gear 9 cm <= blind_cut_height 10 cm
+  ASSERT_TRUE(d.Until(LandingState::kMotorsOff, 1.0, [&] { return d.NoPose(); }));
+  EXPECT_STREQ(d.out.reason, "board lost below blind_cut_height: rotors cut");
+}
+
+TEST(Landing, LossAboveBlindCutHeightHolds) {
+  Driver d;
+  ToFinal(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  d.Seen(Vec3(0, 0, gear + 0.11));
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+}
+
+TEST(Landing, LossInAlignNearTheSurfaceDoesNotCut) {
+  // The blind cut applies to a descent only: a vehicle aligning low is not dropped.
+  Driver d;
+  const double gear = d.ctl.params().gear_below_cm();
+  ASSERT_EQ(d.Seen(Vec3(0, 0, gear + 0.08)).state, LandingState::kAlign);
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+}
+
+// ---------------------------------------------------------------------------------------------
+// kLandInPlace, touchdown, final states
+
+TEST(Landing, LandInPlaceCutsOnTouchdownOrTimeout) {
+  LandingParams p;
+  p.acquire_timeout = 1.0;
+  p.land_timeout = 5.0;
+  {
+    Driver d(p);
+    ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
+    // Blind descent: thrust below hover while accelerating down, then hover thrust (coast).
+    EXPECT_LT(d.NoPose().trpy.thrust, 9.81 - 0.4);
+    ASSERT_TRUE(d.Stays(1.0, [&] { return d.NoPose(); }));
+    EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9);
+    d.in.touchdown_detected = true;
+    EXPECT_EQ(d.NoPose().state, LandingState::kMotorsOff);
+    EXPECT_STREQ(d.out.reason, "touchdown detected");
+  }
+  {
+    Driver d(p);
+    ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
+    const double t0 = d.out.state_entry_t;
+    ASSERT_TRUE(d.Stays(4.95, [&] { return d.NoPose(); }));
+    ASSERT_TRUE(d.Until(LandingState::kMotorsOff, 0.1, [&] { return d.NoPose(); }));
+    EXPECT_NEAR(d.out.state_entry_t - t0, 5.0, 0.021);
+    EXPECT_STREQ(d.out.reason, "land_timeout: rotors cut");
+  }
+}
+
+TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {
+  LandingParams p;
+  p.max_retries = 0;
+  p.hold_timeout = 0.0;
+  Driver d(p);
+  ToAlign(d);
+  // Lose the detections but keep a fresh (e.g. IMU-propagated) pose: hold 0 s, last resort.
+  const auto propagated = [&](const Vec3& pos) {
+    d.in.pose.t = d.t;
+    d.in.pose.p_G_B = pos;
+    return d.StepNow();
+  };
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.0, [&] { return propagated(kAbove); }));
+  const double z0 = d.out.target.p_G_d.z();
+  for (int i = 0; i < 50; ++i) propagated(kAbove);
+  EXPECT_NEAR(z0 - d.out.target.p_G_d.z(), 0.3, 0.01) << "land_speed";
+  const double gear = d.ctl.params().gear_below_cm();
+  EXPECT_EQ(propagated(Vec3(0, 0, gear + 0.0499)).state, LandingState::kMotorsOff);
+  EXPECT_STREQ(d.out.reason, "rotors cut at cut_height (land in place)");
+}
+
+TEST(Landing, TouchdownDetectedCutsFromAnyAirborneState) {
+  for (int which = 0; which < 4; ++which) {
+    Driver d;
+    if (which >= 1) ToAlign(d);
+    if (which >= 2) {
+      ASSERT_TRUE(d.Until(LandingState::kDescend, 10, [&] { return d.Seen(kAbove); }));
+    }
+    if (which >= 3) {
+      ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1, [&] { return d.NoPose(); }));
+    }
+    d.in.touchdown_detected = true;
+    const LandingOutputs o = d.NoPose();
+    EXPECT_EQ(o.state, LandingState::kMotorsOff) << which;
+    EXPECT_STREQ(o.reason, "touchdown detected");
+  }
+}
+
+TEST(Landing, MotorsOffIsFinal) {
+  Driver d;
+  ToFinal(d);
+  d.Seen(Vec3(0, 0, d.ctl.params().gear_below_cm() + 0.04));
+  ASSERT_EQ(d.out.state, LandingState::kMotorsOff);
+  EXPECT_TRUE(d.Stays(5.0, [&] { return d.Seen(kAbove); }));
+  EXPECT_FALSE(d.out.motors_on);
+  EXPECT_EQ(d.out.trpy.thrust, 0.0);
+  EXPECT_EQ(d.out.trpy.roll, 0.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Projection of the reference point (condition (b) without an estimator pixel)
+
+TEST(Landing, ProjectsTheReferencePointThroughPoseAndMount) {
+  auto pixel_for = [](const Vec3& p, double yaw, double roll = 0, double pitch = 0) {
+    Driver d;
+    d.in.pose.valid = true;
+    d.in.pose.t = 0;
+    d.in.pose.p_G_B = p;
+    d.in.pose.yaw = yaw;
+    d.in.pose.roll = roll;
+    d.in.pose.pitch = pitch;
+    d.in.t_detection = 0;
+    d.in.has_ref_pixel = false;
+    const LandingOutputs o = d.StepNow();
+    EXPECT_TRUE(o.conditions.has_pixel);
+    return o.conditions.pixel;
+  };
+  // Straight above: the principal point.
+  Eigen::Vector2d px = pixel_for(Vec3(0, 0, 1.05), 0.3);
+  EXPECT_NEAR(px.x(), 319.5, 1e-9);
+  EXPECT_NEAR(px.y(), 239.5, 1e-9);
+  // 0.1 m north of it (camera 1 m high): the point is behind, i.e. toward the image bottom.
+  px = pixel_for(Vec3(0.1, 0, 1.05), 0.0);
+  EXPECT_NEAR(px.y(), 239.5 + 772.5 * 0.1, 1e-9);
+  EXPECT_NEAR(px.x(), 319.5, 1e-9);
+  // 0.1 m west (+Y): the point is to the vehicle's right, i.e. image right (x_C = -Y_B).
+  px = pixel_for(Vec3(0, 0.1, 1.05), 0.0);
+  EXPECT_NEAR(px.x(), 319.5 + 772.5 * 0.1, 1e-9);
+  // Heading 90 deg (front = +Y_G, left = -X_G): 0.1 m north of the point puts it on the
+  // vehicle's left, i.e. image left.
+  px = pixel_for(Vec3(0.1, 0, 1.05), M_PI / 2);
+  EXPECT_NEAR(px.x(), 319.5 - 772.5 * 0.1, 1e-9);
+  EXPECT_NEAR(px.y(), 239.5, 1e-9);
+  // Positive pitch (nose down, thrust toward +X_G) over the point: the optical axis swings
+  // backward, so the point below appears forward, toward the image top, by ~f tan(0.1).
+  px = pixel_for(Vec3(0, 0, 1.05), 0.0, 0.0, 0.1);
+  EXPECT_LT(px.y(), 239.5 - 70.0);
+  EXPECT_GT(px.y(), 239.5 - 85.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Contract: bad t/dt, determinism, random inputs
+
+TEST(Landing, BadTimeOrStepRepeatsThePreviousOutput) {
+  Driver d;
+  ToAlign(d);
+  const LandingOutputs before = d.Seen(kAbove);
+  for (double dt : {0.0, -0.02, double(NAN)}) {
+    const LandingOutputs o = d.ctl.Step(d.t, dt, d.in);
+    EXPECT_EQ(o.state, before.state);
+    EXPECT_EQ(o.trpy.thrust, before.trpy.thrust);
+  }
+  EXPECT_EQ(d.ctl.Step(NAN, 0.02, d.in).trpy.pitch, before.trpy.pitch);
+}
+
+TEST(Landing, SameInputsGiveIdenticalOutputs) {
+  auto run = [] {
+    Driver d;
+    Rng rng(5, Stream::kScene);
+    std::vector<double> log;
+    for (int i = 0; i < 3000; ++i) {
+      const Vec3 p(rng.Normal(0, 0.01), rng.Normal(0, 0.01), std::max(0.1, 1.0 - i * 0.0005));
+      const LandingOutputs o = rng.Bernoulli(0.9) ? d.Seen(p, rng.Normal(0, 0.01)) : d.Nothing();
+      log.insert(log.end(), {o.trpy.thrust, o.trpy.roll, o.trpy.pitch, o.trpy.yaw_rate,
+                             double(o.state), o.target.p_G_d.z()});
+    }
+    return log;
+  };
+  EXPECT_EQ(run(), run());
+}
+
+TEST(Landing, RandomInputsGiveFiniteCommandsWithinLimits) {
+  const HoverParams H;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    Driver d;
+    Rng rng(seed, Stream::kScene);
+    for (int i = 0; i < 1500; ++i) {
+      LandingInputs& in = d.in;
+      in.pose.valid = rng.Bernoulli(0.9);
+      in.pose.t = d.t - rng.Uniform(0, 0.6);
+      in.pose.p_G_B = Vec3(rng.Uniform(-2, 2), rng.Uniform(-2, 2), rng.Uniform(-0.5, 4));
+      if (rng.Bernoulli(0.01)) in.pose.p_G_B.z() = NAN;
+      in.pose.has_velocity = rng.Bernoulli(0.5);
+      in.pose.v_G_B = Vec3(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1));
+      in.pose.roll = rng.Normal(0, 0.2);
+      in.pose.pitch = rng.Normal(0, 0.2);
+      in.pose.yaw = rng.Uniform(-10, 10);
+      if (rng.Bernoulli(0.8)) in.t_detection = d.t - rng.Uniform(0, 1);
+      in.has_ref_pixel = rng.Bernoulli(0.5);
+      in.ref_pixel = Eigen::Vector2d(rng.Uniform(-100, 800), rng.Uniform(-100, 600));
+      in.touchdown_detected = rng.Bernoulli(0.0005);
+      const LandingOutputs o = d.StepNow();
+      const Trpy& c = o.trpy;
+      ASSERT_TRUE(std::isfinite(c.thrust) && std::isfinite(c.roll) && std::isfinite(c.pitch) &&
+                  std::isfinite(c.yaw_rate));
+      ASSERT_LE(std::abs(c.roll), H.max_tilt);
+      ASSERT_LE(std::abs(c.pitch), H.max_tilt);
+      ASSERT_LE(std::abs(c.yaw_rate), H.max_yaw_rate);
+      if (o.motors_on) {
+        ASSERT_GE(c.thrust, H.thrust_min);
+        ASSERT_LE(c.thrust, H.thrust_max);
+      } else {
+        ASSERT_EQ(c.thrust, 0.0);
+      }
+      ASSERT_TRUE(o.target.p_G_d.allFinite());
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Configuration
+
+TEST(LandingParams, ParsesAndRejects) {
+  config::Map m(YAML::Load("mode: hover\ntarget: [0.1, -0.2]\nz_step: 0.04\nlast_resort: hover\n"
+                           "max_retries: 5\ncamera_position_B: [0, 0, -0.06]\n"),
+                "scene.yaml", "controller.landing");
+  const LandingParams p = ParseLandingParams(m);
+  EXPECT_EQ(p.mode, Mode::kHover);
+  EXPECT_DOUBLE_EQ(p.target_x, 0.1);
+  EXPECT_DOUBLE_EQ(p.target_y, -0.2);
+  EXPECT_DOUBLE_EQ(p.z_step, 0.04);
+  EXPECT_EQ(p.last_resort, LastResort::kHover);
+  EXPECT_EQ(p.max_retries, 5);
+  EXPECT_NEAR(p.gear_below_cm(), 0.14, 1e-12);
+  EXPECT_DOUBLE_EQ(p.z_thresh, LandingParams{}.z_thresh);
+  for (const char* bad :
+       {"cut_height: 0.2", "z_step: 0", "mode: crash", "max_retries: 1.5", "max_retries: -1",
+        "target: [1]", "zstep: 0.1", "final_height: 0.01", "cx: 700",
+        "gear_below_camera: 0.5", "last_resort: pray", "center_region_fraction: 0"}) {
+    config::Map b(YAML::Load(bad), "scene.yaml", "controller.landing");
+    EXPECT_THROW(ParseLandingParams(b), config::ConfigError) << bad;
+  }
+}
+
+TEST(ControllerParams, ParsesTheControllerSection) {
+  const char* text =
+      "controller:\n"
+      "  hover:\n"
+      "    mass: 1.2\n"
+      "    z: {kp: 3.0}\n"
+      "  landing:\n"
+      "    z_thresh: 0.1\n";
+  config::Map root(YAML::Load(text), "scene.yaml", "");
+  config::Map m = root.SubMap("controller");
+  const ControllerParams p = ParseControllerParams(m);
+  EXPECT_DOUBLE_EQ(p.hover.mass, 1.2);
+  EXPECT_DOUBLE_EQ(p.hover.z.kp, 3.0);
+  EXPECT_DOUBLE_EQ(p.landing.z_thresh, 0.1);
+  // Unknown keys name the file, line and dotted key.
+  config::Map root2(YAML::Load("controller:\n  hover: {}\n  landnig: {}\n"), "scene.yaml", "");
+  config::Map m2 = root2.SubMap("controller");
+  try {
+    ParseControllerParams(m2);
+    FAIL() << "unknown key accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller.landnig");
+    EXPECT_EQ(e.line(), 3);
+  }
+  config::Map root3(YAML::Load("controller:\n  landing:\n    z_thresh: -1\n"), "scene.yaml", "");
+  config::Map m3 = root3.SubMap("controller");
+  try {
+    ParseControllerParams(m3);
+    FAIL() << "bad value accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller.landing.z_thresh");
+    EXPECT_EQ(e.line(), 3);
+  }
+}
+
+}  // namespace
+}  // namespace quadland::controller

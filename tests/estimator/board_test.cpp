@@ -1,0 +1,135 @@
+#include "estimator/board.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "common/config.h"
+
+namespace quadland::estimator {
+namespace {
+
+const std::string kBad = std::string(QL_SOURCE_DIR) + "/tests/estimator/bad_input/";
+
+TEST(Board, DefaultBoardMatchesSpecLayout) {
+  const Board b = LoadBoard(std::string(QL_SOURCE_DIR) + "/assets/boards/default.board");
+  ASSERT_EQ(b.markers.size(), 4u);
+  struct Want {
+    int id;
+    double size, x, y;
+  };
+  const Want want[] = {{201, 0.158, 0.1525, 0.0545},
+                       {100, 0.107, 0.0, 0.094},
+                       {3, 0.039, 0.028, 0.0},
+                       {6, 0.039, -0.028, 0.0}};
+  for (const Want& w : want) {
+    const BoardMarker* m = b.Find(w.id);
+    ASSERT_NE(m, nullptr) << w.id;
+    EXPECT_DOUBLE_EQ(m->size, w.size);
+    ASSERT_TRUE(m->p_G.has_value());
+    EXPECT_NEAR(m->p_G->x(), w.x, 1e-12);
+    EXPECT_NEAR(m->p_G->y(), w.y, 1e-12);
+    EXPECT_NEAR(m->p_G->z(), 0.0, 1e-12);
+  }
+  // A4 portrait; reference point 159.5 mm from the left edge, 237.5 mm from the top edge.
+  EXPECT_EQ(b.sheet.line, 13);
+  EXPECT_DOUBLE_EQ(b.sheet.extent_x, 0.297);
+  EXPECT_DOUBLE_EQ(b.sheet.extent_y, 0.210);
+  EXPECT_NEAR(b.sheet.centre_G.x() + 0.5 * b.sheet.extent_x, 0.2375, 1e-12);
+  EXPECT_NEAR(b.sheet.centre_G.y() + 0.5 * b.sheet.extent_y, 0.1595, 1e-12);
+  EXPECT_EQ(b.Find(7), nullptr);
+}
+
+TEST(Board, CornerOrderIsTopLeftFirstClockwise) {
+  const Board b = ParseBoard("5 = 0.1 (1,2,0)\n", "mem");
+  const auto c = b.markers[0].CornersG();
+  // top = +X_G, left = +Y_G (SPEC §3.1)
+  EXPECT_EQ(c[0], Vec3(1.05, 2.05, 0));
+  EXPECT_EQ(c[1], Vec3(1.05, 1.95, 0));
+  EXPECT_EQ(c[2], Vec3(0.95, 1.95, 0));
+  EXPECT_EQ(c[3], Vec3(0.95, 2.05, 0));
+}
+
+TEST(Board, ThesisFormatVariants) {
+  const Board b = ParseBoard(
+      "## id = size_in_m\n# comment\n  7=0.05\n8 = 0.06(0.1, -0.2 ,0)   # trailing comment\n"
+      "9 =0.02 ( 1e-1 ,0.3,0)\r\n",
+      "mem");
+  ASSERT_EQ(b.markers.size(), 3u);
+  EXPECT_FALSE(b.markers[0].p_G.has_value());
+  EXPECT_EQ(b.markers[0].line, 3);
+  EXPECT_EQ(*b.markers[1].p_G, Vec3(0.1, -0.2, 0));
+  EXPECT_NEAR(b.markers[2].p_G->x(), 0.1, 1e-15);
+  // Derived sheet covers all positioned markers.
+  EXPECT_EQ(b.sheet.line, 0);
+  EXPECT_GT(b.sheet.extent_y, 0.5);
+}
+
+struct BadCase {
+  const char* file;
+  int line;
+  const char* key;
+  const char* words;  // part of the rule
+};
+
+class BadBoard : public testing::TestWithParam<BadCase> {};
+
+TEST_P(BadBoard, ConfigErrorWithFileAndLine) {
+  const BadCase& c = GetParam();
+  const std::string path = kBad + c.file;
+  try {
+    LoadBoard(path);
+    FAIL() << c.file << " accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), path);
+    EXPECT_EQ(e.line(), c.line) << e.what();
+    EXPECT_EQ(e.key(), c.key) << e.what();
+    EXPECT_NE(e.rule().find(c.words), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path + ":" + std::to_string(c.line) + ":"),
+              std::string::npos);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Files, BadBoard,
+    testing::Values(BadCase{"board_syntax.board", 2, "line", "expected 'id = size"},
+                    BadCase{"board_unclosed.board", 2, "marker 100", "expected ','"},
+                    BadCase{"board_id_range.board", 3, "marker 1024", "outside DICT_ARUCO"},
+                    BadCase{"board_duplicate.board", 4, "marker 3", "duplicate id"},
+                    BadCase{"board_size_zero.board", 2, "marker 6", "size must be in (0, 2]"},
+                    BadCase{"board_size_negative.board", 2, "marker 6", "size must be"},
+                    BadCase{"board_overlap.board", 3, "marker 6", "overlaps marker 3"},
+                    BadCase{"board_garbage.board", 1, "line", "unexpected character"},
+                    BadCase{"board_empty.board", 3, "", "no marker"},
+                    BadCase{"board_trailing.board", 2, "marker 100", "unexpected text"},
+                    BadCase{"board_nan.board", 1, "marker 201", "expected a coordinate"}));
+
+TEST(Board, MoreRules) {
+  auto fails = [](const std::string& text, const std::string& words) {
+    try {
+      ParseBoard(text, "mem");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const config::ConfigError& e) {
+      EXPECT_NE(e.rule().find(words), std::string::npos) << e.what();
+    }
+  };
+  fails("1 = 0.1 (0,0,0)\n2 = 0.1 (0.104,0,0)\n", "too close");  // 4 mm gap < 7.1 mm
+  fails("1 = 0.1 (0,0,0)\n2 = 0.1 (0.05,0.05,0)\n", "overlaps");
+  fails("1 = 3\n", "size must be in (0, 2]");
+  fails("-1 = 0.1\n", "whole number");
+  fails("1 = 0.1 (0,0,0,0)\n", "expected ')'");
+  fails("1 = 0.1 (0,0,0)\nsheet = 0.05 x 0.05 (0,0,0)\n", "outside the sheet");
+  fails("1 = 0.1\nsheet = 1 x 1 (0,0,0)\nsheet = 1 x 1 (0,0,0)\n", "sheet given twice");
+  fails("1 = 0.1\nsheet = 0 x 1 (0,0,0)\n", "sheet extents");
+  fails("1 = 0.1 (0,0,0)\n2 = 0.1 (5000,0,0)\n", "beyond 1000 m");
+  // Markers with a gap of exactly half a cell are fine; in other planes they never clash.
+  EXPECT_NO_THROW(ParseBoard("1 = 0.07 (0,0,0)\n2 = 0.07 (0.075,0,0)\n", "mem"));
+  EXPECT_NO_THROW(ParseBoard("1 = 0.1 (0,0,0)\n2 = 0.1 (0,0,0.5)\n", "mem"));
+}
+
+TEST(Board, UnreadableFile) {
+  EXPECT_THROW(LoadBoard(kBad + "no_such_file.board"), config::ConfigError);
+}
+
+}  // namespace
+}  // namespace quadland::estimator

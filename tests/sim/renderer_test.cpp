@@ -1,0 +1,255 @@
+// Issue 3 must-show a (geometry) and b (the texture is the dictionary): the OSMesa render,
+// detected by OpenCV aruco, agrees with cv::projectPoints.
+#include "sim/renderer.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <opencv2/aruco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "common/rng.h"
+#include "sim/board_texture.h"
+
+namespace quadland::sim {
+namespace {
+
+const std::string kBoard = std::string(QL_SOURCE_DIR) + "/assets/boards/default.board";
+const std::string kCamera = std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml";
+
+// A random camera pose: camera height above the board in [h_lo, h_hi] [m], any yaw, tilt up to
+// max_tilt [rad], the optical axis aimed at a point up to `spread` [m] beyond the sheet so the
+// board is often partly out of view.
+Pose RandomCameraPose(Rng& rng, double h_lo, double h_hi, double max_tilt, double spread) {
+  const double h = h_lo * std::pow(h_hi / h_lo, rng.Uniform());  // log-uniform height
+  const double yaw = rng.Uniform(-M_PI, M_PI);
+  const double tilt = max_tilt * std::sqrt(rng.Uniform());
+  const double az = rng.Uniform(-M_PI, M_PI);
+  const Euler e{tilt * std::cos(az), tilt * std::sin(az), yaw};
+  const Mat3 R_G_C = RotationFromEuler(e) * DownwardCameraRotation();
+  // Aim: a point on/near the sheet; the camera sits along -optical axis from it.
+  const Vec3 aim(rng.Uniform(-0.06 - spread, 0.24 + spread), rng.Uniform(-0.05 - spread,
+                                                                          0.16 + spread), 0.0);
+  const Vec3 axis = R_G_C.col(2);  // z_C in G (points down-ish)
+  const double dist = h / -axis.z();
+  return MakePose(R_G_C, aim - dist * axis);
+}
+
+struct Truth {
+  std::map<int, std::vector<cv::Point2d>> corners;  // id -> 4 projected corners (distorted)
+};
+
+Truth Project(const estimator::Board& board, const estimator::CameraModel& cam, bool distort,
+              const Pose& T_G_C) {
+  const Pose T_C_G = T_G_C.inverse();
+  cv::Mat R, rvec, tvec;
+  cv::eigen2cv(Mat3(T_C_G.linear()), R);
+  cv::Rodrigues(R, rvec);
+  cv::eigen2cv(Vec3(T_C_G.translation()), tvec);
+  cv::Mat K, D = cv::Mat::zeros(1, 5, CV_64F);
+  cv::eigen2cv(cam.K(), K);
+  if (distort)
+    for (int i = 0; i < 5; ++i) D.at<double>(0, i) = cam.dist[i];
+  Truth t;
+  for (const auto& m : board.markers) {
+    if (!m.p_G) continue;
+    std::vector<cv::Point3d> obj;
+    for (const Vec3& c : m.CornersG()) obj.emplace_back(c.x(), c.y(), c.z());
+    std::vector<cv::Point2d> img;
+    cv::projectPoints(obj, rvec, tvec, K, D, img);
+    t.corners[m.id] = img;
+  }
+  return t;
+}
+
+struct Detection {
+  std::vector<int> ids;
+  std::vector<std::vector<cv::Point2f>> corners;
+};
+
+Detection Detect(const cv::Mat& img) {
+  static const cv::Ptr<cv::aruco::Dictionary> dict =
+      cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
+  static const cv::Ptr<cv::aruco::DetectorParameters> params = [] {
+    auto p = cv::aruco::DetectorParameters::create();
+    p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+    p->cornerRefinementWinSize = 5;
+    return p;
+  }();
+  Detection d;
+  cv::aruco::detectMarkers(img, dict, d.corners, d.ids, params);
+  return d;
+}
+
+bool Inside(const cv::Point2d& p, const estimator::CameraModel& cam, double border) {
+  return p.x >= border && p.y >= border && p.x <= cam.width - 1 - border &&
+         p.y <= cam.height - 1 - border;
+}
+
+struct Stats {
+  double median = 0, p95 = 0;
+  cv::Point2d mean_vec;
+  std::size_t n = 0;
+};
+
+Stats Summarise(std::vector<double> err, const std::vector<cv::Point2d>& vec) {
+  Stats s;
+  s.n = err.size();
+  if (err.empty()) return s;
+  std::sort(err.begin(), err.end());
+  s.median = err[err.size() / 2];
+  s.p95 = err[std::min(err.size() - 1, static_cast<std::size_t>(0.95 * err.size()))];
+  for (const auto& v : vec) s.mean_vec += v;
+  s.mean_vec *= 1.0 / vec.size();
+  return s;
+}
+
+class RendererGeometry : public testing::TestWithParam<bool> {};
+
+// Must-show a: noise and blur off, >= 20 poses (0.15-3 m, any yaw, tilt <= 20 deg, board partly
+// out of view): detected corners vs projectPoints' at least 10 px inside the frame.
+TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
+  const bool distort = GetParam();
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  Renderer r(cam, board, DockParams{}, LightingParams{}, SceneAlbedo{}, distort);
+  EXPECT_EQ(r.distortion(), distort);
+  Rng rng(distort ? 11 : 12, Stream::kScene);
+  std::vector<double> err;
+  std::vector<cv::Point2d> vec;
+  int poses_with_corners = 0, partly_out = 0;
+  double h_min = 1e9, h_max = 0;
+  cv::Mat img;
+  for (int i = 0; i < 30; ++i) {
+    // Heights spread over 0.15-3 m in three bands so every range is represented.
+    const double lo = i % 3 == 0 ? 0.15 : (i % 3 == 1 ? 0.4 : 1.2);
+    const double hi = i % 3 == 0 ? 0.4 : (i % 3 == 1 ? 1.2 : 3.0);
+    const Pose T_G_C = RandomCameraPose(rng, lo, hi, 20.0 * M_PI / 180.0, 0.05);
+    r.Render(T_G_C, &img);
+    ASSERT_EQ(img.type(), CV_8UC1);
+    ASSERT_EQ(img.cols, 640);
+    ASSERT_EQ(img.rows, 480);
+    const Truth truth = Project(board, cam, distort, T_G_C);
+    const Detection det = Detect(img);
+    int used = 0;
+    bool out = false;
+    for (const auto& [id, pts] : truth.corners) {
+      for (const auto& p : pts) out |= !Inside(p, cam, 0.0);
+    }
+    for (std::size_t k = 0; k < det.ids.size(); ++k) {
+      const auto it = truth.corners.find(det.ids[k]);
+      ASSERT_NE(it, truth.corners.end()) << "detected id " << det.ids[k] << " not on the board";
+      for (int c = 0; c < 4; ++c) {
+        const cv::Point2d t = it->second[c];
+        if (!Inside(t, cam, 10.0)) continue;
+        const cv::Point2d d = cv::Point2d(det.corners[k][c]) - t;
+        err.push_back(std::hypot(d.x, d.y));
+        vec.push_back(d);
+        ++used;
+      }
+    }
+    if (used > 0) {
+      ++poses_with_corners;
+      partly_out += out;
+      const double h = T_G_C.translation().z();
+      h_min = std::min(h_min, h);
+      h_max = std::max(h_max, h);
+    }
+  }
+  const Stats s = Summarise(err, vec);
+  std::printf("distortion %s: %d poses (%d with the board partly out of view), heights %.2f-%.2f m,"
+              " %zu corners: median %.3f px, p95 %.3f px, mean error vector (%.3f, %.3f) px\n",
+              distort ? "on" : "off", poses_with_corners, partly_out, h_min, h_max, s.n,
+              s.median, s.p95, s.mean_vec.x, s.mean_vec.y);
+  EXPECT_GE(poses_with_corners, 20);
+  EXPECT_GE(partly_out, 3);
+  EXPECT_LT(h_min, 0.3);
+  EXPECT_GT(h_max, 2.0);
+  EXPECT_LE(s.median, 0.3);
+  EXPECT_LE(s.p95, 0.6);
+  EXPECT_LE(std::hypot(s.mean_vec.x, s.mean_vec.y), 0.1);
+}
+
+INSTANTIATE_TEST_SUITE_P(Distortion, RendererGeometry, testing::Values(false, true),
+                         [](const auto& info) { return info.param ? "Default" : "Zero"; });
+
+// Must-show b (ctest sample; `quadland`-independent 1000-render figure: see the issue note):
+// every detected id is on the board and at its place; none decoded as another.
+TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  Renderer r(cam, board, DockParams{});
+  const int n = std::getenv("QL_DICT_RENDERS") ? std::atoi(std::getenv("QL_DICT_RENDERS")) : 200;
+  Rng rng(21, Stream::kScene);
+  std::map<int, int> seen;
+  int wrong = 0, detections = 0;
+  cv::Mat img;
+  for (int i = 0; i < n; ++i) {
+    const Pose T_G_C = RandomCameraPose(rng, 0.12, 3.5, 25.0 * M_PI / 180.0, 0.3);
+    r.Render(T_G_C, &img);
+    const Truth truth = Project(board, cam, true, T_G_C);
+    const Detection det = Detect(img);
+    for (std::size_t k = 0; k < det.ids.size(); ++k) {
+      ++detections;
+      ++seen[det.ids[k]];
+      const auto it = truth.corners.find(det.ids[k]);
+      if (it == truth.corners.end()) {
+        ++wrong;
+        ADD_FAILURE() << "render " << i << ": id " << det.ids[k] << " is not on the board, at "
+                      << cv::Mat(det.corners[k]).reshape(1) << " camera at "
+                      << T_G_C.translation().transpose();
+        if (const char* dir = std::getenv("QL_DUMP_DIR")) {
+          cv::imwrite(std::string(dir) + "/dict_" + std::to_string(i) + ".png", img);
+        }
+        continue;
+      }
+      double worst = 0;
+      for (int c = 0; c < 4; ++c) {
+        worst = std::max(worst, cv::norm(cv::Point2d(det.corners[k][c]) - it->second[c]));
+      }
+      if (worst > 3.0) {
+        ++wrong;
+        ADD_FAILURE() << "render " << i << ": id " << det.ids[k] << " detected " << worst
+                      << " px from its place: detected " << cv::Mat(det.corners[k]).reshape(1)
+                      << " truth " << cv::Mat(it->second).reshape(1) << " camera at "
+                      << T_G_C.translation().transpose();
+        if (const char* dir = std::getenv("QL_DUMP_DIR")) {
+          cv::imwrite(std::string(dir) + "/place_" + std::to_string(i) + ".png", img);
+        }
+      }
+    }
+  }
+  std::printf("%d renders, %d detections, %d wrong; per id:", n, detections, wrong);
+  for (const auto& [id, count] : seen) std::printf(" %d:%d", id, count);
+  std::printf("\n");
+  EXPECT_EQ(wrong, 0);
+  for (const auto& m : board.markers) EXPECT_GT(seen[m.id], 0) << "id " << m.id << " never seen";
+}
+
+TEST(BoardTexture, MarkerCellsAreTheDictionary) {
+  // drawMarker renders the same dictionary; our cells must agree with it exactly.
+  const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
+  for (int id : {0, 3, 6, 100, 201, 1023}) {
+    cv::Mat drawn;
+    dict->drawMarker(id, estimator::kMarkerCells * 10, drawn, 1);
+    const cv::Mat tex = MarkerTexture(id, 10, 0, PrintAlbedo{0.0 + 1.0, 0.0});
+    EXPECT_EQ(cv::norm(drawn, tex, cv::NORM_INF), 0.0) << "id " << id;
+  }
+  EXPECT_THROW(MarkerCells(1024), std::invalid_argument);
+}
+
+TEST(Renderer, CameraPoseThroughTheMount) {
+  // Level body at 1 m, camera 5 cm below the CM: the camera looks down, image top = body front.
+  Pose T_G_B = MakePose(RotationFromEuler({0, 0, 0.3}), Vec3(0.1, 0.2, 1.0));
+  const Pose T_G_C = CameraPoseInG(T_G_B, Vec3(0, 0, -0.05));
+  EXPECT_NEAR((T_G_C.translation() - Vec3(0.1, 0.2, 0.95)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((T_G_C.linear().col(2) - Vec3(0, 0, -1)).norm(), 0.0, 1e-12);
+  // -y_C (image up) is the body front, X_B rotated by yaw.
+  EXPECT_NEAR((-T_G_C.linear().col(1) - Vec3(std::cos(0.3), std::sin(0.3), 0)).norm(), 0, 1e-12);
+}
+
+}  // namespace
+}  // namespace quadland::sim
