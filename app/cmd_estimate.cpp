@@ -18,7 +18,6 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 

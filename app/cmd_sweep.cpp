@@ -55,8 +55,8 @@ int Report(const sim::SweepReport& r, const std::string& out) {
   std::cerr << "quadland sweep: " << r.ran << " trials run now, " << r.resumed
             << " already recorded, " << r.wall_s << " s wall\n";
   if (r.errors > 0) {
-    std::cerr << "quadland sweep: " << r.errors
-              << " trial(s) failed to run (see \"error\" in " << out << "/trials.jsonl)\n";
+    std::cerr << "quadland sweep: " << r.errors << " trial(s) failed to run (see \"error\" in "
+              << out << "/trials.jsonl)\n";
     return 1;
   }
   return 0;
@@ -64,8 +64,9 @@ int Report(const sim::SweepReport& r, const std::string& out) {
 
 int RunMerge(const SweepOptions& o) {
   if (!o.scene.empty() || o.trials != 0 || !o.shard.empty()) {
-    throw UsageError("sweep --merge takes only directories and --out (no SCENE, --trials or "
-                     "--shard)");
+    throw UsageError(
+        "sweep --merge takes only directories and --out (no SCENE, --trials or "
+        "--shard)");
   }
   if (o.out.empty()) throw UsageError("sweep --merge: --out DIR is required");
   try {
@@ -81,8 +82,8 @@ int RunSweep(const SweepOptions& o) {
   if (!o.merge.empty()) return RunMerge(o);
   if (o.scene.empty()) throw UsageError("sweep: SCENE is required (or --merge DIR...)");
   if (o.trials <= 0) {
-    throw UsageError("--trials " + std::to_string(o.trials) +
-                     ": the number of trials must be at least 1");
+    throw UsageError("--trials N is required and N must be at least 1 (got " +
+                     std::to_string(o.trials) + ")");
   }
   if (o.jobs < 0 || o.jobs > kMaxJobs) {
     throw UsageError("--jobs " + std::to_string(o.jobs) + ": must be in 0.." +
@@ -106,8 +107,8 @@ int RunSweep(const SweepOptions& o) {
   cfg.out_dir = o.out;
   const std::string scene_path = o.scene;
   try {
-    cfg.manifest.scene_hash = sim::HashFileContent(
-        {o.scene, scene.vehicle_path, scene.camera_path, scene.board_path});
+    cfg.manifest.scene_hash =
+        sim::HashFileContent({o.scene, scene.vehicle_path, scene.camera_path, scene.board_path});
     return Report(sim::ExecuteSweep(cfg,
                                     [&scene_path](std::uint64_t /*index*/, std::uint64_t seed) {
                                       return sim::RunLandingTrial(scene_path, seed);

@@ -20,6 +20,8 @@
 #include <cstring>
 #include <string>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "tests/sim/estimator_study.h"
 
 using namespace quadland;
@@ -31,8 +33,8 @@ const double kNoise = 2.0;  // [grey] sensor noise sigma (see Capture)
 
 void Envelope(int poses, std::uint64_t seed) {
   const Board board = estimator::LoadBoard(AssetBoard("default.board"));
-  const CameraModel cam =
-      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
+                                                     "/assets/cameras/quickcam_messenger.yaml");
   sim::Renderer r(cam, board, DockFor(board));
   Rng pose_rng(seed, Stream::kScene), noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
   const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
@@ -46,7 +48,18 @@ void Envelope(int poses, std::uint64_t seed) {
     for (int i = 0; i < poses / 3; ++i) {
       const Sample s = RandomPose(pose_rng, cam, band[0], band[1]);
       const cv::Mat img = Capture(r, s.T_G_C, kNoise, noise_rng);
-      b.Add(Evaluate(img, s, board, cam, imu_rng));
+      const FrameErrors fe = Evaluate(img, s, board, cam, imu_rng);
+      if (!fe.detected && std::getenv("QL_STUDY_VERBOSE")) {
+        const Eigen::Vector2d ref = cam.Project(s.T_G_C.inverse() * Vec3::Zero());
+        std::printf("    miss: h %.3f tilt %.1f deg ref px (%.0f, %.0f) ids", s.h,
+                    TiltAngle(RotationFromEuler(s.att)) * 180 / M_PI, ref.x(), ref.y());
+        for (int id : fe.ids_seen) std::printf(" %d", id);
+        std::printf(" : %s\n", fe.reason.c_str());
+        if (std::getenv("QL_STUDY_DUMP")) {
+          cv::imwrite("/tmp/ql_miss_" + std::to_string(i) + ".png", img);
+        }
+      }
+      b.Add(fe);
     }
     PrintBand(b);
     std::printf("    detection with IMU prior %.1f %%\n", 100.0 * b.rate_imu());
@@ -55,8 +68,8 @@ void Envelope(int poses, std::uint64_t seed) {
 }
 
 void Fig54(std::uint64_t seed) {
-  const CameraModel cam =
-      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
+                                                     "/assets/cameras/quickcam_messenger.yaml");
   std::printf("## Thesis Fig. 5.4: VBPEA |Z error| [mm] (%% of height), mean of 10 frames\n");
   std::printf("| h [m] | 1 marker | 4 markers | 8 markers |\n");
   const char* files[3] = {"thesis_fig4_6_one.board", "thesis_fig4_6_four.board",
@@ -103,24 +116,26 @@ void Fig54(std::uint64_t seed) {
 }
 
 void VbheaTrials(std::uint64_t seed) {
-  const CameraModel cam =
-      estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
+                                                     "/assets/cameras/quickcam_messenger.yaml");
   struct Trial {
     const char* name;
     const char* board;
     double from, to;
   };
-  const Trial trials[3] = {{"trial 1 (2 x 4 cm, along X_G)", "thesis_fig4_8_trial1.board", -0.25, 0.25},
-                           {"trial 2 (2 x 4 cm, along Y_G)", "thesis_fig4_8_trial2.board", -0.25, 0.25},
-                           {"trial 3 (default board)", "default.board", -0.15, 0.25}};
+  const Trial trials[3] = {
+      {"trial 1 (2 x 4 cm, along X_G)", "thesis_fig4_8_trial1.board", -0.25, 0.25},
+      {"trial 2 (2 x 4 cm, along Y_G)", "thesis_fig4_8_trial2.board", -0.25, 0.25},
+      {"trial 3 (default board)", "default.board", -0.15, 0.25}};
   const double h = 1.0;
   for (const Trial& t : trials) {
     const Board board = estimator::LoadBoard(AssetBoard(t.board));
     sim::Renderer r(cam, board, DockFor(board));
     Rng noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
-    std::printf("## VBHEA %s, camera level at %.1f m, displaced along Y_G; mean |XY error| [mm] "
-                "over 10 frames\n",
-                t.name, h);
+    std::printf(
+        "## VBHEA %s, camera level at %.1f m, displaced along Y_G; mean |XY error| [mm] "
+        "over 10 frames\n",
+        t.name, h);
     std::printf("| Y [m] | VBHEA thesis | VBHEA IMU-aided | VBPEA | thesis rel. %% |\n");
     for (double y = t.from; y <= t.to + 1e-9; y += 0.05) {
       const Sample s{h, Euler{}, CameraPose(Vec3(0, y, h), Mat3::Identity())};
@@ -139,10 +154,10 @@ void VbheaTrials(std::uint64_t seed) {
         std::printf("| %+.2f | not detected | | | |\n", y);
         continue;
       }
-      std::printf("| %+.2f | %.2f | %.2f | %.1f | %s |\n", y, 1000 * th / n, 1000 * im / n,
-                  1000 * pe / n,
-                  std::abs(y) > 1e-9 ? std::to_string(100 * th / n / std::abs(y)).substr(0, 5).c_str()
-                                     : "-");
+      std::printf(
+          "| %+.2f | %.2f | %.2f | %.1f | %s |\n", y, 1000 * th / n, 1000 * im / n, 1000 * pe / n,
+          std::abs(y) > 1e-9 ? std::to_string(100 * th / n / std::abs(y)).substr(0, 5).c_str()
+                             : "-");
     }
   }
 }
@@ -154,9 +169,12 @@ int main(int argc, char** argv) {
   int poses = 600;
   std::uint64_t seed = 1;
   for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--part")) part = argv[i + 1];
-    else if (!std::strcmp(argv[i], "--poses")) poses = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--seed")) seed = std::strtoull(argv[i + 1], nullptr, 10);
+    if (!std::strcmp(argv[i], "--part"))
+      part = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--poses"))
+      poses = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--seed"))
+      seed = std::strtoull(argv[i + 1], nullptr, 10);
     else {
       std::fprintf(stderr, "usage: %s [--part envelope|fig54|vbhea|all] [--poses N] [--seed S]\n",
                    argv[0]);

@@ -53,6 +53,7 @@ void ValidateHoverParams(const HoverParams& p) {
   Require(p.max_gap > 0 && p.max_gap <= 5, "max_gap in (0, 5] s");
   Require(p.blind_brake_time > 0 && p.blind_brake_time <= 5, "blind_brake_time in (0, 5] s");
   Require(p.trim_tau > 0 && p.trim_tau <= 60, "trim_tau in (0, 60] s");
+  Require(p.trim_max_speed >= 0 && p.trim_max_speed <= 10, "trim_max_speed in [0, 10] m/s");
   ValidatePidGains(p.xy);
   ValidatePidGains(p.z);
   ValidatePidGains(p.yaw);
@@ -73,8 +74,10 @@ HoverParams ParseHoverParams(config::Map& m) {
   p.velocity_tau = m.Number("velocity_tau", p.velocity_tau, Range::Closed(0.0, 2.0));
   p.max_prediction = m.Number("max_prediction", p.max_prediction, Range::Closed(0.0, 1.0));
   p.max_gap = m.Number("max_gap", p.max_gap, Range{0.0, 5.0, true, false});
-  p.blind_brake_time = m.Number("blind_brake_time", p.blind_brake_time, Range{0.0, 5.0, true, false});
+  p.blind_brake_time =
+      m.Number("blind_brake_time", p.blind_brake_time, Range{0.0, 5.0, true, false});
   p.trim_tau = m.Number("trim_tau", p.trim_tau, Range{0.0, 60.0, true, false});
+  p.trim_max_speed = m.Number("trim_max_speed", p.trim_max_speed, Range::Closed(0.0, 10.0));
   if (auto sub = m.OptionalSubMap("xy")) p.xy = ParsePidGains(*sub, p.xy);
   if (auto sub = m.OptionalSubMap("z")) p.z = ParsePidGains(*sub, p.z);
   if (auto sub = m.OptionalSubMap("yaw")) p.yaw = ParsePidGains(*sub, p.yaw);
@@ -190,10 +193,14 @@ Trpy HoverController::Step(double t, double dt, const HoverTarget& target,
                      -params_.gravity * (cmd.roll - trim_roll_), a_z_ - trim_a_z_);
   dv_since_est_ += R_G_H * a_net_H * dt;
 
-  const double a_trim = 1.0 - std::exp(-dt / params_.trim_tau);
-  trim_roll_ += a_trim * (cmd.roll - trim_roll_);
-  trim_pitch_ += a_trim * (cmd.pitch - trim_pitch_);
-  trim_a_z_ += a_trim * (a_z_ - trim_a_z_);
+  // The trim is what it takes to hold still: learnt only while the set point is fixed and the
+  // vehicle slow (a descent's decelerations would bias it).
+  if (target.v_G_d.squaredNorm() == 0.0 && v.norm() <= params_.trim_max_speed) {
+    const double a_trim = 1.0 - std::exp(-dt / params_.trim_tau);
+    trim_roll_ += a_trim * (cmd.roll - trim_roll_);
+    trim_pitch_ += a_trim * (cmd.pitch - trim_pitch_);
+    trim_a_z_ += a_trim * (a_z_ - trim_a_z_);
+  }
 
   e_H_ = e_H;
   v_G_ = v_est;

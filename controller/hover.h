@@ -1,8 +1,10 @@
 // Hover controller (thesis 3.4.2, Eq. 3.6-3.9): position + yaw hold to a trpy command.
 //
 // Model, per Step (explicit t and dt, no clock):
-//  1. Latency compensation (beyond the thesis): the estimate holds at est.t <= t; the position
-//     is extrapolated to t with the velocity, p = p_G_B + v_G_B * min(t - est.t, max_prediction).
+//  1. Latency compensation (beyond the thesis): the estimate holds at est.t <= t; the velocity
+//     is predicted to t with the net acceleration commanded since est.t (command minus trim),
+//     v = v_est + dv, and the position extrapolated, p = p_G_B + (v_est + dv/2) lead,
+//     lead = min(t - est.t, max_prediction). dv = 0 on each new estimate.
 //  2. Eq. 3.6: the position error is expressed in the yaw-aligned frame H (Z_G up, X_H the
 //     body's heading projected on the ground plane): e_H = Rz(yaw)^T (p_G_d - p),
 //     v_H = Rz(yaw)^T v.
@@ -47,6 +49,7 @@ struct HoverParams {
   double max_gap = 0.5;            // [s] longer gaps between estimates reset d/dt, (0, 5]
   double blind_brake_time = 0.5;   // [s] see Blind(), (0, 5]
   double trim_tau = 3.0;           // [s] slow mean of the commands used by Blind(), (0, 60]
+  double trim_max_speed = 0.2;     // [m/s] trim learnt only below this speed, [0, 10]
   // Position loop: tilt [rad] per metre of error; see hover.cpp for the tuning argument.
   PidGains xy = MakeGains(0.16, 0.07, 0.20, 0.10);
   // Height loop: vertical acceleration [m/s^2] per metre of error.
@@ -79,8 +82,9 @@ class HoverController {
   Trpy Step(double t, double dt, const HoverTarget& target, const PoseEstimate& est);
 
   // Flying without a usable estimate, from time t [s]: roll/pitch = the learnt trim (the slow
-  // mean, time constant trim_tau, of the commanded roll and pitch: what cancelled the
-  // autopilot's attitude drift and the wind) plus, during the first
+  // mean, time constant trim_tau, of the commanded roll and pitch while holding still -- fixed
+  // set point, speed <= trim_max_speed: what cancelled the autopilot's attitude drift and the
+  // wind) plus, during the first
   // blind_brake_time of a blind period, the tilt that decelerates the last known velocity
   // (the last estimate's velocity plus the net acceleration commanded since it) to
   // zero at a constant rate (a = -v_last / blind_brake_time, mapped through pitch = a_x / g,
@@ -99,9 +103,9 @@ class HoverController {
 
   const HoverParams& params() const { return params_; }
   // Diagnostics of the last Step.
-  const Vec3& last_error_H() const { return e_H_; }          // [m]
+  const Vec3& last_error_H() const { return e_H_; }     // [m]
   const Vec3& last_velocity_G() const { return v_G_; }  // [m/s] of the estimate (no dead reckoning)
-  double last_accel_z() const { return a_z_; }               // [m/s^2]
+  double last_accel_z() const { return a_z_; }          // [m/s^2]
   const Pid& pid_x() const { return pid_x_; }
   const Pid& pid_y() const { return pid_y_; }
   const Pid& pid_z() const { return pid_z_; }
@@ -119,14 +123,14 @@ class HoverController {
   double prev_est_t_ = 0.0;
   Vec3 prev_p_ = Vec3::Zero();
   double prev_yaw_ = 0.0;
-  double last_yaw_ = 0.0;      // [rad] yaw of the last Step (H of a blind period)
-  Vec3 v_fd_ = Vec3::Zero();   // [m/s]
-  double yaw_rate_fd_ = 0.0;   // [rad/s]
+  double last_yaw_ = 0.0;     // [rad] yaw of the last Step (H of a blind period)
+  Vec3 v_fd_ = Vec3::Zero();  // [m/s]
+  double yaw_rate_fd_ = 0.0;  // [rad/s]
   // Trim (slow mean of the commands) and blind period state.
   double trim_roll_ = 0.0, trim_pitch_ = 0.0, trim_a_z_ = 0.0;
   bool blind_ = false;
   double blind_t0_ = 0.0;
-  Vec3 blind_v0_H_ = Vec3::Zero();  // [m/s] last known velocity in H at the start
+  Vec3 blind_v0_H_ = Vec3::Zero();    // [m/s] last known velocity in H at the start
   Vec3 dv_since_est_ = Vec3::Zero();  // [m/s] commanded net velocity change since dv_est_t_
   double dv_est_t_ = std::numeric_limits<double>::quiet_NaN();
   // Diagnostics.

@@ -22,15 +22,24 @@ double Alpha(double dt, double tau) { return tau > 0.0 ? 1.0 - std::exp(-dt / ta
 
 const char* ToString(LandingState s) {
   switch (s) {
-    case LandingState::kAcquire: return "acquire";
-    case LandingState::kAlign: return "align";
-    case LandingState::kDescend: return "descend";
-    case LandingState::kFinalDescent: return "final_descent";
-    case LandingState::kHoldLost: return "hold_lost";
-    case LandingState::kClimbSearch: return "climb_search";
-    case LandingState::kLandInPlace: return "land_in_place";
-    case LandingState::kAbortHover: return "abort_hover";
-    case LandingState::kMotorsOff: return "motors_off";
+    case LandingState::kAcquire:
+      return "acquire";
+    case LandingState::kAlign:
+      return "align";
+    case LandingState::kDescend:
+      return "descend";
+    case LandingState::kFinalDescent:
+      return "final_descent";
+    case LandingState::kHoldLost:
+      return "hold_lost";
+    case LandingState::kClimbSearch:
+      return "climb_search";
+    case LandingState::kLandInPlace:
+      return "land_in_place";
+    case LandingState::kAbortHover:
+      return "abort_hover";
+    case LandingState::kMotorsOff:
+      return "motors_off";
   }
   return "unknown";
 }
@@ -71,6 +80,8 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(p.cy >= 0 && p.cy < p.image_height, "cy in [0, image_height)");
   Require(InOpenClosed(p.lost_timeout, 0, 10), "lost_timeout in (0, 10] s");
   Require(InOpenClosed(p.max_pose_age, 0, 10), "max_pose_age in (0, 10] s");
+  Require(InOpenClosed(p.max_dead_reckoning, 0, 600) && p.max_dead_reckoning >= p.lost_timeout,
+          "max_dead_reckoning in [lost_timeout, 600] s");
   Require(InOpenClosed(p.acquire_timeout, 0, 600), "acquire_timeout in (0, 600] s");
   Require(InClosed(p.acquire_climb, 0, 5), "acquire_climb in [0, 5] m");
   Require(InClosed(p.hold_timeout, 0, 60), "hold_timeout in [0, 60] s");
@@ -80,7 +91,6 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(p.max_retries >= 0 && p.max_retries <= 100, "max_retries in [0, 100]");
   Require(InOpenClosed(p.land_speed, 0, 2), "land_speed in (0, 2] m/s");
   Require(InOpenClosed(p.land_accel, 0, 5), "land_accel in (0, 5] m/s^2");
-  Require(InOpenClosed(p.land_timeout, 0, 600), "land_timeout in (0, 600] s");
 }
 
 LandingParams ParseLandingParams(config::Map& m) {
@@ -99,8 +109,7 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.hover_height = m.Number("hover_height", p.hover_height, Range::Closed(0, p.max_height));
   p.z_step = m.Number("z_step", p.z_step, oc(0, 0.5));
   p.step_period = m.Number("step_period", p.step_period, Range::Closed(0, 5));
-  p.descent_time_constant =
-      m.Number("descent_time_constant", p.descent_time_constant, oc(0, 60));
+  p.descent_time_constant = m.Number("descent_time_constant", p.descent_time_constant, oc(0, 60));
   p.z_thresh = m.Number("z_thresh", p.z_thresh, oc(0, 1));
   p.mean_tau = m.Number("mean_tau", p.mean_tau, oc(0, 60));
   p.variability_tau = m.Number("variability_tau", p.variability_tau, oc(0, 60));
@@ -116,8 +125,7 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.final_descent_speed = m.Number("final_descent_speed", p.final_descent_speed, oc(0, 1));
   p.final_max_xy_error = m.Number("final_max_xy_error", p.final_max_xy_error, oc(0, 1));
   p.blind_cut_height = m.Number("blind_cut_height", p.blind_cut_height, Range::Closed(0, 0.15));
-  p.camera_position_B =
-      m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
+  p.camera_position_B = m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
   p.gear_below_camera = m.Number("gear_below_camera", p.gear_below_camera, Range::Closed(0, 1));
   p.image_width = m.Integer("image_width", p.image_width, Range::Closed(16, 10000));
   p.image_height = m.Integer("image_height", p.image_height, Range::Closed(16, 10000));
@@ -127,6 +135,8 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.cy = m.Number("cy", p.cy, Range{0, double(p.image_height), false, true});
   p.lost_timeout = m.Number("lost_timeout", p.lost_timeout, oc(0, 10));
   p.max_pose_age = m.Number("max_pose_age", p.max_pose_age, oc(0, 10));
+  p.max_dead_reckoning =
+      m.Number("max_dead_reckoning", p.max_dead_reckoning, Range::Closed(p.lost_timeout, 600));
   p.acquire_timeout = m.Number("acquire_timeout", p.acquire_timeout, oc(0, 600));
   p.acquire_climb = m.Number("acquire_climb", p.acquire_climb, Range::Closed(0, 5));
   p.hold_timeout = m.Number("hold_timeout", p.hold_timeout, Range::Closed(0, 60));
@@ -134,18 +144,16 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.search_climb_accel = m.Number("search_climb_accel", p.search_climb_accel, oc(0, 5));
   p.search_timeout = m.Number("search_timeout", p.search_timeout, oc(0, 600));
   p.max_retries = m.Integer("max_retries", p.max_retries, Range::Closed(0, 100));
-  p.last_resort =
-      m.Choice("last_resort", {"land", "hover"}, "land") == "land" ? LastResort::kLand
-                                                                  : LastResort::kHover;
+  p.last_resort = m.Choice("last_resort", {"land", "hover"}, "land") == "land" ? LastResort::kLand
+                                                                               : LastResort::kHover;
   p.land_speed = m.Number("land_speed", p.land_speed, oc(0, 2));
   p.land_accel = m.Number("land_accel", p.land_accel, oc(0, 5));
-  p.land_timeout = m.Number("land_timeout", p.land_timeout, oc(0, 600));
   // The one rule spanning keys that the ranges above do not already express.
   if (!(p.gear_below_cm() >= 0.0 && p.gear_below_cm() < p.min_height)) {
     m.Fail(m.Has("gear_below_camera") ? "gear_below_camera" : "camera_position_B",
            "the landing gear must be below the CM and less than min_height below it: "
-           "-camera_position_B.z + gear_below_camera = " + std::to_string(p.gear_below_cm()) +
-               " m");
+           "-camera_position_B.z + gear_below_camera = " +
+               std::to_string(p.gear_below_cm()) + " m");
   }
   m.Finish();
   ValidateLandingParams(p);  // cannot fail after the checks above; kept as the single truth
@@ -157,15 +165,18 @@ LandingController::LandingController(const HoverParams& hover, const LandingPara
   ValidateLandingParams(params_);
 }
 
-bool LandingController::PoseUsable(double t, const PoseEstimate& pose) const {
-  return pose.valid && std::isfinite(pose.t) && pose.p_G_B.allFinite() &&
-         std::isfinite(pose.yaw) && std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
-         (!pose.has_velocity || pose.v_G_B.allFinite()) && t - pose.t <= params_.max_pose_age;
+bool LandingController::PoseUsable(double t, const LandingInputs& in) const {
+  const PoseEstimate& pose = in.pose;
+  // A fusion that propagates with the IMU keeps its pose fresh without vision; trust that dead
+  // reckoning for max_dead_reckoning after the last detection only.
+  return pose.valid && std::isfinite(pose.t) && pose.p_G_B.allFinite() && std::isfinite(pose.yaw) &&
+         std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
+         (!pose.has_velocity || pose.v_G_B.allFinite()) && t - pose.t <= params_.max_pose_age &&
+         std::isfinite(in.t_detection) && t - in.t_detection <= params_.max_dead_reckoning;
 }
 
 bool LandingController::BoardVisible(double t, const LandingInputs& in) const {
-  return PoseUsable(t, in.pose) && std::isfinite(in.t_detection) &&
-         t - in.t_detection <= params_.lost_timeout;
+  return PoseUsable(t, in) && t - in.t_detection <= params_.lost_timeout;
 }
 
 Vec3 LandingController::PositionNow(double t, const PoseEstimate& pose) const {
@@ -212,8 +223,8 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
       const double gap = in.t_detection - last_frame_t_;
       if (have_frame_ && gap <= P.max_frame_gap) {
         const double raw = (px - last_pixel_).norm() / gap;  // Eq. 3.11
-        image_speed_ = have_speed_ ? image_speed_ + Alpha(gap, P.image_speed_tau) * (raw - image_speed_)
-                                   : raw;
+        image_speed_ =
+            have_speed_ ? image_speed_ + Alpha(gap, P.image_speed_tau) * (raw - image_speed_) : raw;
         have_speed_ = true;
       } else {
         have_speed_ = false;
@@ -246,7 +257,7 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
                      std::abs(last_pixel_.y() - 0.5 * (P.image_height - 1)) <= half_h;
   }
   cond_.image_slow = visible && have_speed_ && image_speed_ <= P.max_image_speed;
-  if (PoseUsable(t, in.pose)) {
+  if (PoseUsable(t, in)) {
     const Vec3 p = PositionNow(t, in.pose);
     cond_.height_ok = p.z() <= z_d_ + P.z_thresh;
     cond_.yaw_ok = std::abs(WrapAngle(P.target_yaw - in.pose.yaw)) <= P.max_yaw_error;
@@ -264,7 +275,7 @@ void LandingController::Transition(LandingState next, double t, const char* reas
   reason_ = reason;
   changed_ = true;
   if (!run_entry) return;
-  const bool usable = PoseUsable(t, in.pose);
+  const bool usable = PoseUsable(t, in);
   const double z_now = usable ? PositionNow(t, in.pose).z() : (have_last_p_ ? last_p_G_.z() : z_d_);
   switch (next) {
     case LandingState::kAlign:
@@ -292,6 +303,7 @@ void LandingController::Transition(LandingState next, double t, const char* reas
       ++retries_used_;
       climb_target_z_ = std::min(std::max(z_d_, z_now) + params_.search_climb, params_.max_height);
       blind_climb_ = std::max(0.0, climb_target_z_ - z_now);
+      blind_since_ = t;
       break;
     case LandingState::kLandInPlace:
     case LandingState::kAbortHover:
@@ -313,8 +325,7 @@ void LandingController::EnterLastResort(double t, const char* reason, const Land
 
 bool LandingController::HandleLoss(double t, const LandingInputs& in) {
   if (BoardVisible(t, in)) return false;
-  const bool descending =
-      state_ == LandingState::kDescend || state_ == LandingState::kFinalDescent;
+  const bool descending = state_ == LandingState::kDescend || state_ == LandingState::kFinalDescent;
   if (descending && std::isfinite(last_gear_height_) &&
       last_gear_height_ <= params_.blind_cut_height) {
     // Climbing back from a few centimetres is riskier than dropping them (thesis 3.4.3:
@@ -379,8 +390,8 @@ void LandingController::StepDescend(double t, double dt, const LandingInputs& in
   }
   // Fig. 3.11: lower Z_d by Z_step only when all conditions hold; near the surface, less often
   // (speed limit h_gear / descent_time_constant, floor final_descent_speed).
-  const double v_limit = std::max(params_.final_descent_speed,
-                                  last_gear_height_ / params_.descent_time_constant);
+  const double v_limit =
+      std::max(params_.final_descent_speed, last_gear_height_ / params_.descent_time_constant);
   const double period = std::max(params_.step_period, params_.z_step / v_limit);
   if (cond_.All() && t - last_step_t_ >= period) {
     Lower(params_.z_step);
@@ -412,26 +423,27 @@ void LandingController::StepHoldLost(double t, double dt, const LandingInputs& i
     }
     return EnterLastResort(t, "board lost: retries exhausted", in);
   }
-  cmd_ = PoseUsable(t, in.pose) ? hover_.Step(t, dt, Target(z_d_), in.pose) : hover_.Blind(t, 0.0);
+  cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose) : hover_.Blind(t, 0.0);
 }
 
 void LandingController::StepClimbSearch(double t, double dt, const LandingInputs& in) {
-  if (BoardVisible(t, in)) return Transition(LandingState::kAlign, t, "board reacquired: retry", in);
+  if (BoardVisible(t, in))
+    return Transition(LandingState::kAlign, t, "board reacquired: retry", in);
   if (t - state_entry_t_ >= params_.search_timeout) {
     return EnterLastResort(t, "board not found: search_timeout", in);
   }
-  if (PoseUsable(t, in.pose)) {
+  if (PoseUsable(t, in)) {
+    // The blind climb, if the pose goes, covers what is left from here.
+    blind_since_ = t;
+    blind_climb_ = std::max(0.0, climb_target_z_ - PositionNow(t, in.pose).z());
     cmd_ = hover_.Step(t, dt, Target(climb_target_z_), in.pose);
     return;
   }
-  cmd_ = hover_.Blind(t, ClimbProfile(t - state_entry_t_, blind_climb_));
+  cmd_ = hover_.Blind(t, ClimbProfile(t - blind_since_, blind_climb_));
 }
 
 void LandingController::StepLandInPlace(double t, double dt, const LandingInputs& in) {
-  if (t - state_entry_t_ >= params_.land_timeout) {
-    return Transition(LandingState::kMotorsOff, t, "land_timeout: rotors cut", in);
-  }
-  if (PoseUsable(t, in.pose)) {
+  if (PoseUsable(t, in)) {
     if (last_gear_height_ <= params_.cut_height) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height (land in place)",
                         in);
@@ -451,7 +463,7 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
 }
 
 void LandingController::StepAbortHover(double t, double dt, const LandingInputs& in) {
-  if (PoseUsable(t, in.pose)) {
+  if (PoseUsable(t, in)) {
     HoverTarget target;
     target.p_G_d = hold_p_G_;
     target.yaw_d = in.pose.yaw;
@@ -483,15 +495,33 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
   for (int i = 0; i < 8; ++i) {
     const LandingState s = state_;
     switch (s) {
-      case LandingState::kAcquire: StepAcquire(t, dt, in); break;
-      case LandingState::kAlign: StepAlign(t, dt, in); break;
-      case LandingState::kDescend: StepDescend(t, dt, in); break;
-      case LandingState::kFinalDescent: StepFinalDescent(t, dt, in); break;
-      case LandingState::kHoldLost: StepHoldLost(t, dt, in); break;
-      case LandingState::kClimbSearch: StepClimbSearch(t, dt, in); break;
-      case LandingState::kLandInPlace: StepLandInPlace(t, dt, in); break;
-      case LandingState::kAbortHover: StepAbortHover(t, dt, in); break;
-      case LandingState::kMotorsOff: StepMotorsOff(t, dt, in); break;
+      case LandingState::kAcquire:
+        StepAcquire(t, dt, in);
+        break;
+      case LandingState::kAlign:
+        StepAlign(t, dt, in);
+        break;
+      case LandingState::kDescend:
+        StepDescend(t, dt, in);
+        break;
+      case LandingState::kFinalDescent:
+        StepFinalDescent(t, dt, in);
+        break;
+      case LandingState::kHoldLost:
+        StepHoldLost(t, dt, in);
+        break;
+      case LandingState::kClimbSearch:
+        StepClimbSearch(t, dt, in);
+        break;
+      case LandingState::kLandInPlace:
+        StepLandInPlace(t, dt, in);
+        break;
+      case LandingState::kAbortHover:
+        StepAbortHover(t, dt, in);
+        break;
+      case LandingState::kMotorsOff:
+        StepMotorsOff(t, dt, in);
+        break;
     }
     if (state_ == s) break;
   }

@@ -12,6 +12,8 @@
 //   kAcquire ──[board seen: valid pose and a detection younger than lost_timeout]──► kAlign
 //   kAcquire ──[acquire_timeout without the board]──► last resort
 //   kAlign   ──[mode land and conditions (a)-(d) + yaw hold for align_time]──► kDescend
+//              (in kAlign the heading is held until (b) holds: yawing with the board near the
+//              image edge would swing it out of view)
 //   kDescend : Z_d -= z_step when (a)-(d) + yaw hold, at most once per step_period (Fig. 3.11)
 //              and at most at h_gear / descent_time_constant on average
 //              (the mean descent rate, low-passed over 2 step_period, is fed forward as the
@@ -22,18 +24,23 @@
 //   kFinalDescent ──[h_gear <= cut_height]──► kMotorsOff   ("rotors cut at cut_height")
 //   kAlign/kDescend/kFinalDescent ──[board lost]──► kHoldLost, except
 //   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height]──► kMotorsOff
-//   kHoldLost ──[board seen again]──► the state it came from (Z_d kept)
+//   kHoldLost : holds position at Z_d := max(Z_d, Z) with a usable pose, else flies blind
+//   kHoldLost ──[board seen again]──► the state it came from (Z_d kept, no entry actions)
 //   kHoldLost ──[hold_timeout, retries_used < max_retries]──► kClimbSearch (retries_used++)
 //   kHoldLost ──[hold_timeout, retries exhausted]──► last resort
 //   kClimbSearch ──[board seen]──► kAlign (Z_d := current height: a new attempt)
 //   kClimbSearch ──[search_timeout]──► last resort
 //   last resort = kLandInPlace (last_resort: land) or kAbortHover (last_resort: hover)
-//   kLandInPlace ──[h_gear <= cut_height (with a usable pose) or touchdown_detected or
-//                   land_timeout]──► kMotorsOff
+//   kLandInPlace : no heading or position demand beyond holding the entry point; Z_d ramps
+//                  down at land_speed (usable pose) or blind descent at land_speed
+//   kLandInPlace ──[h_gear <= cut_height (with a usable pose) or touchdown_detected]──►
+//                   kMotorsOff   (no cut on a timer: blind, the height is unknown, so the
+//                   vehicle coasts down at land_speed until the land detector fires)
 //   any airborne state ──[touchdown_detected]──► kMotorsOff
 //   kAbortHover, kMotorsOff: final (kAbortHover hovers until the caller stops the flight).
 // "Board lost" = no usable pose, or the latest detection older than lost_timeout. A usable pose
-// is valid, finite and no older than max_pose_age.
+// is valid, finite, no older than max_pose_age, and no more than max_dead_reckoning after the
+// latest detection (an IMU-propagated pose is trusted that long; after it, flight is blind).
 //
 // Descent conditions (thesis 3.4.3), evaluated every step:
 //  (a) stable: the command variability, Eq. 3.10 applied twice: m = LPF(c; mean_tau) is the
@@ -64,7 +71,6 @@
 // Pure: Step(t, dt, inputs) has no clock, no files, no allocation; same inputs => same outputs.
 #pragma once
 
-#include <array>
 #include <limits>
 
 #include "common/config.h"
@@ -86,42 +92,42 @@ enum class LandingState {
 };
 const char* ToString(LandingState s);
 
-enum class Mode { kLand, kHover };          // kHover: thesis Case 1, never leaves kAlign
-enum class LastResort { kLand, kHover };    // PLND_STRICT 0 (land) / 2 (hover)
+enum class Mode { kLand, kHover };        // kHover: thesis Case 1, never leaves kAlign
+enum class LastResort { kLand, kHover };  // PLND_STRICT 0 (land) / 2 (hover)
 
 struct LandingParams {
   Mode mode = Mode::kLand;
-  double target_x = 0.0;        // [m] hover/landing point in G, [-10, 10]
-  double target_y = 0.0;        // [m] [-10, 10]
-  double target_yaw = 0.0;      // [rad] desired heading, [-pi, pi]
-  double hover_height = 0.0;    // [m] CM height Z_d at acquisition; 0 = the current height
-  double min_height = 0.3;      // [m] lower clamp of the initial Z_d, (0, max_height)
-  double max_height = 3.0;      // [m] upper clamp of Z_d (also of the search climb), (0, 20]
+  double target_x = 0.0;      // [m] hover/landing point in G, [-10, 10]
+  double target_y = 0.0;      // [m] [-10, 10]
+  double target_yaw = 0.0;    // [rad] desired heading, [-pi, pi]
+  double hover_height = 0.0;  // [m] CM height Z_d at acquisition; 0 = the current height
+  double min_height = 0.3;    // [m] lower clamp of the initial Z_d, (0, max_height)
+  double max_height = 3.0;    // [m] upper clamp of Z_d (also of the search climb), (0, 20]
   // Descent (thesis 3.4.3).
-  double z_step = 0.05;           // [m] Z_step, (0, 0.5]
-  double step_period = 0.2;       // [s] at most one Z_step per period, [0, 5]
+  double z_step = 0.05;      // [m] Z_step, (0, 0.5]
+  double step_period = 0.2;  // [s] at most one Z_step per period, [0, 5]
   // [s] near the surface the step rate is also limited to a descent speed of
   // h_gear / descent_time_constant (but not below final_descent_speed), so the vehicle arrives
   // at final_height slowly enough to stop. (0, 60]
   double descent_time_constant = 2.0;
-  double z_thresh = 0.12;         // [m] Z_thresh, (0, 1]
-  double mean_tau = 2.0;          // [s] slow mean of the roll/pitch command, (0, 60]
-  double variability_tau = 0.5;   // [s] Eq. 3.10 on |c - mean|, (0, 60]
-  double max_variability = 0.02;  // [rad] threshold of (a), (0, 1]
+  double z_thresh = 0.12;               // [m] Z_thresh, (0, 1]
+  double mean_tau = 2.0;                // [s] slow mean of the roll/pitch command, (0, 60]
+  double variability_tau = 0.5;         // [s] Eq. 3.10 on |c - mean|, (0, 60]
+  double max_variability = 0.03;        // [rad] threshold of (a), (0, 1]
   double center_region_fraction = 0.5;  // (b): central region, fraction of W and H, (0, 1]
-  double max_image_speed = 60.0;  // [px/s] threshold of (c), (0, 1e4]
-  double image_speed_tau = 0.2;   // [s] LPF of Eq. 3.11, [0, 10] (0 = raw)
-  double max_frame_gap = 0.25;    // [s] (c) restarts across longer gaps, (0, 5]
-  double max_yaw_error = 0.1;     // [rad] (+), (0, pi]
-  double align_time = 1.0;        // [s] conditions held before leaving kAlign, [0, 60]
+  double max_image_speed = 80.0;        // [px/s] threshold of (c), (0, 1e4]
+  double image_speed_tau = 0.2;         // [s] LPF of Eq. 3.11, [0, 10] (0 = raw)
+  double max_frame_gap = 0.25;          // [s] (c) restarts across longer gaps, (0, 5]
+  double max_yaw_error = 0.1;           // [rad] (+), (0, pi]
+  double align_time = 1.0;              // [s] conditions held before leaving kAlign, [0, 60]
   // Final descent and rotor cut-off.
-  double final_height = 0.15;        // [m] h_gear entering kFinalDescent, [cut_height, 2]
-  double final_descent_speed = 0.1;  // [m/s] Z_d ramp, (0, 1]
-  double final_max_xy_error = 0.015; // [m] ramp pauses above this horizontal error, (0, 1]
-  double cut_height = 0.05;          // [m] h_gear at which the rotors are cut, [0, 0.15]
-  double blind_cut_height = 0.10;    // [m] board lost below this h_gear: cut, [0, 0.15]
+  double final_height = 0.15;         // [m] h_gear entering kFinalDescent, [cut_height, 2]
+  double final_descent_speed = 0.1;   // [m/s] Z_d ramp, (0, 1]
+  double final_max_xy_error = 0.015;  // [m] ramp pauses above this horizontal error, (0, 1]
+  double cut_height = 0.05;           // [m] h_gear at which the rotors are cut, [0, 0.15]
+  double blind_cut_height = 0.10;     // [m] board lost below this h_gear: cut, [0, 0.15]
   Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B, |.| <= 1
-  double gear_below_camera = 0.08;   // [m] gear bottom below the camera, [0, 1]
+  double gear_below_camera = 0.08;                 // [m] gear bottom below the camera, [0, 1]
   // Pinhole for (b) when no pixel is given (plain numbers from the calibration).
   int image_width = 640;   // [px] [16, 10000]
   int image_height = 480;  // [px] [16, 10000]
@@ -130,19 +136,21 @@ struct LandingParams {
   double cx = 319.5;       // [px] [0, image_width)
   double cy = 239.5;       // [px] [0, image_height)
   // Failsafes.
-  double lost_timeout = 0.5;     // [s] detection age meaning "board lost", (0, 10]
-  double max_pose_age = 0.4;     // [s] older estimates are not used, (0, 10]
-  double acquire_timeout = 10.0; // [s] board never seen => last resort, (0, 600]
-  double acquire_climb = 0.5;    // [m] blind climb in kAcquire to widen the view, [0, 5]
-  double hold_timeout = 2.0;     // [s] kHoldLost duration (PX4 PLD_BTOUT), [0, 60]
-  double search_climb = 0.5;     // [m] climb of kClimbSearch, [0, 5]
+  double lost_timeout = 0.5;  // [s] detection age meaning "board lost", (0, 10]
+  double max_pose_age = 0.4;  // [s] older estimates are not used, (0, 10]
+  // [s] a pose is used for at most this long after the latest detection (the dead reckoning
+  // of an IMU-propagating fusion drifts), [lost_timeout, 600]
+  double max_dead_reckoning = 3.0;
+  double acquire_timeout = 10.0;    // [s] board never seen => last resort, (0, 600]
+  double acquire_climb = 0.8;       // [m] blind climb in kAcquire to widen the view, [0, 5]
+  double hold_timeout = 2.0;        // [s] kHoldLost duration (PX4 PLD_BTOUT), [0, 60]
+  double search_climb = 0.5;        // [m] climb of kClimbSearch, [0, 5]
   double search_climb_accel = 0.5;  // [m/s^2] open-loop climb profile, (0, 5]
-  double search_timeout = 8.0;   // [s] kClimbSearch duration (PX4 PLD_SRCH_TOUT), (0, 600]
-  int max_retries = 3;           // climb-and-search attempts (PLND_RET_MAX), [0, 100]
+  double search_timeout = 8.0;      // [s] kClimbSearch duration (PX4 PLD_SRCH_TOUT), (0, 600]
+  int max_retries = 3;              // climb-and-search attempts (PLND_RET_MAX), [0, 100]
   LastResort last_resort = LastResort::kLand;
-  double land_speed = 0.3;       // [m/s] kLandInPlace descent speed, (0, 2]
-  double land_accel = 0.5;       // [m/s^2] blind descent profile, (0, 5]
-  double land_timeout = 30.0;    // [s] kLandInPlace: cut after this, (0, 600]
+  double land_speed = 0.3;  // [m/s] kLandInPlace descent speed, (0, 2]
+  double land_accel = 0.5;  // [m/s^2] blind descent profile, (0, 5]
 
   double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
 };
@@ -166,11 +174,11 @@ struct LandingInputs {
 };
 
 struct DescentConditions {
-  bool stable = false;      // (a)
-  bool centered = false;    // (b)
-  bool image_slow = false;  // (c)
-  bool height_ok = false;   // (d)
-  bool yaw_ok = false;      // (+)
+  bool stable = false;       // (a)
+  bool centered = false;     // (b)
+  bool image_slow = false;   // (c)
+  bool height_ok = false;    // (d)
+  bool yaw_ok = false;       // (+)
   double variability = 0.0;  // [rad]
   bool has_pixel = false;
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // [px] reference point, latest frame
@@ -179,10 +187,10 @@ struct DescentConditions {
 };
 
 struct LandingOutputs {
-  Trpy trpy;                 // command for the autopilot (zero thrust when motors are off)
-  bool motors_on = true;     // false: rotors cut (kMotorsOff)
+  Trpy trpy;              // command for the autopilot (zero thrust when motors are off)
+  bool motors_on = true;  // false: rotors cut (kMotorsOff)
   LandingState state = LandingState::kAcquire;
-  const char* reason = "";   // why the current state was entered (static string)
+  const char* reason = "";     // why the current state was entered (static string)
   bool state_changed = false;  // a transition happened during this step
   double state_entry_t = 0.0;  // [s]
   HoverTarget target;          // set point in use (p_G_d.z = Z_d)
@@ -227,14 +235,14 @@ class LandingController {
   // Handles a board loss in a vision-guided state; true if it transitioned.
   bool HandleLoss(double t, const LandingInputs& in);
   void UpdatePerception(double t, double dt, const LandingInputs& in);
-  bool PoseUsable(double t, const PoseEstimate& pose) const;
+  bool PoseUsable(double t, const LandingInputs& in) const;
   bool BoardVisible(double t, const LandingInputs& in) const;
   // CM position brought forward to t with the velocity in use (as the hover controller does).
   Vec3 PositionNow(double t, const PoseEstimate& pose) const;
   double GearHeight(double z_cm) const { return z_cm - params_.gear_below_cm(); }
   bool ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const;
   double ClampZd(double z) const;
-  void Lower(double dz);  // Z_d -= dz (clamped), recorded for the feed-forward
+  void Lower(double dz);               // Z_d -= dz (clamped), recorded for the feed-forward
   HoverTarget Target(double z) const;  // (target_x, target_y, z), target_yaw
   // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m].
   double ClimbProfile(double tau, double climb) const;
@@ -260,8 +268,8 @@ class LandingController {
   double last_gear_height_ = std::numeric_limits<double>::quiet_NaN();
   Vec3 last_p_G_ = Vec3::Zero();  // [m] last usable CM position (brought to its step's t)
   bool have_last_p_ = false;
-  double blind_climb_ = 0.0;      // [m] open-loop climb height of kClimbSearch
-  double blind_since_ = 0.0;      // [s] start of the blind descent of kLandInPlace
+  double blind_climb_ = 0.0;  // [m] open-loop climb still to do in kClimbSearch
+  double blind_since_ = 0.0;  // [s] start of the blind part of kClimbSearch / kLandInPlace
   int retries_used_ = 0;
 
   // Perception filters.

@@ -35,13 +35,16 @@ PidGains ParsePidGains(config::Map& m, const PidGains& defaults) {
   g.kp = m.Number("kp", defaults.kp, gain);
   g.ki = m.Number("ki", defaults.ki, gain);
   g.kd = m.Number("kd", defaults.kd, gain);
-  g.integral_limit = m.Number("integral_limit", defaults.integral_limit, config::Range::NonNegative(1e6));
-  g.derivative_tau = m.Number("derivative_tau", defaults.derivative_tau, config::Range::NonNegative(10.0));
+  g.integral_limit =
+      m.Number("integral_limit", defaults.integral_limit, config::Range::NonNegative(1e6));
+  g.derivative_tau =
+      m.Number("derivative_tau", defaults.derivative_tau, config::Range::NonNegative(10.0));
   const std::string aw =
       m.Choice("anti_windup", {"clamp", "back_calculation"},
                defaults.anti_windup == AntiWindup::kClamp ? "clamp" : "back_calculation");
   g.anti_windup = aw == "clamp" ? AntiWindup::kClamp : AntiWindup::kBackCalculation;
-  g.back_calc_gain = m.Number("back_calc_gain", defaults.back_calc_gain, config::Range::NonNegative(1e3));
+  g.back_calc_gain =
+      m.Number("back_calc_gain", defaults.back_calc_gain, config::Range::NonNegative(1e3));
   m.Finish();
   return g;
 }

@@ -34,8 +34,8 @@ struct PidGains {
   double kp = 0.0;  // [out/unit]        proportional gain, >= 0
   double ki = 0.0;  // [out/(unit s)]    integral gain, >= 0
   double kd = 0.0;  // [out s/unit]      derivative gain (on the measurement), >= 0
-  double out_min = -std::numeric_limits<double>::infinity();  // [out] lower output limit
-  double out_max = std::numeric_limits<double>::infinity();   // [out] upper output limit
+  double out_min = -std::numeric_limits<double>::infinity();        // [out] lower output limit
+  double out_max = std::numeric_limits<double>::infinity();         // [out] upper output limit
   double integral_limit = std::numeric_limits<double>::infinity();  // [out] bound on |I|, >= 0
   AntiWindup anti_windup = AntiWindup::kClamp;
   double back_calc_gain = 5.0;  // [1/s] tracking gain of kBackCalculation, >= 0
@@ -87,10 +87,10 @@ class Pid {
   // Sets the I term (clamped to +-integral_limit); for bumpless transfer between modes.
   void set_integral(double i);
 
-  double output() const { return output_; }          // last output [out]
-  double p_term() const { return p_; }               // last P term [out]
-  double d_term() const { return d_; }               // last D term [out]
-  bool saturated() const { return saturated_; }      // last output hit a limit
+  double output() const { return output_; }      // last output [out]
+  double p_term() const { return p_; }           // last P term [out]
+  double d_term() const { return d_; }           // last D term [out]
+  bool saturated() const { return saturated_; }  // last output hit a limit
   const PidGains& gains() const { return gains_; }
 
  private:
@@ -98,9 +98,9 @@ class Pid {
 
   PidGains gains_;
   double integral_ = 0.0;
-  double rate_f_ = 0.0;      // filtered measurement rate [unit/s]
-  bool have_rate_ = false;   // rate_f_ initialised
-  double prev_meas_ = 0.0;   // for Step / StepAngle
+  double rate_f_ = 0.0;     // filtered measurement rate [unit/s]
+  bool have_rate_ = false;  // rate_f_ initialised
+  double prev_meas_ = 0.0;  // for Step / StepAngle
   bool have_prev_ = false;
   double output_ = 0.0;
   double p_ = 0.0;

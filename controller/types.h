@@ -22,14 +22,14 @@ struct Trpy {
 // propagate, or "now" if it does). roll/pitch are 0 when unknown (VBHEA convention, thesis
 // 3.3.2); they are used only to project the reference point into the image.
 struct PoseEstimate {
-  bool valid = false;             // false: nothing below may be used
+  bool valid = false;                                   // false: nothing below may be used
   double t = -std::numeric_limits<double>::infinity();  // [s] time the estimate refers to
-  Vec3 p_G_B = Vec3::Zero();      // [m] centre of mass in G
-  bool has_velocity = false;      // v_G_B is meaningful
-  Vec3 v_G_B = Vec3::Zero();      // [m/s] velocity of the CM in G
-  double roll = 0.0;              // [rad]
-  double pitch = 0.0;             // [rad]
-  double yaw = 0.0;               // [rad]
+  Vec3 p_G_B = Vec3::Zero();                            // [m] centre of mass in G
+  bool has_velocity = false;                            // v_G_B is meaningful
+  Vec3 v_G_B = Vec3::Zero();                            // [m/s] velocity of the CM in G
+  double roll = 0.0;                                    // [rad]
+  double pitch = 0.0;                                   // [rad]
+  double yaw = 0.0;                                     // [rad]
 };
 
 }  // namespace quadland::controller

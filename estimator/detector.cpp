@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
 
 namespace quadland::estimator {
 
@@ -38,9 +37,7 @@ cv::Ptr<cv::aruco::DetectorParameters> DetectorConfig::ToOpenCv() const {
   // Subpixel refinement is done here (Detect), at full resolution and with a window that
   // shrinks with the marker, so OpenCV's own refinement stays off.
   p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
-  p->useAruco3Detection = pyramid;
-  p->minSideLengthCanonicalImg = pyramid_min_side_canonical;
-  p->minMarkerLengthRatioOriginalImg = static_cast<float>(pyramid_min_marker_length_ratio);
+  p->useAruco3Detection = false;  // our own pyramid (Detect), which never drops small markers
   return p;
 }
 
@@ -55,8 +52,8 @@ DetectorConfig ParseDetectorConfig(config::Map& m) {
       m.Integer("threshold_window_step", c.threshold_window_step, Range::Closed(1, 100));
   c.threshold_constant =
       m.Number("threshold_constant", c.threshold_constant, Range::Closed(0, 100));
-  c.min_marker_perimeter_rate = m.Number("min_marker_perimeter_rate", c.min_marker_perimeter_rate,
-                                         Range::Closed(0.005, 1.0));
+  c.min_marker_perimeter_rate =
+      m.Number("min_marker_perimeter_rate", c.min_marker_perimeter_rate, Range::Closed(0.005, 1.0));
   c.polygonal_approx_accuracy_rate =
       m.Number("polygonal_approx_accuracy_rate", c.polygonal_approx_accuracy_rate,
                Range::Closed(0.005, 0.2));
@@ -70,10 +67,8 @@ DetectorConfig ParseDetectorConfig(config::Map& m) {
   c.subpixel_min_accuracy =
       m.Number("subpixel_min_accuracy", c.subpixel_min_accuracy, Range::Closed(1e-4, 1.0));
   c.pyramid = m.Boolean("pyramid", c.pyramid);
-  c.pyramid_min_side_canonical =
-      m.Integer("pyramid_min_side_canonical", c.pyramid_min_side_canonical, Range::Closed(8, 128));
-  c.pyramid_min_marker_length_ratio = m.Number(
-      "pyramid_min_marker_length_ratio", c.pyramid_min_marker_length_ratio, Range::Closed(0, 1));
+  c.pyramid_target_side =
+      m.Integer("pyramid_target_side", c.pyramid_target_side, Range::Closed(12, 128));
   c.track_roi = m.Boolean("track_roi", c.track_roi);
   c.roi_margin_rate = m.Number("roi_margin_rate", c.roi_margin_rate, Range::Closed(0, 2));
   c.roi_margin_min = m.Integer("roi_margin_min", c.roi_margin_min, Range::Closed(0, 640));
@@ -101,8 +96,8 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
       dictionary_(BoardDictionary()),
       params_(config.ToOpenCv()) {}
 
-Detections MarkerDetector::Detect(const cv::Mat& image,
-                                  const std::optional<cv::Rect>& roi_hint) const {
+Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint,
+                                  double expected_min_side_px) const {
   if (image.empty()) throw std::invalid_argument("detector: empty image");
   cv::Mat grey;
   if (image.type() == CV_8UC1) {
@@ -116,20 +111,34 @@ Detections MarkerDetector::Detect(const cv::Mat& image,
   if (config_.track_roi && roi_hint) {
     const cv::Rect roi = *roi_hint & full;
     if (roi.area() > 0 && roi != full) {
-      Detections d = DetectIn(grey, roi);
+      double scale = 1.0;
+      if (config_.pyramid && expected_min_side_px > 0.0) {
+        scale = std::min(1.0, config_.pyramid_target_side / expected_min_side_px);
+        if (scale > 0.8) scale = 1.0;  // not worth a resize
+      }
+      Detections d = DetectIn(grey, roi, scale);
       if (!d.markers.empty()) {
         d.used_roi = true;
         return d;
       }
     }
   }
-  return DetectIn(grey, full);
+  return DetectIn(grey, full, 1.0);
 }
 
-Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region) const {
+Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
+                                    double pyr) const {
   Detections out;
   out.searched = region;
-  const cv::Mat view = grey(region);
+  cv::Mat view = grey(region);
+  if (pyr < 1.0) {
+    cv::Mat small;
+    cv::resize(view, small, cv::Size(), pyr, pyr, cv::INTER_AREA);
+    view = small;
+  }
+  // Back to full-resolution pixels (pixel centres: small pixel i covers full (i + 0.5) / s - 0.5).
+  const double inv = 1.0 / static_cast<double>(view.cols) * region.width;
+  const double inv_y = 1.0 / static_cast<double>(view.rows) * region.height;
 
   // The perimeter limits are rates of the searched image's larger side; keep them fixed in
   // pixels of the full frame so a region finds exactly the markers the full frame would.
@@ -140,8 +149,6 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region)
     params = cv::makePtr<cv::aruco::DetectorParameters>(*params_);
     params->minMarkerPerimeterRate = config_.min_marker_perimeter_rate * scale;
     params->maxMarkerPerimeterRate = params_->maxMarkerPerimeterRate * scale;
-    params->minMarkerLengthRatioOriginalImg =
-        static_cast<float>(config_.pyramid_min_marker_length_ratio * scale);
   }
 
   std::vector<std::vector<cv::Point2f>> corners;
@@ -160,8 +167,8 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region)
     m.size = bm->size;
     m.positioned = bm->p_G.has_value();
     for (int k = 0; k < 4; ++k) {
-      m.corners[k] = corners[i][k] + cv::Point2f(static_cast<float>(region.x),
-                                                 static_cast<float>(region.y));
+      m.corners[k] =
+          corners[i][k] + cv::Point2f(static_cast<float>(region.x), static_cast<float>(region.y));
     }
     out.markers.push_back(m);
   }
@@ -191,8 +198,8 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region)
         side += cv::norm(m.corners[k] - m.corners[(k + 1) % 4]);
       }
       side /= 4.0;
-      const int half = std::clamp(static_cast<int>(std::floor(side / 14.0)), 1,
-                                  config_.subpixel_window);
+      const int half =
+          std::clamp(static_cast<int>(std::floor(side / 14.0)), 1, config_.subpixel_window);
       if (half < 1) continue;  // a marker under 14 px: keep the polygon's corners
       std::vector<cv::Point2f> pts(m.corners.begin(), m.corners.end());
       cv::cornerSubPix(grey, pts, cv::Size(half, half), cv::Size(-1, -1), crit);
@@ -211,7 +218,8 @@ bool Sample(const cv::Mat& g, double x, double y, double* v) {
   const double fx = x - x0, fy = y - y0;
   const unsigned char* r0 = g.ptr<unsigned char>(y0);
   const unsigned char* r1 = g.ptr<unsigned char>(y0 + 1);
-  *v = (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
+  *v =
+      (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
   return true;
 }
 
@@ -237,8 +245,8 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
   const double step = 0.25;
   const int n_prof = static_cast<int>(std::ceil(reach / step));
   std::array<cv::Vec4d, 4> lines;  // (vx, vy, x0, y0) in the fitting domain
-  const cv::Mat K = camera_ ? (cv::Mat_<double>(3, 3) << camera_->fx, camera_->skew, camera_->cx,
-                               0, camera_->fy, camera_->cy, 0, 0, 1)
+  const cv::Mat K = camera_ ? (cv::Mat_<double>(3, 3) << camera_->fx, camera_->skew, camera_->cx, 0,
+                               camera_->fy, camera_->cy, 0, 0, 1)
                             : cv::Mat();
   cv::Mat D;
   if (camera_) {
@@ -253,7 +261,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
     // Stay a cell away from both corners (the other side's edge and the tip's blur).
     const double len = cv::norm(b - a);
     const double margin = std::max(1.0 * cell, 2.0);
-    const int n_samp = std::clamp(static_cast<int>((len - 2 * margin) / 1.0), 0, 40);
+    const int n_samp = std::clamp(static_cast<int>((len - 2 * margin) / 1.0), 0, 16);
     std::vector<cv::Point2d> pts;
     for (int i = 0; i < n_samp; ++i) {
       const double s = margin + (len - 2 * margin) * (i + 0.5) / n_samp;
@@ -311,25 +319,38 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
 }
 
 std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& camera,
-                                        const Pose& T_G_C, const DetectorConfig& config) {
+                                        const Pose& T_G_C, const DetectorConfig& config,
+                                        double* min_side_px) {
   const Pose T_C_G = T_G_C.inverse();
+  if (min_side_px) *min_side_px = 0.0;
+  double min_side = 1e18;
   double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
   int n = 0;
   for (const BoardMarker& m : board.markers) {
     if (!m.p_G) continue;
+    std::array<Eigen::Vector2d, 4> px;
+    bool in_view = true;
+    int k = 0;
     for (const Vec3& p_G : m.CornersG()) {
       const Vec3 p_C = T_C_G * p_G;
       if (!(p_C.z() > 1e-3)) return std::nullopt;  // board (partly) behind the camera
       const Eigen::Vector2d uv = camera.Project(p_C);
       if (!uv.allFinite()) return std::nullopt;
+      px[k++] = uv;
+      in_view = in_view && uv.x() >= 0 && uv.y() >= 0 && uv.x() <= camera.width - 1 &&
+                uv.y() <= camera.height - 1;
       umin = std::min(umin, uv.x());
       umax = std::max(umax, uv.x());
       vmin = std::min(vmin, uv.y());
       vmax = std::max(vmax, uv.y());
       ++n;
     }
+    if (in_view) {
+      for (int j = 0; j < 4; ++j) min_side = std::min(min_side, (px[(j + 1) % 4] - px[j]).norm());
+    }
   }
   if (n == 0) return std::nullopt;
+  if (min_side_px && min_side < 1e17) *min_side_px = min_side;
   const double mu = std::max(config.roi_margin_rate * (umax - umin), 1.0 * config.roi_margin_min);
   const double mv = std::max(config.roi_margin_rate * (vmax - vmin), 1.0 * config.roi_margin_min);
   const double x0 = std::max(0.0, std::floor(umin - mu));

@@ -7,9 +7,10 @@
 //
 // Speed (issue 4 e): three measures, each switchable in DetectorConfig.
 //  1. One adaptive-threshold window instead of stock's three (3, 13, 23 px).
-//  2. A pyramid: the candidate search runs on a downscaled image (OpenCV's Aruco3 strategy,
-//     Romero-Ramirez et al. 2018, `useAruco3Detection`), the bits are read and the corners refined
-//     at the resolution that suits each marker.
+//  2. A pyramid: when the caller predicts the smallest marker's side (tracking), the candidate
+//     search and decoding run on the region downscaled so that marker is `pyramid_target_side`
+//     pixels (the idea of Aruco3, Romero-Ramirez et al. 2018: a 16-32 px canonical marker decodes
+//     reliably); the corners are then refined on the full-resolution image.
 //  3. A region of interest: when the caller knows where the board was (the previous camera pose
 //     or fused pose), only the box around the projected board plus a margin is searched; when
 //     that finds no board marker the whole frame is searched again, so tracking never loses
@@ -21,12 +22,11 @@
 #pragma once
 
 #include <array>
+#include <opencv2/aruco.hpp>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/aruco.hpp>
-#include <opencv2/core.hpp>
 
 #include "common/config.h"
 #include "common/geometry.h"
@@ -40,7 +40,7 @@ struct DetectorConfig {
   // min, min+step, ... <= max. [px], odd, 3..151.
   int threshold_window_min = 9;
   int threshold_window_max = 9;
-  int threshold_window_step = 10;  // [px] 1..100
+  int threshold_window_step = 10;   // [px] 1..100
   double threshold_constant = 7.0;  // [grey levels] 0..100 (adaptiveThreshConstant)
   // Smallest marker contour perimeter as a fraction of the larger image side (of the full
   // frame, also when a region of interest is searched). [-] 0.005..1. 0.03 = a 5 px side at 640.
@@ -57,16 +57,15 @@ struct DetectorConfig {
   // symmetric blur. "corner": cv::cornerSubPix, which pulls the corner of a black square
   // inwards by 0.1-0.5 px (more the smaller the marker). "none": the contour polygon.
   std::string refinement = "edges";
-  bool subpixel = true;  // "corner" mode on/off (kept for the config key `subpixel`)
-  int subpixel_window = 3;            // [px] half window, 1..20 (capped at half a cell)
-  int subpixel_max_iterations = 30;   // [-] 1..200
+  bool subpixel = true;                 // "corner" mode on/off (kept for the config key `subpixel`)
+  int subpixel_window = 3;              // [px] half window, 1..20 (capped at half a cell)
+  int subpixel_max_iterations = 30;     // [-] 1..200
   double subpixel_min_accuracy = 0.01;  // [px] 1e-4..1
 
-  // Pyramid (Aruco3): the candidate search image is scaled so that a marker of side
-  // min_side_canonical + ratio * max(w, h) pixels becomes min_side_canonical pixels.
+  // Pyramid: downscale the search image so the smallest predicted marker is this big; never
+  // upscale; only with a prediction (Detect's expected_min_side_px > 0).
   bool pyramid = true;
-  int pyramid_min_side_canonical = 24;       // [px] 8..128
-  double pyramid_min_marker_length_ratio = 0.0;  // [-] 0..1
+  int pyramid_target_side = 32;  // [px] 12..128
 
   // Region-of-interest tracking (used when Detect() is given a hint).
   bool track_roi = true;
@@ -85,9 +84,9 @@ DetectorConfig ParseDetectorConfig(config::Map& m);
 
 struct MarkerDetection {
   int id = 0;
-  double size = 0.0;                      // [m] from the board
-  bool positioned = false;                // the board gives its position (takes part in pose)
-  std::array<cv::Point2f, 4> corners;     // [px] TL, TR, BR, BL
+  double size = 0.0;                   // [m] from the board
+  bool positioned = false;             // the board gives its position (takes part in pose)
+  std::array<cv::Point2f, 4> corners;  // [px] TL, TR, BR, BL
 };
 
 struct Detections {
@@ -107,13 +106,16 @@ class MarkerDetector {
   // Precondition: image is CV_8UC1 or CV_8UC3 (BGR, converted to grey), non-empty.
   // Throws std::invalid_argument otherwise. roi_hint: the region where the board is expected
   // (PredictBoardRoi); ignored when config.track_roi is false.
-  Detections Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint = {}) const;
+  // expected_min_side_px: the predicted side of the smallest marker fully in view [px] (0:
+  // unknown), used by the pyramid.
+  Detections Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint = {},
+                    double expected_min_side_px = 0.0) const;
 
   const DetectorConfig& config() const { return config_; }
   const Board& board() const { return board_; }
 
  private:
-  Detections DetectIn(const cv::Mat& grey, const cv::Rect& region) const;
+  Detections DetectIn(const cv::Mat& grey, const cv::Rect& region, double scale) const;
 
   void RefineEdges(const cv::Mat& grey, MarkerDetection* m) const;
 
@@ -126,9 +128,11 @@ class MarkerDetector {
 
 // The image box of the positioned board markers seen from camera pose T_G_C (camera in G),
 // grown by the config's margin and clipped to the image. nullopt when the board is behind the
-// camera or the box misses the image.
+// camera or the box misses the image. min_side_px (optional out): the smallest side [px] of the
+// positioned markers predicted fully inside the image (0 when none).
 std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& camera,
-                                        const Pose& T_G_C, const DetectorConfig& config);
+                                        const Pose& T_G_C, const DetectorConfig& config,
+                                        double* min_side_px = nullptr);
 
 // DICT_ARUCO_ORIGINAL (the 10-bit code of thesis 3.2.1).
 cv::Ptr<cv::aruco::Dictionary> BoardDictionary();

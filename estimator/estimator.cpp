@@ -23,6 +23,7 @@ EstimatorConfig ParseEstimatorConfig(config::Map& m) {
 }
 
 Vec3 FrameEstimate::BestBodyPosition() const {
+  if (vbpea.aided_ok) return vbpea.T_G_B_aided.translation();
   if (vbhea_imu.ok) return vbhea_imu.p_G_B;
   return vbpea.T_G_B.translation();
 }
@@ -45,10 +46,11 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image, const std::optional<
   }
   FrameEstimate e;
   std::optional<cv::Rect> roi;
+  double min_side = 0.0;
   if (config_.track_previous_pose && previous_) {
-    roi = PredictBoardRoi(board_, camera_, *previous_, config_.detector);
+    roi = PredictBoardRoi(board_, camera_, *previous_, config_.detector, &min_side);
   }
-  e.detections = detector_.Detect(image, roi);
+  e.detections = detector_.Detect(image, roi, min_side);
   VbpeaPrior prior;
   prior.attitude = attitude;
   if (config_.track_previous_pose) prior.T_G_C_previous = previous_;
@@ -81,7 +83,7 @@ VisionMeasurement FrameEstimator::Measurement(const FrameEstimate& e, double t_c
   const double h = std::max(0.0, e.vbpea.T_G_C.translation().z());
   const VisionNoiseModel& n = config_.noise;
   double s_xy = n.xy_base + n.xy_per_m * h;
-  if (!e.vbhea_imu.ok) s_xy *= 10.0;  // VBPEA alone: the planar ambiguity (thesis 3.3.2)
+  if (!e.vbpea.aided_ok && !e.vbhea_imu.ok) s_xy *= 10.0;  // VBPEA alone: the planar ambiguity (thesis 3.3.2)
   const double s_z = n.z_base + n.z_per_m * h;
   z.covariance.setZero();
   z.covariance(0, 0) = z.covariance(1, 1) = s_xy * s_xy;

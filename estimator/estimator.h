@@ -7,9 +7,8 @@
 // otherwise a pure function of its arguments.
 #pragma once
 
-#include <optional>
-
 #include <opencv2/core.hpp>
+#include <optional>
 
 #include "common/config.h"
 #include "common/geometry.h"
@@ -47,10 +46,11 @@ struct FrameEstimate {
   Detections detections;
   VbpeaResult vbpea;
   std::optional<ReferencePixel> reference;
-  VbheaResult vbhea_thesis;     // Eq. 3.5 (roll = pitch = 0)
-  VbheaResult vbhea_imu;        // IMU-aided (only ok with an attitude prior)
+  VbheaResult vbhea_thesis;  // Eq. 3.5 (roll = pitch = 0)
+  VbheaResult vbhea_imu;     // IMU-aided (only ok with an attitude prior)
   bool ok() const { return vbpea.ok; }
-  // The best position of the body in G: IMU-aided VBHEA when available, else VBPEA.
+  // The best position of the body in G: the gravity-aided VBPEA pose when an attitude prior was
+  // given, else IMU-aided VBHEA, else VBPEA.
   Vec3 BestBodyPosition() const;
 };
 

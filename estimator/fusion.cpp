@@ -1,8 +1,7 @@
 #include "estimator/fusion.h"
 
-#include <cmath>
-
 #include <Eigen/Cholesky>
+#include <cmath>
 
 namespace quadland::estimator {
 
@@ -64,9 +63,9 @@ void PoseFusion::Propagate(Vec10* xp, Mat10* Pp, double dt, const ImuSample& imu
   const Vec3 a = Rf - Vec3(0, 0, config_.gravity);
   const double c_th = std::cos(imu.pitch);
   const double yaw_rate =
-      std::abs(c_th) > 1e-3 ? (imu.gyro_B.y() * std::sin(imu.roll) +
-                               imu.gyro_B.z() * std::cos(imu.roll)) / c_th
-                            : imu.gyro_B.z();
+      std::abs(c_th) > 1e-3
+          ? (imu.gyro_B.y() * std::sin(imu.roll) + imu.gyro_B.z() * std::cos(imu.roll)) / c_th
+          : imu.gyro_B.z();
   // Jacobian F = d x+ / d x.
   Mat10 F = Mat10::Identity();
   const Vec3 dRf_dpsi = Vec3::UnitZ().cross(Rf);  // dR/dpsi = [e_z]x R
@@ -113,8 +112,8 @@ void PoseFusion::Initialise(Vec10* x, Mat10* P, const VisionMeasurement& z) cons
       Mat3::Identity() * config_.initial_accel_bias_sigma * config_.initial_accel_bias_sigma;
 }
 
-UpdateStatus PoseFusion::Correct(Vec10* x, Mat10* P, bool* initialized,
-                                 const VisionMeasurement& z, bool force_reset) {
+UpdateStatus PoseFusion::Correct(Vec10* x, Mat10* P, bool* initialized, const VisionMeasurement& z,
+                                 bool force_reset) {
   if (!*initialized || force_reset) {
     Initialise(x, P, z);
     *initialized = true;
@@ -131,8 +130,8 @@ UpdateStatus PoseFusion::Correct(Vec10* x, Mat10* P, bool* initialized,
   if (ldlt.info() != Eigen::Success) return UpdateStatus::kInvalid;
   const double d2 = y.dot(ldlt.solve(y));
   if (!std::isfinite(d2) || d2 > config_.gate_chi2) return UpdateStatus::kRejected;
-  const Eigen::Matrix<double, 10, 4> K = (*P) * H.transpose() * ldlt.solve(
-                                                                    Eigen::Matrix4d::Identity());
+  const Eigen::Matrix<double, 10, 4> K =
+      (*P) * H.transpose() * ldlt.solve(Eigen::Matrix4d::Identity());
   *x += K * y;
   (*x)(6) = WrapAngle((*x)(6));
   // Joseph form keeps P symmetric positive definite.

@@ -29,10 +29,9 @@
 // Pure: no clock, no files; time enters only as the arguments.
 #pragma once
 
+#include <Eigen/Core>
 #include <deque>
 #include <optional>
-
-#include <Eigen/Core>
 
 #include "common/config.h"
 #include "common/geometry.h"
@@ -64,9 +63,9 @@ struct ImuSample {
 };
 
 struct VisionMeasurement {
-  double t_capture = 0.0;       // [s] image capture time
-  Vec3 p_G_B = Vec3::Zero();    // [m] body position in G
-  double yaw = 0.0;             // [rad] body yaw
+  double t_capture = 0.0;                                           // [s] image capture time
+  Vec3 p_G_B = Vec3::Zero();                                        // [m] body position in G
+  double yaw = 0.0;                                                 // [rad] body yaw
   Eigen::Matrix4d covariance = Eigen::Matrix4d::Identity() * 1e-4;  // of (p [m^2], yaw [rad^2])
 };
 
@@ -75,15 +74,15 @@ const char* ToString(UpdateStatus s);
 
 struct FusionState {
   bool initialized = false;
-  double t = 0.0;               // [s] time the state refers to
-  Vec3 p_G_B = Vec3::Zero();    // [m]
-  Vec3 v_G = Vec3::Zero();      // [m/s]
-  double yaw = 0.0;             // [rad]
+  double t = 0.0;                    // [s] time the state refers to
+  Vec3 p_G_B = Vec3::Zero();         // [m]
+  Vec3 v_G = Vec3::Zero();           // [m/s]
+  double yaw = 0.0;                  // [rad]
   Vec3 accel_bias_B = Vec3::Zero();  // [m/s^2]
   Eigen::Matrix<double, 10, 10> covariance = Eigen::Matrix<double, 10, 10>::Identity();
   double roll = 0.0, pitch = 0.0;  // [rad] the last IMU attitude input
   Mat3 R_G_B() const { return RotationFromEuler({roll, pitch, yaw}); }
-  double PositionSigma() const;   // [m] sqrt(trace of the position covariance)
+  double PositionSigma() const;  // [m] sqrt(trace of the position covariance)
 };
 
 class PoseFusion {

@@ -1,7 +1,6 @@
 #include "estimator/vbhea.h"
 
 #include <cmath>
-
 #include <opencv2/calib3d.hpp>
 
 namespace quadland::estimator {

@@ -24,10 +24,9 @@
 // p_B_C with the mode's R_G_B.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "common/geometry.h"
 #include "estimator/board.h"
@@ -49,10 +48,10 @@ struct VbheaInput {
 struct VbheaResult {
   bool ok = false;
   std::string reason;
-  Vec3 p_G_C = Vec3::Zero();         // [m] camera position in G
-  Vec3 p_G_B = Vec3::Zero();         // [m] body position in G
-  Mat3 R_G_B = Mat3::Identity();     // the attitude the mode assumed
-  Eigen::Vector2d reference_px{0, 0};  // [px] pixel of the reference point (distorted)
+  Vec3 p_G_C = Vec3::Zero();             // [m] camera position in G
+  Vec3 p_G_B = Vec3::Zero();             // [m] body position in G
+  Mat3 R_G_B = Mat3::Identity();         // the attitude the mode assumed
+  Eigen::Vector2d reference_px{0, 0};    // [px] pixel of the reference point (distorted)
   Eigen::Vector2d reference_norm{0, 0};  // undistorted normalised coordinates of it
 };
 
@@ -67,7 +66,6 @@ std::optional<ReferencePixel> FindReferencePixel(const Detections& detections, c
 
 // Eq. 3.5 (kThesis) or its IMU-aided form. Pure.
 VbheaResult EstimateHorizontal(const ReferencePixel& ref, const VbheaInput& in,
-                               const CameraModel& camera, const CameraMount& mount,
-                               VbheaMode mode);
+                               const CameraModel& camera, const CameraMount& mount, VbheaMode mode);
 
 }  // namespace quadland::estimator

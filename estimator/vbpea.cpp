@@ -1,7 +1,6 @@
 #include "estimator/vbpea.h"
 
 #include <cmath>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -10,11 +9,12 @@ namespace quadland::estimator {
 VbpeaConfig ParseVbpeaConfig(config::Map& m) {
   using config::Range;
   VbpeaConfig c;
-  c.max_reprojection_error = m.Number("max_reprojection_error", c.max_reprojection_error,
-                                      Range{0.0, 50.0, true, false});
+  c.max_reprojection_error =
+      m.Number("max_reprojection_error", c.max_reprojection_error, Range{0.0, 50.0, true, false});
   c.min_markers = m.Integer("min_markers", c.min_markers, Range::Closed(1, 100));
   c.refine = m.Boolean("refine", c.refine);
   c.gravity_gate = m.Number("gravity_gate", c.gravity_gate, Range{0.0, M_PI, true, false});
+  c.gravity_sigma = m.Number("gravity_sigma", c.gravity_sigma, Range{0.0, 1.0, true, false});
   m.Finish();
   return c;
 }
@@ -98,6 +98,59 @@ double Rms(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& 
 
 bool Finite(const Candidate& c) { return c.R_C_G.allFinite() && c.t_C.allFinite(); }
 
+Vec3 UpInC(const cv::Mat& rvec) {
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  return Vec3(R.at<double>(0, 2), R.at<double>(1, 2), R.at<double>(2, 2));
+}
+
+// Gauss–Newton on [rvec; tvec] of T_C_G minimising |reprojection / sigma_px|^2 +
+// |(R_C_G e_z - up_C) / sigma_g|^2. Returns false when it does not stay finite.
+bool RefineWithGravity(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+                       const cv::Mat& K, const cv::Mat& D, const Vec3& up_C, double sigma_px,
+                       double sigma_g, cv::Mat* rvec, cv::Mat* tvec) {
+  cv::Mat rv = rvec->clone(), tv = tvec->clone();
+  const int n = static_cast<int>(img.size());
+  for (int it = 0; it < 10; ++it) {
+    std::vector<cv::Point2d> proj;
+    cv::Mat J;
+    cv::projectPoints(obj, rv, tv, K, D, proj, J);
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+    for (int i = 0; i < n; ++i) {
+      for (int a = 0; a < 2; ++a) {
+        Eigen::Matrix<double, 6, 1> j;
+        for (int c = 0; c < 6; ++c) j(c) = J.at<double>(2 * i + a, c) / sigma_px;
+        const double e = (a == 0 ? proj[i].x - img[i].x : proj[i].y - img[i].y) / sigma_px;
+        H += j * j.transpose();
+        b += j * e;
+      }
+    }
+    const Vec3 g0 = UpInC(rv);
+    Eigen::Matrix<double, 3, 6> Jg = Eigen::Matrix<double, 3, 6>::Zero();
+    for (int c = 0; c < 3; ++c) {
+      cv::Mat rp = rv.clone(), rm = rv.clone();
+      rp.at<double>(c) += 1e-6;
+      rm.at<double>(c) -= 1e-6;
+      Jg.col(c) = (UpInC(rp) - UpInC(rm)) / 2e-6 / sigma_g;
+    }
+    const Vec3 eg = (g0 - up_C) / sigma_g;
+    H += Jg.transpose() * Jg;
+    b += Jg.transpose() * eg;
+    H.diagonal() *= 1.0 + 1e-9;
+    const Eigen::Matrix<double, 6, 1> d = -H.ldlt().solve(b);
+    if (!d.allFinite()) return false;
+    for (int c = 0; c < 3; ++c) {
+      rv.at<double>(c) += d(c);
+      tv.at<double>(c) += d(3 + c);
+    }
+    if (d.norm() < 1e-10) break;
+  }
+  *rvec = rv;
+  *tvec = tv;
+  return true;
+}
+
 }  // namespace
 
 VbpeaResult EstimatePose(const Detections& detections, const Board& board,
@@ -180,9 +233,9 @@ VbpeaResult EstimatePose(const Detections& detections, const Board& board,
   Candidate best = cands[pick];
   if (config.refine) {
     cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
-    cv::solvePnPRefineLM(obj, img, K, D, rv, tv,
-                         cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20,
-                                          1e-10));
+    cv::solvePnPRefineLM(
+        obj, img, K, D, rv, tv,
+        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 1e-10));
     Candidate refined = MakeCandidate(rv, tv);
     if (Finite(refined)) {
       refined.rms = Rms(obj, img, rv, tv, K, D);
@@ -211,6 +264,25 @@ VbpeaResult EstimatePose(const Detections& detections, const Board& board,
     return r;
   }
   r.ok = true;
+
+  if (prior.attitude) {
+    const Mat3 R_G_B_tilt = RotationFromEuler({prior.attitude->roll, prior.attitude->pitch, 0});
+    const Vec3 up_C = mount.R_B_C.transpose() * R_G_B_tilt.transpose() * Vec3::UnitZ();
+    const double dof = std::max(1.0, 2.0 * r.corners_used - 6.0);
+    const double sigma_px = std::max(0.05, r.rms_px * std::sqrt(2.0 * r.corners_used / dof));
+    cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
+    if (RefineWithGravity(obj, img, K, D, up_C, sigma_px, config.gravity_sigma, &rv, &tv)) {
+      const Candidate a = MakeCandidate(rv, tv);
+      const Mat3 R_G_C_a = a.R_C_G.transpose();
+      const Vec3 p_G_C_a = -R_G_C_a * a.t_C;
+      if (Finite(a) && p_G_C_a.z() > 0.0) {
+        const Eigen::Quaterniond qa(R_G_C_a);
+        r.T_G_C_aided = MakePose(qa.normalized().toRotationMatrix(), p_G_C_a);
+        r.T_G_B_aided = r.T_G_C_aided * mount.T_B_C().inverse();
+        r.aided_ok = true;
+      }
+    }
+  }
   return r;
 }
 

@@ -37,6 +37,12 @@ struct VbpeaConfig {
   // With a gravity prior, a solution whose gravity direction is further than this from the
   // prior is not trusted for the choice (falls back to the next rule). [rad] (0, pi]
   double gravity_gate = 0.35;
+  // IMU-aided refinement: with an attitude prior, the pose is also refined with the prior's
+  // gravity direction as a measurement of this standard deviation (Gauss–Newton on reprojection
+  // residuals / sigma_px plus (R_C_G e_z - up_C) / gravity_sigma, sigma_px estimated from the
+  // vision-only fit). The PnP tilt is better than the IMU's when the board is large in the
+  // image, worse when it is small; this weighs the two. [rad] (0, 1]
+  double gravity_sigma = 0.005;
 };
 
 // Reads the vbpea section (keys as the fields above); rejects unknown keys.
@@ -52,7 +58,7 @@ struct CameraMount {
 
 // Prior knowledge for the ambiguity choice; all optional.
 struct VbpeaPrior {
-  std::optional<Euler> attitude;      // body roll and pitch [rad] (yaw unused), e.g. from the IMU
+  std::optional<Euler> attitude;       // body roll and pitch [rad] (yaw unused), e.g. from the IMU
   std::optional<Pose> T_G_C_previous;  // the previous camera pose in G
 };
 
@@ -61,16 +67,20 @@ const char* ToString(AmbiguityChoice c);
 
 struct VbpeaResult {
   bool ok = false;
-  std::string reason;        // why not ok ("" when ok)
+  std::string reason;             // why not ok ("" when ok)
   Pose T_G_C = Pose::Identity();  // camera pose in G
   Pose T_G_B = Pose::Identity();  // body pose in G
-  double rms_px = 0.0;       // [px] RMS reprojection error of the final pose
+  double rms_px = 0.0;            // [px] RMS reprojection error of the final pose
   int markers_used = 0;
   int corners_used = 0;
   AmbiguityChoice choice = AmbiguityChoice::kSingle;
-  double rms_other_px = -1.0;     // [px] the rejected IPPE solution's RMS (-1: none)
-  double rotation_gap = 0.0;      // [rad] angle between the two IPPE solutions
-  std::vector<int> ids;           // markers used
+  double rms_other_px = -1.0;  // [px] the rejected IPPE solution's RMS (-1: none)
+  double rotation_gap = 0.0;   // [rad] angle between the two IPPE solutions
+  std::vector<int> ids;        // markers used
+  // IMU-aided pose (only with an attitude prior): the refinement with the gravity prior.
+  bool aided_ok = false;
+  Pose T_G_C_aided = Pose::Identity();
+  Pose T_G_B_aided = Pose::Identity();
 };
 
 // Runs VBPEA on a detector result. Pure; no state kept between calls.

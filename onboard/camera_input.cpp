@@ -31,8 +31,7 @@ std::string Format(const std::string& pattern, int i) {
 }  // namespace
 
 double SteadySeconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 CameraSpec ParseCameraSpec(const std::string& text) {
@@ -55,8 +54,9 @@ CameraSpec ParseCameraSpec(const std::string& text) {
     spec.kind = CameraSpec::Kind::kImages;
     spec.path = rest;
     if (!IsPattern(rest)) {
-      throw bad("an image sequence needs a pattern with one integer conversion, e.g. "
-                "frames/%04d.png");
+      throw bad(
+          "an image sequence needs a pattern with one integer conversion, e.g. "
+          "frames/%04d.png");
     }
   } else if (kind == "v4l2") {
     spec.kind = CameraSpec::Kind::kDevice;
@@ -169,9 +169,8 @@ bool CameraInput::Read(CameraFrame* frame) {
   }
   frame->image = img;
   frame->index = next_index_++;
-  frame->t = spec_.kind == CameraSpec::Kind::kDevice
-                 ? t_grab
-                 : static_cast<double>(frame->index) / fps_;
+  frame->t =
+      spec_.kind == CameraSpec::Kind::kDevice ? t_grab : static_cast<double>(frame->index) / fps_;
   return true;
 }
 

@@ -20,12 +20,11 @@
 
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
-
-#include <opencv2/core.hpp>
-#include <opencv2/videoio.hpp>
 
 namespace quadland::onboard {
 
@@ -37,20 +36,20 @@ class CameraError : public std::runtime_error {
 struct CameraSpec {
   enum class Kind { kDevice, kFile, kImages };
   Kind kind = Kind::kFile;
-  std::string path;    // device path, video file or image pattern
-  int width = 0;       // [px] requested (device); 0 = the device's default
-  int height = 0;      // [px]
-  double fps = 0.0;    // [1/s] requested (device) or timestamp rate (file/images); 0 = native
-  std::string text;    // as given
+  std::string path;  // device path, video file or image pattern
+  int width = 0;     // [px] requested (device); 0 = the device's default
+  int height = 0;    // [px]
+  double fps = 0.0;  // [1/s] requested (device) or timestamp rate (file/images); 0 = native
+  std::string text;  // as given
 };
 
 // Parses a source (see above); throws std::invalid_argument naming what is wrong.
 CameraSpec ParseCameraSpec(const std::string& text);
 
 struct CameraFrame {
-  cv::Mat image;            // BGR or grey, as the source gives it
-  double t = 0.0;           // [s] see the header comment
-  std::int64_t index = 0;   // 0-based frame number
+  cv::Mat image;           // BGR or grey, as the source gives it
+  double t = 0.0;          // [s] see the header comment
+  std::int64_t index = 0;  // 0-based frame number
 };
 
 // Seconds on the monotonic clock (std::chrono::steady_clock).
@@ -70,7 +69,7 @@ class CameraInput {
   std::int64_t frames_read() const { return next_index_; }
   int width() const { return width_; }
   int height() const { return height_; }
-  double fps() const { return fps_; }    // [1/s] rate used for timestamps (file/images)
+  double fps() const { return fps_; }  // [1/s] rate used for timestamps (file/images)
   const CameraSpec& spec() const { return spec_; }
   std::string Describe() const;
 

@@ -28,10 +28,9 @@
 
 #include <cstdint>
 #include <limits>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "common/geometry.h"
 #include "controller/types.h"

@@ -49,22 +49,38 @@ int ParseInt(const std::string& s, int lo, int hi, const std::string& what,
 // termios speed constant of a baud rate; B0 when not a standard rate.
 speed_t BaudConstant(int baud) {
   switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 500000: return B500000;
-    case 576000: return B576000;
-    case 921600: return B921600;
-    case 1000000: return B1000000;
-    case 1500000: return B1500000;
-    case 2000000: return B2000000;
-    case 3000000: return B3000000;
-    case 4000000: return B4000000;
-    default: return B0;
+    case 9600:
+      return B9600;
+    case 19200:
+      return B19200;
+    case 38400:
+      return B38400;
+    case 57600:
+      return B57600;
+    case 115200:
+      return B115200;
+    case 230400:
+      return B230400;
+    case 460800:
+      return B460800;
+    case 500000:
+      return B500000;
+    case 576000:
+      return B576000;
+    case 921600:
+      return B921600;
+    case 1000000:
+      return B1000000;
+    case 1500000:
+      return B1500000;
+    case 2000000:
+      return B2000000;
+    case 3000000:
+      return B3000000;
+    case 4000000:
+      return B4000000;
+    default:
+      return B0;
   }
 }
 
@@ -192,7 +208,7 @@ SerialLink::SerialLink(const LinkSpec& spec) : text_(spec.text) {
   ::cfmakeraw(&tio);  // no echo, no line discipline, 8 bits
   tio.c_cflag |= CLOCAL | CREAD;
   tio.c_cflag &= ~(CSTOPB | PARENB | CRTSCTS);  // 8N1, no hardware flow control
-  tio.c_iflag &= ~(IXON | IXOFF | IXANY);        // no software flow control
+  tio.c_iflag &= ~(IXON | IXOFF | IXANY);       // no software flow control
   tio.c_cc[VMIN] = 0;
   tio.c_cc[VTIME] = 0;
   const speed_t speed = BaudConstant(spec.baud);
@@ -242,9 +258,12 @@ std::string SerialLink::Describe() const { return text_; }
 
 std::unique_ptr<Link> OpenLink(const LinkSpec& spec) {
   switch (spec.kind) {
-    case LinkSpec::Kind::kUdp: return std::make_unique<UdpLink>(spec);
-    case LinkSpec::Kind::kSerial: return std::make_unique<SerialLink>(spec);
-    case LinkSpec::Kind::kOff: break;
+    case LinkSpec::Kind::kUdp:
+      return std::make_unique<UdpLink>(spec);
+    case LinkSpec::Kind::kSerial:
+      return std::make_unique<SerialLink>(spec);
+    case LinkSpec::Kind::kOff:
+      break;
   }
   return nullptr;
 }

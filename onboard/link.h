@@ -32,12 +32,12 @@ class LinkError : public std::runtime_error {
 struct LinkSpec {
   enum class Kind { kOff, kUdp, kSerial };
   Kind kind = Kind::kOff;
-  std::string host;        // kUdp
-  int port = 0;            // kUdp: remote port, 1..65535
-  int local_port = 0;      // kUdp: 0 = any
-  std::string device;      // kSerial
-  int baud = 0;            // kSerial
-  std::string text;        // as given
+  std::string host;    // kUdp
+  int port = 0;        // kUdp: remote port, 1..65535
+  int local_port = 0;  // kUdp: 0 = any
+  std::string device;  // kSerial
+  int baud = 0;        // kSerial
+  std::string text;    // as given
 };
 
 // Parses a specification (see above); throws std::invalid_argument naming what is wrong.

@@ -13,7 +13,6 @@
 // nothing but HEARTBEAT. For a file or sequence the clock is the video's timestamps and the
 // program runs as fast as it can; for a device it is the steady clock.
 #include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>

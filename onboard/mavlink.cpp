@@ -361,8 +361,7 @@ std::vector<std::uint8_t> Encoder::Frame(std::uint32_t message_id,
   const MessageInfo* info = FindMessage(message_id);
   if (info == nullptr || payload.size() != info->length) {
     throw std::invalid_argument("mavlink: cannot frame message id " + std::to_string(message_id) +
-                                " with a payload of " + std::to_string(payload.size()) +
-                                " bytes");
+                                " with a payload of " + std::to_string(payload.size()) + " bytes");
   }
   // Empty-byte truncation: trailing zeros go, the first byte always stays.
   std::size_t len = payload.size();
@@ -397,8 +396,8 @@ std::vector<Frame> Parser::Push(const std::uint8_t* data, std::size_t n) {
   std::size_t pos = 0;  // first byte not yet consumed
   while (pos < buffer_.size()) {
     // Skip to the next start byte.
-    const auto stx = std::find(buffer_.begin() + static_cast<std::ptrdiff_t>(pos), buffer_.end(),
-                               kStx);
+    const auto stx =
+        std::find(buffer_.begin() + static_cast<std::ptrdiff_t>(pos), buffer_.end(), kStx);
     const std::size_t start = static_cast<std::size_t>(stx - buffer_.begin());
     stats_.bytes_skipped += start - pos;
     pos = start;
@@ -432,8 +431,8 @@ std::vector<Frame> Parser::Push(const std::uint8_t* data, std::size_t n) {
       if (avail < total) break;  // wait for the rest of the frame
       std::uint16_t crc = Crc16(h + 1, kHeaderLength - 1 + len);
       crc = Crc16(&info->crc_extra, 1, crc);
-      const std::uint16_t got = static_cast<std::uint16_t>(
-          h[kHeaderLength + len] | (h[kHeaderLength + len + 1] << 8));
+      const std::uint16_t got =
+          static_cast<std::uint16_t>(h[kHeaderLength + len] | (h[kHeaderLength + len + 1] << 8));
       if (crc != got) {
         ++stats_.bad_checksum;
         reject = true;
@@ -463,8 +462,8 @@ std::vector<Frame> Parser::Push(const std::uint8_t* data, std::size_t n) {
     ++stats_.bytes_skipped;
     ++pos;
   }
-  buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(
-                                                       std::min(pos, buffer_.size())));
+  buffer_.erase(buffer_.begin(),
+                buffer_.begin() + static_cast<std::ptrdiff_t>(std::min(pos, buffer_.size())));
   return frames;
 }
 

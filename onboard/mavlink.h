@@ -40,7 +40,7 @@
 namespace quadland::onboard::mavlink {
 
 constexpr std::uint8_t kStx = 0xFD;
-constexpr std::size_t kHeaderLength = 10;    // STX .. MSGID
+constexpr std::size_t kHeaderLength = 10;  // STX .. MSGID
 constexpr std::size_t kChecksumLength = 2;
 constexpr std::size_t kSignatureLength = 13;
 constexpr std::size_t kMaxPayloadLength = 255;
@@ -54,7 +54,7 @@ std::uint16_t Crc16(const std::uint8_t* data, std::size_t n, std::uint16_t crc =
 // ---- Message descriptions ---------------------------------------------------------------
 
 struct FieldInfo {
-  const char* type;       // MAVLink base type: "uint8_t", "float", ...
+  const char* type;  // MAVLink base type: "uint8_t", "float", ...
   const char* name;
   std::uint8_t array_length;  // 0 for a scalar
   bool extension;             // declared after <extensions/>: not part of CRC_EXTRA
@@ -64,7 +64,7 @@ struct MessageInfo {
   std::uint32_t id;
   const char* name;
   std::uint8_t crc_extra;
-  std::uint8_t length;        // full payload length, extensions included [bytes]
+  std::uint8_t length;            // full payload length, extensions included [bytes]
   std::vector<FieldInfo> fields;  // in wire order
 };
 
@@ -96,8 +96,8 @@ struct Heartbeat {
 // ATTITUDE (#30): the autopilot's attitude, body FRD relative to local NED.
 struct Attitude {
   static constexpr std::uint32_t kId = 30;
-  std::uint32_t time_boot_ms = 0;  // [ms]
-  float roll = 0, pitch = 0, yaw = 0;                // [rad] Z-Y-X Euler angles
+  std::uint32_t time_boot_ms = 0;                     // [ms]
+  float roll = 0, pitch = 0, yaw = 0;                 // [rad] Z-Y-X Euler angles
   float rollspeed = 0, pitchspeed = 0, yawspeed = 0;  // [rad/s] body rates
 };
 
@@ -105,50 +105,50 @@ struct Attitude {
 struct CommandLong {
   static constexpr std::uint32_t kId = 76;
   std::array<float, 7> param = {0, 0, 0, 0, 0, 0, 0};  // param1..param7
-  std::uint16_t command = 0;       // MAV_CMD
+  std::uint16_t command = 0;                           // MAV_CMD
   std::uint8_t target_system = 0;
   std::uint8_t target_component = 0;
-  std::uint8_t confirmation = 0;   // 0 for the first transmission, +1 per retry
+  std::uint8_t confirmation = 0;  // 0 for the first transmission, +1 per retry
 };
 
 // COMMAND_ACK (#77); the extension fields are decoded but not used.
 struct CommandAck {
   static constexpr std::uint32_t kId = 77;
-  std::uint16_t command = 0;  // MAV_CMD
-  std::uint8_t result = 0;    // MAV_RESULT (0 = accepted)
-  std::uint8_t progress = 0;               // extension
-  std::int32_t result_param2 = 0;          // extension
-  std::uint8_t target_system = 0;          // extension
-  std::uint8_t target_component = 0;       // extension
+  std::uint16_t command = 0;          // MAV_CMD
+  std::uint8_t result = 0;            // MAV_RESULT (0 = accepted)
+  std::uint8_t progress = 0;          // extension
+  std::int32_t result_param2 = 0;     // extension
+  std::uint8_t target_system = 0;     // extension
+  std::uint8_t target_component = 0;  // extension
 };
 
 // SET_ATTITUDE_TARGET (#82).
 struct SetAttitudeTarget {
   static constexpr std::uint32_t kId = 82;
-  std::uint32_t time_boot_ms = 0;          // [ms]
-  std::array<float, 4> q = {1, 0, 0, 0};   // w, x, y, z: rotation local NED -> body FRD
-  float body_roll_rate = 0;                // [rad/s]
-  float body_pitch_rate = 0;               // [rad/s]
-  float body_yaw_rate = 0;                 // [rad/s]
-  float thrust = 0;                        // normalised, 0..1
+  std::uint32_t time_boot_ms = 0;         // [ms]
+  std::array<float, 4> q = {1, 0, 0, 0};  // w, x, y, z: rotation local NED -> body FRD
+  float body_roll_rate = 0;               // [rad/s]
+  float body_pitch_rate = 0;              // [rad/s]
+  float body_yaw_rate = 0;                // [rad/s]
+  float thrust = 0;                       // normalised, 0..1
   std::uint8_t target_system = 0;
   std::uint8_t target_component = 0;
-  std::uint8_t type_mask = 0;              // ATTITUDE_TARGET_TYPEMASK bits: ignore ...
+  std::uint8_t type_mask = 0;                    // ATTITUDE_TARGET_TYPEMASK bits: ignore ...
   std::array<float, 3> thrust_body = {0, 0, 0};  // extension; unused by quadland
 };
 
 // HIGHRES_IMU (#105).
 struct HighresImu {
   static constexpr std::uint32_t kId = 105;
-  std::uint64_t time_usec = 0;                 // [us]
-  float xacc = 0, yacc = 0, zacc = 0;          // [m/s^2] body FRD
-  float xgyro = 0, ygyro = 0, zgyro = 0;       // [rad/s] body FRD
-  float xmag = 0, ymag = 0, zmag = 0;          // [gauss]
-  float abs_pressure = 0, diff_pressure = 0;   // [hPa]
-  float pressure_alt = 0;                      // [m]
-  float temperature = 0;                       // [degC]
-  std::uint16_t fields_updated = 0;            // HIGHRES_IMU_UPDATED_FLAGS
-  std::uint8_t id = 0;                         // extension
+  std::uint64_t time_usec = 0;                // [us]
+  float xacc = 0, yacc = 0, zacc = 0;         // [m/s^2] body FRD
+  float xgyro = 0, ygyro = 0, zgyro = 0;      // [rad/s] body FRD
+  float xmag = 0, ymag = 0, zmag = 0;         // [gauss]
+  float abs_pressure = 0, diff_pressure = 0;  // [hPa]
+  float pressure_alt = 0;                     // [m]
+  float temperature = 0;                      // [degC]
+  std::uint16_t fields_updated = 0;           // HIGHRES_IMU_UPDATED_FLAGS
+  std::uint8_t id = 0;                        // extension
 };
 
 // Enum values used (common.xml / minimal.xml).
@@ -235,13 +235,13 @@ class Encoder {
 class Parser {
  public:
   struct Stats {
-    std::uint64_t frames = 0;            // accepted
+    std::uint64_t frames = 0;  // accepted
     std::uint64_t bad_checksum = 0;
-    std::uint64_t unknown_message = 0;   // id without a CRC_EXTRA here
-    std::uint64_t bad_length = 0;        // LEN above the message's full length
-    std::uint64_t bad_flags = 0;         // unknown incompatibility flags
+    std::uint64_t unknown_message = 0;  // id without a CRC_EXTRA here
+    std::uint64_t bad_length = 0;       // LEN above the message's full length
+    std::uint64_t bad_flags = 0;        // unknown incompatibility flags
     std::uint64_t signed_rejected = 0;
-    std::uint64_t bytes_skipped = 0;     // noise before a start byte, and dropped start bytes
+    std::uint64_t bytes_skipped = 0;  // noise before a start byte, and dropped start bytes
   };
 
   std::vector<mavlink::Frame> Push(const std::uint8_t* data, std::size_t n);

@@ -1,13 +1,97 @@
-// Simulated camera: render, distortion, exposure, noise, blur, rate, latency, drops (issue 3).
+// Simulated camera: OSMesa render (sim/renderer.h), motion blur, lens distortion, exposure/gain,
+// vignetting, sensor noise; frame rate, latency and dropped frames (issue 3, SPEC §4).
+//
+// Frame k (k = 0, 1, ...) is exposed during [k / rate, k / rate + exposure] and delivered at the
+// end of its exposure plus `latency`; it is dropped (never delivered) with probability
+// drop_probability. Image formation, in this order:
+//  1. motion blur: the mean of n pinhole renders at poses interpolated over the exposure
+//     (translation linear, rotation slerp, sub-frame times (i + 0.5) / n of the exposure), n the
+//     image motion during the exposure (the largest displacement of five probe pixels, measured
+//     on the board plane) divided by blur_step, 1 <= n <= blur_max_subframes. Rotation,
+//     translation and parallax all blur as they would (each sub-frame is a true render).
+//  2. lens distortion (Eq. 2.32) by the precomputed remap of Renderer::Distort.
+//  3. exposure: s = gain * V(u, v) * I + offset [DN], V the vignetting factor
+//     V = (1 - vignetting) + vignetting * cos^4(theta), theta the angle of the pixel's ray off the
+//     optical axis (the natural cos^4 fall-off, blended by `vignetting`). The webcam's
+//     auto-exposure is assumed: the exposure time sets the blur, `gain` the brightness error.
+//  4. noise: s + N(0, 1) * sqrt(read_noise^2 + shot_noise * max(s, 0)) (Gaussian read noise and
+//     the Gaussian approximation of shot noise: variance proportional to the signal, shot_noise
+//     = DN per photo-electron), rounded and clipped to 0..255.
+// Randomness: the noise deviates come from a table of 2^21 standard normals drawn once from
+// Rng(seed, Stream::kCamera); frame k reads it at an offset drawn from a per-frame stream
+// (seed mixed with k, Stream::kCamera), and its drop decision from (seed mixed with k,
+// Stream::kFrameDrop). So frame k's image depends only on (seed, k, poses), not on which other
+// frames were rendered or in what order.
 #pragma once
 
+#include <cstdint>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <vector>
+
 #include "common/config.h"
+#include "common/geometry.h"
+#include "sim/renderer.h"
 
 namespace quadland::sim {
 
-struct CameraSimParams {};
+// Scene section `camera_sim:` (all keys optional; defaults below).
+struct CameraSimParams {
+  double rate = 15.0;              // [Hz] frame rate, (0, 1000]
+  double exposure = 0.01;          // [s] exposure time, (0, 1 / rate]
+  double latency = 0.03;           // [s] end of exposure -> image delivered, [0, 2]
+  double drop_probability = 0.0;   // [-] probability a frame is lost, [0, 1)
+  double gain = 1.0;               // [-] brightness multiplier, (0, 20]
+  double offset = 0.0;             // [DN] black level added, [-255, 255]
+  double read_noise = 1.5;         // [DN] Gaussian read noise sigma, [0, 100]
+  double shot_noise = 0.02;        // [DN per electron] shot-noise variance / signal, [0, 10]
+  bool motion_blur = true;         // sub-frame motion blur on/off
+  int blur_max_subframes = 8;      // [-] most sub-renders per frame, [1, 64]
+  double blur_step = 1.0;          // [px] image motion per sub-render, (0, 100]
+  double vignetting = 0.0;         // [-] blend towards the cos^4 fall-off, [0, 1]
+  bool distortion = true;          // apply the calibration's distortion (false: ideal pinhole)
+  LightingParams lighting;         // `lighting: {ambient, sun, sun_direction}` (renderer.h)
+};
 
-// Reads the section; rejects unknown keys (config::Map::Finish).
+// Reads the section; rejects unknown keys (config::Map::Finish) and values out of range.
 CameraSimParams ParseCameraSimParams(config::Map& m);
+
+// No noise, no blur, no vignetting, gain 1, offset 0 (the geometry reference).
+CameraSimParams IdealCameraSimParams();
+
+class CameraSim {
+ public:
+  CameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
+            const estimator::Board& board, const DockParams& dock, std::uint64_t seed);
+
+  double ExposureStart(std::int64_t k) const { return static_cast<double>(k) / p_.rate; }  // [s]
+  double ExposureEnd(std::int64_t k) const { return ExposureStart(k) + p_.exposure; }      // [s]
+  double DeliveryTime(std::int64_t k) const { return ExposureEnd(k) + p_.latency; }        // [s]
+  // Index of the first frame whose exposure starts at or after t [s].
+  std::int64_t FirstFrameAtOrAfter(double t) const;
+  bool Dropped(std::int64_t k) const;
+
+  // The image of frame k (width x height CV_8UC1) from the camera poses at the start and end of
+  // its exposure. `image` is reused when already of the right size. Returns the number of
+  // sub-renders used for motion blur.
+  int Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C_end, cv::Mat* image);
+
+  // Image motion [px] of the scene between two camera poses (the largest of five probe pixels).
+  double ImageMotion(const Pose& T_G_C_start, const Pose& T_G_C_end) const;
+
+  const CameraSimParams& params() const { return p_; }
+  Renderer& renderer() { return renderer_; }
+
+ private:
+  void PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out);
+
+  CameraSimParams p_;
+  std::uint64_t seed_;
+  Renderer renderer_;
+  std::vector<float> normals_;   // standard normal table (empty when noise is off)
+  cv::Mat gain_map_;             // CV_32F gain * vignetting (empty when vignetting is off)
+  std::vector<float> sigma_lut_;  // noise sigma by signal level 0..255 [DN]
+  cv::Mat acc_, sub_, distorted_;  // per-frame work buffers, reused
+};
 
 }  // namespace quadland::sim

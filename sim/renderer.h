@@ -39,7 +39,7 @@ struct LightingParams {
 
 struct SceneAlbedo {
   PrintAlbedo print;    // paper and ink
-  double dock = 0.55;   // [-] the dock's painted box
+  double dock = 0.70;   // [-] the dock's painted box (light grey)
   double ground = 1.0;  // [-] multiplies the ground texture (grey levels ~60..170)
 };
 

@@ -61,6 +61,11 @@ Scene ParseScene(config::Map& m) {
   if (auto w = m.OptionalSubMap("wind")) s.wind = ParseWindParams(*w);
   s.duration = m.Number("duration", Range::Positive(36000.0));
   if (auto c = m.OptionalSubMap("camera_sim")) s.camera_sim = ParseCameraSimParams(*c);
+  if (auto c = m.OptionalSubMap("controller")) s.controller = controller::ParseControllerParams(*c);
+  if (auto c = m.OptionalSubMap("estimator")) s.estimator = estimator::ParseEstimatorConfig(*c);
+  if (auto c = m.OptionalSubMap("fusion")) s.fusion = estimator::ParseFusionConfig(*c);
+  if (auto c = m.OptionalSubMap("trial")) s.trial = ParseTrialParams(*c);
+  if (auto c = m.OptionalSubMap("faults")) s.faults = ParseFaultParams(*c);
   m.Finish();
 
   // The vehicle asset last, so that errors in the scene itself come first.

@@ -14,14 +14,21 @@
 //   wind: optional, sim/wind.h ParseWindParams
 //   duration: [s] (0, 36000], required
 //   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
+//   controller, estimator, fusion, trial, faults: optional, the closed loop's sections (see the
+//            headers named beside the fields below)
+//   randomize: optional, per-trial draws (sim/randomize.h)
 #pragma once
 
 #include <optional>
 #include <string>
 
+#include "controller/params.h"
+#include "estimator/estimator.h"
+#include "estimator/fusion.h"
 #include "sim/camera_sim.h"
 #include "sim/dynamics.h"
 #include "sim/vehicle.h"
+#include "sim/trial_params.h"
 #include "sim/wind.h"
 
 namespace quadland::sim {
@@ -49,6 +56,12 @@ struct Scene {
   WindParams wind;
   double duration = 10.0;  // [s]
   std::optional<CameraSimParams> camera_sim;
+  // Closed loop (issue 5); each section optional with documented defaults.
+  controller::ControllerParams controller;  // `controller:` (controller/params.h)
+  estimator::EstimatorConfig estimator;     // `estimator:` (estimator/estimator.h)
+  estimator::FusionConfig fusion;           // `fusion:` (estimator/fusion.h)
+  TrialParams trial;                        // `trial:` (sim/trial_params.h)
+  FaultParams faults;                       // `faults:` (sim/trial_params.h)
 
   // World of VehicleSim for this scene (contact on).
   WorldParams World() const;

@@ -162,8 +162,8 @@ LoadedRecords LoadRecords(const std::string& dir, const SweepManifest& m, bool t
       std::cerr << "quadland sweep: " << path << ": cut off a torn last line (" << out.torn_bytes
                 << " bytes); that trial runs again\n";
     } else {
-      std::cerr << "quadland sweep: " << path << ": ignoring a torn last line ("
-                << out.torn_bytes << " bytes)\n";
+      std::cerr << "quadland sweep: " << path << ": ignoring a torn last line (" << out.torn_bytes
+                << " bytes)\n";
     }
     text.resize(complete);
   }
@@ -183,12 +183,12 @@ LoadedRecords LoadRecords(const std::string& dir, const SweepManifest& m, bool t
       throw SweepInputError(where + "not a trial record (" + e.what() + ")");
     }
     if (r.index >= m.trials) {
-      throw SweepInputError(where + "trial index " + std::to_string(r.index) +
-                            " is outside 0.." + std::to_string(m.trials - 1));
+      throw SweepInputError(where + "trial index " + std::to_string(r.index) + " is outside 0.." +
+                            std::to_string(m.trials - 1));
     }
     if (!m.shard.Contains(r.index)) {
-      throw SweepInputError(where + "trial index " + std::to_string(r.index) +
-                            " is not in shard " + m.shard.ToString());
+      throw SweepInputError(where + "trial index " + std::to_string(r.index) + " is not in shard " +
+                            m.shard.ToString());
     }
     if (r.seed != TrialSeed(m.base_seed, r.index)) {
       throw SweepInputError(where + "seed of trial " + std::to_string(r.index) +
@@ -274,13 +274,13 @@ TrialResult ErrorRecord(std::uint64_t index, std::uint64_t seed, const std::stri
       try {
         payload = ToJson(r).dump();
       } catch (const std::exception& e) {
-        payload = ToJson(ErrorRecord(index, seed, std::string("invalid result: ") + e.what()))
-                      .dump();
+        payload =
+            ToJson(ErrorRecord(index, seed, std::string("invalid result: ") + e.what())).dump();
       }
     } catch (const config::ConfigError& e) {
       kind = kMsgConfigError;
-      payload = json{{"file", e.file()}, {"line", e.line()}, {"key", e.key()}, {"rule", e.rule()}}
-                    .dump();
+      payload =
+          json{{"file", e.file()}, {"line", e.line()}, {"key", e.key()}, {"rule", e.rule()}}.dump();
     } catch (const FatalTrialError& e) {
       kind = kMsgFatal;
       payload = e.what();
@@ -506,9 +506,8 @@ Shard ParseShard(const std::string& text) {
 }
 
 json ToJson(const SweepManifest& m) {
-  return json{{"format", kManifestFormat}, {"scene", m.scene_path},
-              {"scene_hash", m.scene_hash}, {"base_seed", m.base_seed},
-              {"trials", m.trials},         {"shard", m.shard.ToString()}};
+  return json{{"format", kManifestFormat}, {"scene", m.scene_path}, {"scene_hash", m.scene_hash},
+              {"base_seed", m.base_seed},  {"trials", m.trials},    {"shard", m.shard.ToString()}};
 }
 
 SweepManifest SweepManifestFromJson(const json& j) {
@@ -624,7 +623,8 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
     mx /= static_cast<double>(tx.size());
     my /= static_cast<double>(tx.size());
     std::vector<double> about_mean;
-    for (std::size_t i = 0; i < tx.size(); ++i) about_mean.push_back(std::hypot(tx[i] - mx, ty[i] - my));
+    for (std::size_t i = 0; i < tx.size(); ++i)
+      about_mean.push_back(std::hypot(tx[i] - mx, ty[i] - my));
     tdj["mean_point_G_m"] = json::array({mx, my});
     tdj["cep50_about_mean_m"] = Num(Percentile(about_mean, 0.5));
   }
@@ -714,8 +714,8 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
   } else {
     std::error_code ec;
     if (fs::exists(trials_path, ec) && fs::file_size(trials_path, ec) > 0) {
-      throw SweepInputError("--out " + dir + ": " + kTrialsFile + " exists but " +
-                            kManifestFile + " does not; not a sweep directory of ours");
+      throw SweepInputError("--out " + dir + ": " + kTrialsFile + " exists but " + kManifestFile +
+                            " does not; not a sweep directory of ours");
     }
   }
   // Keep the recorded manifest when there are records (its scene path is what they were run
@@ -824,8 +824,8 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
               r = TrialResultFromJson(json::parse(payload));
               if (r.index != index || r.seed != seed) throw std::invalid_argument("index/seed");
             } catch (const std::exception& e) {
-              r = ErrorRecord(index, seed, std::string("malformed result from worker: ") +
-                                               e.what());
+              r = ErrorRecord(index, seed,
+                              std::string("malformed result from worker: ") + e.what());
             }
             record(std::move(r));
           }
@@ -861,8 +861,7 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
   for (const TrialResult& r : records) report.errors += r.error.empty() ? 0 : 1;
   report.summary = Summarize(manifest, records);
   WriteFileAtomic(JoinPath(dir, kSummaryFile), Dump(report.summary));
-  report.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }
 
@@ -874,7 +873,8 @@ SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string&
   SweepReport report;
   for (const std::string& d : dirs) {
     const std::optional<SweepManifest> m = LoadManifest(d);
-    if (!m) throw SweepInputError("--merge " + d + ": no " + kManifestFile + "; not a sweep");
+    if (!m)
+      throw SweepInputError("--merge " + d + ": not a sweep directory (no " + kManifestFile + ")");
     if (!first) {
       first = m;
     } else if (m->scene_hash != first->scene_hash || m->base_seed != first->base_seed ||
@@ -923,8 +923,7 @@ SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string&
   for (const TrialResult& r : records) report.errors += r.error.empty() ? 0 : 1;
   report.summary = Summarize(manifest, records);
   WriteFileAtomic(JoinPath(out_dir, kSummaryFile), Dump(report.summary));
-  report.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }
 

@@ -101,9 +101,9 @@ SweepManifest SweepManifestFromJson(const nlohmann::json& j);  // throws std::in
 struct SweepConfig {
   SweepManifest manifest;
   int jobs = 0;  // worker processes; 0: DefaultJobs(). Never more than the trials left to run.
-  std::string out_dir;             // created (with parents) if missing
-  bool fsync_each_trial = false;   // fsync trials.jsonl after every line
-  bool progress = true;            // draw the bar (still only if stderr is a terminal)
+  std::string out_dir;            // created (with parents) if missing
+  bool fsync_each_trial = false;  // fsync trials.jsonl after every line
+  bool progress = true;           // draw the bar (still only if stderr is a terminal)
 };
 
 struct SweepReport {

@@ -24,10 +24,39 @@
 #include <cstdint>
 #include <string>
 
+#include "sim/randomize.h"
 #include "sim/trial_result.h"
 
 namespace quadland::sim {
 
 TrialResult RunLandingTrial(const std::string& scene_path, std::uint64_t seed);
+
+// What a single run (`quadland land`) writes besides the result. Files are the edges: the loop
+// itself only hands rows and frames to these sinks.
+struct TrialOptions {
+  std::string trace_csv;   // per control step: truth, estimates, commands, state; "" = none
+  std::string video_path;  // camera.mp4 with detections and controller state drawn; "" = none
+};
+
+// Wall time spent per part of the loop [s] (for throughput figures; never affects results).
+struct TrialTiming {
+  double physics = 0, autopilot = 0, render = 0, estimator = 0, fusion = 0, controller = 0;
+  double total = 0;
+  double simulated = 0;  // [s] simulated time covered
+};
+
+struct TrialRun {
+  TrialResult result;
+  TrialTiming timing;
+  std::string final_state;  // the landing state machine's last state
+  std::string end_reason;   // why the trial ended, for humans
+};
+
+// The closed loop on an already sampled scene. Schedules, one simulated clock, step dt of the
+// scene's physics rate: camera capture at the camera rate (render at the true camera pose),
+// delivery after the latency, detection + VBPEA + VBHEA, fusion update at capture time;
+// IMU samples into the fusion's prediction; controller at trial.control_rate; autopilot and
+// Bullet every step. Throws config::ConfigError for assets that fail to load.
+TrialRun RunTrial(const SampledScene& scene, std::uint64_t seed, const TrialOptions& options);
 
 }  // namespace quadland::sim

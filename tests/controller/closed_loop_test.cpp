@@ -71,6 +71,23 @@ TEST(ClosedLoop, IntegralActionCancelsPitchDriftAndWind) {
   EXPECT_LT(r.max_hold_error_z, 0.03);
 }
 
+// The SPEC §4 autopilot's drift is a ramp (0.0005 rad/s up to 0.03 rad): the integrator
+// follows it with a lag error of rate / ki ~ 7 mm.
+TEST(ClosedLoop, HoverFollowsARampingPitchDrift) {
+  ControllerParams params;
+  params.landing.mode = Mode::kHover;
+  params.landing.hover_height = 1.0;
+  PlantConfig plant;
+  plant.pitch_drift = -0.01;
+  plant.pitch_drift_rate = 0.0005;
+  RunConfig run;
+  run.p0 = Vec3(0.0, 0.0, 1.0);
+  run.t_max = 90.0;
+  const RunResult r = RunFlight(params, plant, CameraConfig{}, run, /*hold_from=*/15.0);
+  SCOPED_TRACE(Describe(r));
+  EXPECT_LT(r.max_hold_error, 0.03);
+}
+
 TEST(ClosedLoop, NominalLandingLandsOnTarget) {
   ControllerParams params;
   RunConfig run;
@@ -108,6 +125,24 @@ TEST(ClosedLoop, LandsWithEstimatorVelocityAndProjectedPixel) {
   SCOPED_TRACE(Describe(r));
   EXPECT_EQ(r.final_state, LandingState::kMotorsOff);
   EXPECT_LT(r.xy_error, 0.02);
+}
+
+// The tuning does not hinge on the control rate: 100, 50 and 25 Hz with 100 ms latency.
+TEST(ClosedLoop, LandsAtSeveralControlRates) {
+  for (double control_dt : {0.01, 0.02, 0.04}) {
+    ControllerParams params;
+    CameraConfig cam;
+    cam.latency = 0.10;
+    RunConfig run;
+    run.p0 = Vec3(0.25, 0.2, 2.2);
+    run.yaw0 = -1.5;
+    run.control_dt = control_dt;
+    const RunResult r = RunFlight(params, PlantConfig{}, cam, run);
+    SCOPED_TRACE("control_dt " + std::to_string(control_dt) + "\n" + Describe(r));
+    EXPECT_EQ(r.final_state, LandingState::kMotorsOff);
+    EXPECT_LT(r.xy_error, 0.02);
+    EXPECT_LT(r.t_contact, 30.0);
+  }
 }
 
 TEST(ClosedLoop, RandomisedLandingsAllSucceed) {
@@ -241,10 +276,9 @@ TEST(ClosedLoop, CameraDeadMidDescentEndsInLandInPlace) {
   for (const auto& x : r.transitions) {
     if (x.t >= t_dead) tail.push_back(x.state);
   }
-  EXPECT_EQ(tail, (std::vector<LandingState>{LandingState::kHoldLost, LandingState::kClimbSearch,
-                                             LandingState::kLandInPlace,
-                                             LandingState::kMotorsOff}));
-  for (const auto& x : r.trace) if (int(x.t*50) % 25 == 0 && x.t > 7) std::printf("DBG %.2f %s z=%.3f vz=%.3f T=%.3f p=%.3f r=%.3f\n", x.t, ToString(x.state), x.p.z(), x.v.z(), x.cmd.thrust, x.cmd.pitch, x.cmd.roll);
+  EXPECT_EQ(tail,
+            (std::vector<LandingState>{LandingState::kHoldLost, LandingState::kClimbSearch,
+                                       LandingState::kLandInPlace, LandingState::kMotorsOff}));
   EXPECT_EQ(r.retries_used, 1);
   EXPECT_TRUE(r.contact);
   EXPECT_GT(r.vz_contact, -0.8);
@@ -258,7 +292,9 @@ TEST(ClosedLoop, CameraDeadWithNoRetriesAndHoverLastResortAborts) {
   params.landing.last_resort = LastResort::kHover;
   RunConfig run;
   run.p0 = Vec3(0.1, -0.1, 1.8);
-  run.t_max = 20.0;  // blind hover drifts: the runner ends an aborted flight (out.final)
+  // Blind hover drifts (open loop: trim only); the runner ends an aborted flight (out.final),
+  // so check the first seconds after the abort.
+  run.t_max = 12.0;
   const RunResult nominal = RunFlight(params, PlantConfig{}, CameraConfig{}, run);
   const double t_dead = EntryTime(nominal, LandingState::kDescend) + 2.0;
   CameraConfig cam;

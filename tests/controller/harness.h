@@ -18,18 +18,20 @@
 namespace quadland::controller::harness {
 
 struct PlantConfig {
-  double mass = 1.0;          // [kg] true mass
-  double gravity = 9.81;      // [m/s^2]
-  double att_wn = 7.0;        // [rad/s] attitude loop natural frequency
-  double att_zeta = 0.45;     // attitude loop damping (overshoot ~20 %)
-  double pitch_drift = 0.02;  // [rad] constant autopilot pitch bias
-  double roll_drift = 0.0;    // [rad]
-  double att_noise = 0.003;   // [rad] white noise on the attitude target (per ms sample)
-  double motor_tau = 0.03;    // [s] thrust lag
-  double yaw_tau = 0.1;       // [s] yaw-rate lag
-  double drag = 0.1;          // [N s/m]
-  Vec3 wind_force = Vec3::Zero();  // [N] in G
-  double thrust_gain = 1.0;        // actual/commanded thrust (thrust model error)
+  double mass = 1.0;                // [kg] true mass
+  double gravity = 9.81;            // [m/s^2]
+  double att_wn = 7.0;              // [rad/s] attitude loop natural frequency
+  double att_zeta = 0.45;           // attitude loop damping (overshoot ~20 %)
+  double pitch_drift = 0.02;        // [rad] autopilot pitch bias at t = 0
+  double pitch_drift_rate = 0.0;    // [rad/s] its growth (SPEC autopilot: 0.0005 rad/s)
+  double pitch_drift_limit = 0.03;  // [rad] bound on |bias| when it grows
+  double roll_drift = 0.0;          // [rad]
+  double att_noise = 0.003;         // [rad] white noise on the attitude target (per ms sample)
+  double motor_tau = 0.03;          // [s] thrust lag
+  double yaw_tau = 0.1;             // [s] yaw-rate lag
+  double drag = 0.1;                // [N s/m]
+  Vec3 wind_force = Vec3::Zero();   // [N] in G
+  double thrust_gain = 1.0;         // actual/commanded thrust (thrust model error)
 };
 
 struct CameraConfig {
@@ -64,27 +66,28 @@ struct Transition {
 struct Sample {
   double t;
   LandingState state;
-  Vec3 p;         // truth [m]
-  Vec3 v;         // truth [m/s]
-  double z_d;     // [m]
+  Vec3 p;           // truth [m]
+  Vec3 v;           // truth [m/s]
+  double z_d;       // [m]
   double gear_est;  // [m]
   Trpy cmd;
+  DescentConditions cond;
 };
 
 struct RunResult {
-  std::vector<Sample> trace;  // one per control step
+  std::vector<Sample> trace;            // one per control step
   std::vector<Transition> transitions;  // every state entered, in order
   LandingState final_state = LandingState::kAcquire;
-  bool contact = false;    // the gear reached the surface
-  double t_contact = NAN;  // [s]
+  bool contact = false;                  // the gear reached the surface
+  double t_contact = NAN;                // [s]
   Vec3 p_contact = Vec3::Constant(NAN);  // [m] CM at contact
-  double xy_error = NAN;   // [m] horizontal distance CM-to-reference point at contact
-  double vz_contact = NAN;       // [m/s] vertical speed at contact (negative = down)
-  double vh_contact = NAN;       // [m/s] horizontal speed at contact
-  double motors_cut_t = NAN;     // [s]
-  double max_tilt = 0.0;         // [rad] over the flight
-  double max_hold_error = 0.0;   // [m] max |p - p_d| after hold_from (hover tests)
-  double max_hold_error_z = 0.0;  // [m]
+  double xy_error = NAN;                 // [m] horizontal distance CM-to-reference point at contact
+  double vz_contact = NAN;               // [m/s] vertical speed at contact (negative = down)
+  double vh_contact = NAN;               // [m/s] horizontal speed at contact
+  double motors_cut_t = NAN;             // [s]
+  double max_tilt = 0.0;                 // [rad] over the flight
+  double max_hold_error = 0.0;           // [m] max |p - p_d| after hold_from (hover tests)
+  double max_hold_error_z = 0.0;         // [m]
   int retries_used = 0;
   bool all_finite = true;
   bool within_limits = true;
@@ -99,7 +102,7 @@ inline bool Visited(const RunResult& r, LandingState s) {
 // Runs the closed loop. hold_from: time after which max_hold_error is measured against the
 // controller's target (hover tests).
 inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& plant,
-                     const CameraConfig& cam, const RunConfig& run, double hold_from = 1e9) {
+                           const CameraConfig& cam, const RunConfig& run, double hold_from = 1e9) {
   LandingController ctl(params.hover, params.landing);
   const LandingParams& L = params.landing;
   Rng att_rng(run.seed, Stream::kAutopilot);
@@ -177,8 +180,8 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
         f.pose.pitch = pitch;
         if (cam.provide_velocity) {
           f.pose.has_velocity = true;
-          f.pose.v_G_B = v + Vec3(cam_rng.Normal(0, 0.02), cam_rng.Normal(0, 0.02),
-                                  cam_rng.Normal(0, 0.02));
+          f.pose.v_G_B =
+              v + Vec3(cam_rng.Normal(0, 0.02), cam_rng.Normal(0, 0.02), cam_rng.Normal(0, 0.02));
         }
         f.pixel = px + Eigen::Vector2d(cam_rng.Normal(0, cam.pixel_noise),
                                        cam_rng.Normal(0, cam.pixel_noise));
@@ -205,7 +208,8 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
       const HoverParams& H = params.hover;
       if (std::abs(cmd.roll) > H.max_tilt + 1e-12 || std::abs(cmd.pitch) > H.max_tilt + 1e-12 ||
           std::abs(cmd.yaw_rate) > H.max_yaw_rate + 1e-12 ||
-          (out.motors_on && (cmd.thrust < H.thrust_min - 1e-9 || cmd.thrust > H.thrust_max + 1e-9))) {
+          (out.motors_on &&
+           (cmd.thrust < H.thrust_min - 1e-9 || cmd.thrust > H.thrust_max + 1e-9))) {
         res.within_limits = false;
       }
       if (out.state != last_state) {
@@ -217,7 +221,8 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
         res.motors_cut_t = t;
       }
       res.retries_used = out.retries_used;
-      res.trace.push_back({t, out.state, p, v, out.target.p_G_d.z(), out.gear_height, cmd});
+      res.trace.push_back(
+          {t, out.state, p, v, out.target.p_G_d.z(), out.gear_height, cmd, out.conditions});
       if (t >= hold_from) {
         const Vec3 e = p - out.target.p_G_d;
         res.max_hold_error = std::max(res.max_hold_error, e.head<2>().norm());
@@ -230,7 +235,12 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
     const double dt = run.physics_dt;
     const double w = plant.att_wn, z = plant.att_zeta;
     const double roll_target = cmd.roll + plant.roll_drift + att_rng.Normal(0, plant.att_noise);
-    const double pitch_target = cmd.pitch + plant.pitch_drift + att_rng.Normal(0, plant.att_noise);
+    double drift = plant.pitch_drift;
+    if (plant.pitch_drift_rate != 0.0) {
+      drift = std::clamp(drift + plant.pitch_drift_rate * t, -plant.pitch_drift_limit,
+                         plant.pitch_drift_limit);
+    }
+    const double pitch_target = cmd.pitch + drift + att_rng.Normal(0, plant.att_noise);
     roll_rate += dt * (w * w * (roll_target - roll) - 2 * z * w * roll_rate);
     pitch_rate += dt * (w * w * (pitch_target - pitch) - 2 * z * w * pitch_rate);
     roll += dt * roll_rate;
@@ -271,10 +281,9 @@ inline std::string Describe(const RunResult& r) {
                   x.reason.c_str());
     s += buf;
   }
-  std::snprintf(buf, sizeof buf,
-                "  contact=%d t=%.2f xy_err=%.4f vz=%.3f vh=%.3f max_tilt=%.3f retries=%d\n",
-                r.contact, r.t_contact, r.xy_error, r.vz_contact, r.vh_contact, r.max_tilt,
-                r.retries_used);
+  std::snprintf(
+      buf, sizeof buf, "  contact=%d t=%.2f xy_err=%.4f vz=%.3f vh=%.3f max_tilt=%.3f retries=%d\n",
+      r.contact, r.t_contact, r.xy_error, r.vz_contact, r.vh_contact, r.max_tilt, r.retries_used);
   return s + buf;
 }
 

@@ -116,7 +116,8 @@ TEST(Hover, LatencyCompensationExtrapolatesWithVelocity) {
   // An estimate 0.1 s old with velocity v equals a current estimate at p + 0.1 v.
   HoverController a, b;
   const Vec3 v(0.3, -0.2, 0.1);
-  const Trpy late = a.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9), 0.2, 0.9, v));
+  const Trpy late =
+      a.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9), 0.2, 0.9, v));
   const Trpy now =
       b.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9) + 0.1 * v, 0.2, 1.0, v));
   EXPECT_NEAR(late.pitch, now.pitch, 1e-12);
@@ -126,7 +127,8 @@ TEST(Hover, LatencyCompensationExtrapolatesWithVelocity) {
   HoverParams p;
   p.max_prediction = 0.05;
   HoverController c(p), d(p);
-  const Trpy capped = c.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9), 0.2, 0.5, v));
+  const Trpy capped =
+      c.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9), 0.2, 0.5, v));
   const Trpy ref =
       d.Step(1.0, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0.1, 0.1, 0.9) + 0.05 * v, 0.2, 1.0, v));
   EXPECT_NEAR(capped.pitch, ref.pitch, 1e-12);
@@ -142,7 +144,7 @@ TEST(Hover, DifferentiatesOnlyNewEstimates) {
   const Vec3 v(0.15, 0, 0);
   double last_frame = -1;
   PoseEstimate est;
-  double d_max = -1e9, d_min = 1e9;
+  double d_max = -1e9, d_min = 1e9, v_max = -1e9, v_min = 1e9;
   for (int k = 0; k < 200; ++k) {
     const double t = k * 0.02;
     const double frame_t = std::floor(t * 15.0) / 15.0;
@@ -154,11 +156,16 @@ TEST(Hover, DifferentiatesOnlyNewEstimates) {
     if (t > 0.2) {
       d_max = std::max(d_max, h.pid_x().d_term());
       d_min = std::min(d_min, h.pid_x().d_term());
+      v_max = std::max(v_max, h.last_velocity_G().x());
+      v_min = std::min(v_min, h.last_velocity_G().x());
     }
   }
-  EXPECT_NEAR(d_max, -0.20 * 0.15, 1e-9);
-  EXPECT_NEAR(d_min, -0.20 * 0.15, 1e-9);
-  EXPECT_NEAR(h.last_velocity_G().x(), 0.15, 1e-9);
+  // The finite-difference velocity is exact at every step, frames or not (no spikes); the
+  // D term differs from -kd v only by the small dead-reckoned change within a frame.
+  EXPECT_NEAR(v_max, 0.15, 1e-9);
+  EXPECT_NEAR(v_min, 0.15, 1e-9);
+  EXPECT_NEAR(d_max, -0.20 * 0.15, 0.02);
+  EXPECT_NEAR(d_min, -0.20 * 0.15, 0.02);
 }
 
 TEST(Hover, OutputsFiniteAndWithinLimitsForRandomInput) {
@@ -167,16 +174,15 @@ TEST(Hover, OutputsFiniteAndWithinLimitsForRandomInput) {
   HoverController h;
   for (int i = 0; i < 20000; ++i) {
     const double s = rng.Bernoulli(0.1) ? 1e6 : 3.0;  // occasionally absurd values
-    PoseEstimate e = At(Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)),
-                        rng.Uniform(-50, 50), i * 0.02 - rng.Uniform(0, 2),
-                        Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)),
-                        rng.Bernoulli(0.5));
+    PoseEstimate e =
+        At(Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)), rng.Uniform(-50, 50),
+           i * 0.02 - rng.Uniform(0, 2),
+           Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)), rng.Bernoulli(0.5));
     e.valid = !rng.Bernoulli(0.05);
     if (rng.Bernoulli(0.02)) e.p_G_B.x() = NAN;
     if (rng.Bernoulli(0.02)) e.yaw = INFINITY;
-    const HoverTarget target =
-        TargetAt(Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)),
-                 rng.Uniform(-10, 10));
+    const HoverTarget target = TargetAt(
+        Vec3(rng.Uniform(-s, s), rng.Uniform(-s, s), rng.Uniform(-s, s)), rng.Uniform(-10, 10));
     const Trpy c = h.Step(i * 0.02, rng.Bernoulli(0.02) ? -1.0 : 0.02, target, e);
     ASSERT_TRUE(std::isfinite(c.thrust) && std::isfinite(c.roll) && std::isfinite(c.pitch) &&
                 std::isfinite(c.yaw_rate));
@@ -200,13 +206,16 @@ TEST(Hover, BlindHoldsTheLearntTrimAndBrakesTheLastVelocity) {
   h.Step(60.0, 0.02, TargetAt(Vec3(0.05, 0, 1)), At(Vec3(0, 0, 1), 0.0, 60.0, Vec3(0.2, 0, 0)));
   const Eigen::Vector3d trim2 = h.trim();
   Trpy c = h.Blind(60.1, 0.0);
-  EXPECT_NEAR(c.pitch, trim2.y() - 0.2 / 0.5 / 9.81, 1e-12);
+  // (plus the small velocity change dead-reckoned from the last step's command: ~0.002 rad)
+  EXPECT_NEAR(c.pitch, trim2.y() - 0.2 / 0.5 / 9.81, 0.003);
+  EXPECT_LT(c.pitch, trim2.y() - 0.03);
   EXPECT_DOUBLE_EQ(c.yaw_rate, 0.0);
   c = h.Blind(60.7, 0.0);
   EXPECT_NEAR(c.pitch, trim2.y(), 1e-12);
   EXPECT_NEAR(c.roll, trim2.x(), 1e-12);
-  EXPECT_NEAR(c.thrust, 9.81 * (1 + 0.0) * 1.0 / (std::cos(c.roll) * std::cos(c.pitch)) +
-                            trim2.z() / (std::cos(c.roll) * std::cos(c.pitch)),
+  EXPECT_NEAR(c.thrust,
+              9.81 * (1 + 0.0) * 1.0 / (std::cos(c.roll) * std::cos(c.pitch)) +
+                  trim2.z() / (std::cos(c.roll) * std::cos(c.pitch)),
               1e-9);
   // Vertical acceleration demand adds to the trim.
   const Trpy up = h.Blind(60.8, 1.0);
@@ -224,8 +233,9 @@ TEST(Hover, InvalidEstimateFliesBlind) {
 }
 
 TEST(Hover, ParsesAndRejects) {
-  config::Map m(YAML::Load("mass: 1.3\nmax_tilt: 0.2\nxy: {kp: 0.2, anti_windup: back_calculation}\n"),
-                "scene.yaml", "controller.hover");
+  config::Map m(
+      YAML::Load("mass: 1.3\nmax_tilt: 0.2\nxy: {kp: 0.2, anti_windup: back_calculation}\n"),
+      "scene.yaml", "controller.hover");
   const HoverParams p = ParseHoverParams(m);
   EXPECT_DOUBLE_EQ(p.mass, 1.3);
   EXPECT_DOUBLE_EQ(p.max_tilt, 0.2);

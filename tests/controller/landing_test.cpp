@@ -140,15 +140,21 @@ TEST(Landing, BoardNeverSeenGoesToTheLastResortAtAcquireTimeout) {
 
 TEST(Landing, AcquireClimbsBlindToWidenTheView) {
   Driver d;
-  double mean_thrust_first = 0, mean_thrust_second = 0;
-  const double T = std::sqrt(0.5 / 0.5);  // acquire_climb / search_climb_accel
-  for (int i = 0; i < 100; ++i) {  // 2 s
+  const double a = 0.5;                 // search_climb_accel
+  const double T = std::sqrt(0.8 / a);  // acquire_climb = a T^2
+  double up = 0, down = 0;
+  int n_up = 0, n_down = 0;
+  while (d.t < 2 * T - 1e-9) {
+    const bool first_half = d.t < T - 1e-9;
     const LandingOutputs o = d.NoPose();
-    (d.t - d.dt < T ? mean_thrust_first : mean_thrust_second) += o.trpy.thrust;
+    (first_half ? up : down) += o.trpy.thrust;
+    (first_half ? n_up : n_down)++;
   }
-  EXPECT_NEAR(mean_thrust_first / 50, 9.81 + 0.5, 0.02);
-  EXPECT_NEAR(mean_thrust_second / 50, 9.81 - 0.5, 0.02);
+  EXPECT_NEAR(up / n_up, 9.81 + a, 0.02);
+  EXPECT_NEAR(down / n_down, 9.81 - a, 0.02);
+  d.NoPose();
   EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9) << "then hover thrust";
+  EXPECT_EQ(d.out.state, LandingState::kAcquire);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -185,14 +191,12 @@ TEST(Landing, HoverModeNeverDescends) {
 TEST(Landing, ConditionAVariabilityBlocksDescent) {
   Driver d;
   ToAlign(d);
-  // The estimate jitters +-20 cm horizontally every step (the pixel stays central): the
-  // commands vary by ~+-0.03 rad and (a) fails.
+  // The estimate jitters +-30 cm horizontally every step (the pixel stays central): the
+  // commands vary by ~+-0.05 rad and (a) fails.
   int k = 0;
-  EXPECT_TRUE(d.Stays(8.0, [&] {
-    return d.Seen(kAbove + Vec3((k++ % 2) ? 0.2 : -0.2, 0, 0));
-  }));
+  EXPECT_TRUE(d.Stays(8.0, [&] { return d.Seen(kAbove + Vec3((k++ % 2) ? 0.3 : -0.3, 0, 0)); }));
   EXPECT_FALSE(d.out.conditions.stable);
-  EXPECT_GT(d.out.conditions.variability, 0.02);
+  EXPECT_GT(d.out.conditions.variability, 0.03);
   EXPECT_TRUE(d.out.conditions.centered && d.out.conditions.image_slow &&
               d.out.conditions.height_ok && d.out.conditions.yaw_ok);
 }
@@ -212,14 +216,13 @@ TEST(Landing, ConditionBCentralRegionBlocksDescent) {
 TEST(Landing, ConditionCImageVelocityBlocksDescent) {
   Driver d;
   ToAlign(d);
-  // A triangle wave of the pixel, 2 px per 20 ms frame = 100 px/s > 60 px/s, staying central.
+  // A triangle wave of the pixel, 2 px per 20 ms frame = 100 px/s > 80 px/s, staying central.
   const auto triangle = [](int k) { return std::abs((k % 80) - 40) - 20.0; };
   int k = 0;
-  EXPECT_TRUE(d.Stays(8.0, [&] {
-    return d.Seen(kAbove, 0.0, kCentre + Eigen::Vector2d(2.0 * triangle(k++), 0));
-  }));
+  EXPECT_TRUE(d.Stays(
+      8.0, [&] { return d.Seen(kAbove, 0.0, kCentre + Eigen::Vector2d(2.0 * triangle(k++), 0)); }));
   EXPECT_FALSE(d.out.conditions.image_slow);
-  EXPECT_GT(d.out.conditions.image_speed, 60.0);
+  EXPECT_GT(d.out.conditions.image_speed, 80.0);
   EXPECT_TRUE(d.out.conditions.centered);
   // 1 px per frame = 50 px/s passes (Eq. 3.11 with the frame interval).
   EXPECT_TRUE(d.Until(LandingState::kDescend, 5.0, [&] {
@@ -292,9 +295,8 @@ TEST(Landing, DescendLowersZdByZStepOnlyWhenConditionsHold) {
   EXPECT_LE(steps, 6);
   // A failed condition (pixel off-centre) freezes Z_d.
   const double frozen = d.out.target.p_G_d.z();
-  EXPECT_TRUE(d.Stays(3.0, [&] {
-    return d.Seen(Vec3(0, 0, frozen), 0.0, kCentre + Eigen::Vector2d(0, 130));
-  }));
+  EXPECT_TRUE(d.Stays(
+      3.0, [&] { return d.Seen(Vec3(0, 0, frozen), 0.0, kCentre + Eigen::Vector2d(0, 130)); }));
   EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), frozen);
   EXPECT_EQ(d.out.state, LandingState::kDescend);
   // (d): the vehicle lags more than z_thresh above Z_d -> frozen too.
@@ -521,30 +523,22 @@ TEST(Landing, LossInAlignNearTheSurfaceDoesNotCut) {
 // ---------------------------------------------------------------------------------------------
 // kLandInPlace, touchdown, final states
 
-TEST(Landing, LandInPlaceCutsOnTouchdownOrTimeout) {
+TEST(Landing, BlindLandInPlaceCoastsDownUntilTouchdown) {
   LandingParams p;
   p.acquire_timeout = 1.0;
-  p.land_timeout = 5.0;
-  {
-    Driver d(p);
-    ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
-    // Blind descent: thrust below hover while accelerating down, then hover thrust (coast).
-    EXPECT_LT(d.NoPose().trpy.thrust, 9.81 - 0.4);
-    ASSERT_TRUE(d.Stays(1.0, [&] { return d.NoPose(); }));
-    EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9);
-    d.in.touchdown_detected = true;
-    EXPECT_EQ(d.NoPose().state, LandingState::kMotorsOff);
-    EXPECT_STREQ(d.out.reason, "touchdown detected");
-  }
-  {
-    Driver d(p);
-    ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
-    const double t0 = d.out.state_entry_t;
-    ASSERT_TRUE(d.Stays(4.95, [&] { return d.NoPose(); }));
-    ASSERT_TRUE(d.Until(LandingState::kMotorsOff, 0.1, [&] { return d.NoPose(); }));
-    EXPECT_NEAR(d.out.state_entry_t - t0, 5.0, 0.021);
-    EXPECT_STREQ(d.out.reason, "land_timeout: rotors cut");
-  }
+  Driver d(p);
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
+  // Blind descent: thrust below hover while accelerating down to land_speed (0.6 s), then
+  // hover thrust: a constant-speed descent.
+  EXPECT_LT(d.NoPose().trpy.thrust, 9.81 - 0.4);
+  ASSERT_TRUE(d.Stays(1.0, [&] { return d.NoPose(); }));
+  EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9);
+  // No timer cuts the rotors in the air: only the land detector ends it.
+  ASSERT_TRUE(d.Stays(120.0, [&] { return d.NoPose(); }));
+  EXPECT_TRUE(d.out.motors_on);
+  d.in.touchdown_detected = true;
+  EXPECT_EQ(d.NoPose().state, LandingState::kMotorsOff);
+  EXPECT_STREQ(d.out.reason, "touchdown detected");
 }
 
 TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {
@@ -566,6 +560,32 @@ TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {
   const double gear = d.ctl.params().gear_below_cm();
   EXPECT_EQ(propagated(Vec3(0, 0, gear + 0.0499)).state, LandingState::kMotorsOff);
   EXPECT_STREQ(d.out.reason, "rotors cut at cut_height (land in place)");
+}
+
+TEST(Landing, DeadReckonedPoseIsTrustedOnlyForMaxDeadReckoning) {
+  LandingParams p;
+  p.max_retries = 0;
+  p.hold_timeout = 0.0;
+  Driver d(p);
+  ToAlign(d);
+  const double last_detection = d.in.t_detection;
+  const double gear = d.ctl.params().gear_below_cm();
+  // A fresh (IMU-propagated) pose keeps coming but no detection: the land in place uses it up
+  // to max_dead_reckoning (3 s) after the last detection ...
+  const auto propagated = [&](double z) {
+    d.in.pose.t = d.t;
+    d.in.pose.p_G_B = Vec3(0, 0, z);
+    return d.StepNow();
+  };
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.0, [&] { return propagated(1.0); }));
+  const double z_d_before = d.out.target.p_G_d.z();
+  while (d.t < last_detection + 2.9) propagated(1.0);
+  EXPECT_LT(d.out.target.p_G_d.z(), z_d_before - 0.5) << "descending on the pose";
+  while (d.t < last_detection + 3.1) propagated(1.0);
+  const double z_d_blind = d.out.target.p_G_d.z();
+  // ... after that it is ignored: Z_d no longer moves, a cut-height pose does not cut.
+  EXPECT_EQ(propagated(gear + 0.02).state, LandingState::kLandInPlace);
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z_d_blind);
 }
 
 TEST(Landing, TouchdownDetectedCutsFromAnyAirborneState) {
@@ -724,8 +744,8 @@ TEST(LandingParams, ParsesAndRejects) {
   EXPECT_DOUBLE_EQ(p.z_thresh, LandingParams{}.z_thresh);
   for (const char* bad :
        {"cut_height: 0.2", "z_step: 0", "mode: crash", "max_retries: 1.5", "max_retries: -1",
-        "target: [1]", "zstep: 0.1", "final_height: 0.01", "cx: 700",
-        "gear_below_camera: 0.5", "last_resort: pray", "center_region_fraction: 0"}) {
+        "target: [1]", "zstep: 0.1", "final_height: 0.01", "cx: 700", "gear_below_camera: 0.5",
+        "last_resort: pray", "center_region_fraction: 0"}) {
     config::Map b(YAML::Load(bad), "scene.yaml", "controller.landing");
     EXPECT_THROW(ParseLandingParams(b), config::ConfigError) << bad;
   }

@@ -147,7 +147,8 @@ TEST(Pid, BadInputLeavesStateUntouched) {
   Pid pid(Gains(1.0, 1.0, 1.0));
   pid.Step(1.0, 0.0, 0.1);
   const double u = pid.output(), i = pid.integral();
-  for (double dt : {0.0, -0.1, double(NAN), double(INFINITY)}) EXPECT_DOUBLE_EQ(pid.Step(1.0, 0.5, dt), u);
+  for (double dt : {0.0, -0.1, double(NAN), double(INFINITY)})
+    EXPECT_DOUBLE_EQ(pid.Step(1.0, 0.5, dt), u);
   EXPECT_DOUBLE_EQ(pid.Step(NAN, 0.5, 0.1), u);
   EXPECT_DOUBLE_EQ(pid.Step(1.0, INFINITY, 0.1), u);
   EXPECT_DOUBLE_EQ(pid.Update(1.0, NAN, 0.1), u);

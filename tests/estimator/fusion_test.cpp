@@ -40,7 +40,8 @@ Truth TruthAt(double t) {
 Mat3 AttitudeAt(double t) {
   const Truth s = TruthAt(t);
   const Vec3 n = (s.a + Vec3(0, 0, kG)).normalized();
-  // Rz(yaw)^T n = Ry(pitch) Rx(roll) e_z = (cos(roll) sin(pitch), -sin(roll), cos(roll) cos(pitch)).
+  // Rz(yaw)^T n = Ry(pitch) Rx(roll) e_z = (cos(roll) sin(pitch), -sin(roll), cos(roll)
+  // cos(pitch)).
   const Vec3 m = Eigen::AngleAxisd(-s.yaw, Vec3::UnitZ()) * n;
   const double roll = std::asin(-m.y());
   const double pitch = std::atan2(m.x(), m.z());
@@ -48,8 +49,8 @@ Mat3 AttitudeAt(double t) {
 }
 
 struct FlightRun {
-  double rms = 0.0;        // [m] position error RMS after the first 2 s
-  double max_err = 0.0;    // [m]
+  double rms = 0.0;      // [m] position error RMS after the first 2 s
+  double max_err = 0.0;  // [m]
   double sigma_before = 0.0, sigma_end_blackout = 0.0;  // [m]
   double err_end_blackout = 0.0;                        // [m]
   bool sigma_monotonic = true;
@@ -58,12 +59,13 @@ struct FlightRun {
 };
 
 FlightRun Fly(double duration, double drop_rate, double latency, double blackout_start,
-        double blackout_len, std::uint64_t seed, bool outliers = false, bool stamp_at_arrival = false) {
+              double blackout_len, std::uint64_t seed, bool outliers = false,
+              bool stamp_at_arrival = false) {
   FusionConfig cfg;
   PoseFusion f(cfg);
   Rng imu_rng(seed, Stream::kImu), cam_rng(seed, Stream::kCamera),
       drop_rng(seed, Stream::kFrameDrop), att_rng(seed, Stream::kAutopilot);
-  const double dt = 0.005;      // 200 Hz IMU
+  const double dt = 0.005;  // 200 Hz IMU
   const double frame = 1.0 / 15.0;
   const Vec3 bias(0.05, -0.03, 0.02);  // [m/s^2] in B
   Vec3 tilt_err = Vec3::Zero();        // Gauss–Markov roll/pitch input error

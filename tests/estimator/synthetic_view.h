@@ -7,11 +7,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "common/geometry.h"
 #include "common/rng.h"
@@ -61,8 +60,9 @@ inline cv::Mat RenderSyntheticView(const Board& board, const CameraModel& cam, c
   // The undistortion of every sample point is the slow part; it depends on the camera only.
   static std::vector<cv::Point2f> cache;
   static std::vector<double> cache_key;
-  std::vector<double> key = {cam.fx, cam.fy, cam.cx, cam.cy, cam.skew, double(W), double(H),
-                             double(n), o.distort ? 1.0 : 0.0};
+  std::vector<double> key = {cam.fx,    cam.fy,    cam.cx,
+                             cam.cy,    cam.skew,  double(W),
+                             double(H), double(n), o.distort ? 1.0 : 0.0};
   for (double d : cam.dist) key.push_back(d);
   std::vector<cv::Point2f> norm(pts.size());
   if (key == cache_key) {
@@ -71,9 +71,9 @@ inline cv::Mat RenderSyntheticView(const Board& board, const CameraModel& cam, c
     cv::Mat K = (cv::Mat_<double>(3, 3) << cam.fx, cam.skew, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
     cv::Mat D(1, 5, CV_64F);
     for (int k = 0; k < 5; ++k) D.at<double>(k) = cam.dist[k];
-    cv::undistortPoints(pts, norm, K, D, cv::noArray(), cv::noArray(),
-                        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50,
-                                         1e-10));
+    cv::undistortPoints(
+        pts, norm, K, D, cv::noArray(), cv::noArray(),
+        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-10));
   } else {
     for (std::size_t k = 0; k < pts.size(); ++k) {
       const double y = (pts[k].y - cam.cy) / cam.fy;
@@ -108,7 +108,7 @@ inline cv::Mat RenderSyntheticView(const Board& board, const CameraModel& cam, c
               const double r = (m.x_top - X) / m.s * 7.0, q = (m.y_left - Y) / m.s * 7.0;
               if (r >= 0 && r < 7 && q >= 0 && q < 7) {
                 g = m.cells.at<unsigned char>(static_cast<int>(r), static_cast<int>(q)) ? o.white
-                                                                                         : o.black;
+                                                                                        : o.black;
                 break;
               }
             }

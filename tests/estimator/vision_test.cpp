@@ -190,7 +190,8 @@ TEST_F(Vision, FacadeAndLensModel) {
   EXPECT_LT(err_imu, err_th);
   EXPECT_THROW(est.Process(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), std::nullopt),
                std::invalid_argument);
-  const FrameEstimate blank = est.Process(cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)), std::nullopt);
+  const FrameEstimate blank =
+      est.Process(cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)), std::nullopt);
   EXPECT_FALSE(blank.ok());
 }
 
@@ -211,7 +212,8 @@ TEST(DetectorConfigParse, RejectsBadValues) {
     EXPECT_THROW(ParseDetectorConfig(m), config::ConfigError);
   }
   {
-    YAML::Node n = YAML::Load("threshold_window_min: 7\nthreshold_window_max: 17\npyramid: false\n");
+    YAML::Node n =
+        YAML::Load("threshold_window_min: 7\nthreshold_window_max: 17\npyramid: false\n");
     config::Map m(n, "d.yaml", "detector");
     const DetectorConfig c = ParseDetectorConfig(m);
     EXPECT_EQ(c.threshold_window_max, 17);

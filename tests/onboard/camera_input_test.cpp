@@ -6,7 +6,6 @@
 
 #include <filesystem>
 #include <fstream>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/onboard/onboard_test_util.h"
@@ -35,9 +34,9 @@ TEST(CameraSpecTest, ParsesAndRejects) {
   EXPECT_EQ(s.kind, CameraSpec::Kind::kFile);
   s = ParseCameraSpec("images:frames/%04d.png");
   EXPECT_EQ(s.kind, CameraSpec::Kind::kImages);
-  for (const char* bad : {"", "camera.mp4", "file:", "v4l2:/dev/video0:640", "v4l2:/dev/v:8x8",
-                          "v4l2:/dev/v:640x480@0", "images:frames.png", "images:%d%d.png",
-                          "rtsp:x"}) {
+  for (const char* bad :
+       {"", "camera.mp4", "file:", "v4l2:/dev/video0:640", "v4l2:/dev/v:8x8",
+        "v4l2:/dev/v:640x480@0", "images:frames.png", "images:%d%d.png", "rtsp:x"}) {
     EXPECT_THROW(ParseCameraSpec(bad), std::invalid_argument) << bad;
   }
 }

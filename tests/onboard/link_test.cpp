@@ -2,10 +2,9 @@
 #include "onboard/link.h"
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <stdlib.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include "onboard/mavlink.h"
 #include "tests/onboard/onboard_test_util.h"
@@ -26,9 +25,9 @@ TEST(LinkSpecTest, ParsesAndRejects) {
   EXPECT_EQ(s.device, "/dev/ttyAMA0");
   EXPECT_EQ(s.baud, 921600);
   EXPECT_EQ(ParseLinkSpec("off").kind, LinkSpec::Kind::kOff);
-  for (const char* bad : {"", "udp", "udp:host", "udp::14550", "udp:h:0", "udp:h:70000",
-                          "udp:h:12x", "serial:/dev/ttyS0", "serial:/dev/ttyS0:12345",
-                          "tcp:h:1", "serial::115200"}) {
+  for (const char* bad :
+       {"", "udp", "udp:host", "udp::14550", "udp:h:0", "udp:h:70000", "udp:h:12x",
+        "serial:/dev/ttyS0", "serial:/dev/ttyS0:12345", "tcp:h:1", "serial::115200"}) {
     EXPECT_THROW(ParseLinkSpec(bad), std::invalid_argument) << bad;
   }
   try {
@@ -108,8 +107,7 @@ TEST(SerialLinkTest, RawBytesThroughAPseudoTerminal) {
   ASSERT_GT(link.Receive(&in, 1000, &datagram), 0u);
   EXPECT_FALSE(datagram);
   EXPECT_TRUE(p.Push(in).empty());
-  ASSERT_EQ(::write(master, att.data() + 7, att.size() - 7),
-            static_cast<ssize_t>(att.size() - 7));
+  ASSERT_EQ(::write(master, att.data() + 7, att.size() - 7), static_cast<ssize_t>(att.size() - 7));
   in.clear();
   ASSERT_GT(link.Receive(&in, 1000, &datagram), 0u);
   const auto frames = p.Push(in);

@@ -22,8 +22,8 @@ TEST(MavlinkCrc, StandardCheckValue) {
 TEST(MavlinkMessages, CrcExtraAndLengthFollowFromTheFieldLists) {
   // The published CRC_EXTRA values (common.xml / minimal.xml) must follow from our field lists
   // (names, types, order, array lengths): a wrong field order or type changes the CRC.
-  const std::vector<std::pair<std::uint32_t, int>> published = {
-      {0, 50}, {30, 39}, {76, 152}, {77, 143}, {82, 49}, {105, 93}};
+  const std::vector<std::pair<std::uint32_t, int>> published = {{0, 50},   {30, 39}, {76, 152},
+                                                                {77, 143}, {82, 49}, {105, 93}};
   for (const auto& [id, crc_extra] : published) {
     const MessageInfo* info = FindMessage(id);
     ASSERT_NE(info, nullptr) << id;
@@ -162,15 +162,15 @@ TEST(MavlinkFrames, TruncatesTrailingZerosButKeepsOneByte) {
   Heartbeat zero;
   zero.mavlink_version = 0;
   Bytes b = enc.Encode(zero);
-  EXPECT_EQ(b[1], 1);                       // all-zero payload: first byte kept
+  EXPECT_EQ(b[1], 1);  // all-zero payload: first byte kept
   EXPECT_EQ(b.size(), kHeaderLength + 1 + kChecksumLength);
-  SetAttitudeTarget sat;                    // thrust_body (extension) zero, type_mask zero...
-  sat.thrust = 0.5f;                        // ... last non-zero byte is thrust's top byte
+  SetAttitudeTarget sat;  // thrust_body (extension) zero, type_mask zero...
+  sat.thrust = 0.5f;      // ... last non-zero byte is thrust's top byte
   b = enc.Encode(sat);
   EXPECT_EQ(b[1], 36);
   Frame f = ParseOne(b);
   EXPECT_EQ(f.wire_length, 36);
-  ASSERT_EQ(f.payload.size(), 51u);          // zero-extended again
+  ASSERT_EQ(f.payload.size(), 51u);  // zero-extended again
   EXPECT_EQ(DecodeSetAttitudeTarget(f)->thrust, 0.5f);
 }
 
@@ -246,7 +246,7 @@ TEST(MavlinkParser, DatagramLeftoversAreResolvedAtOnce) {
   Encoder enc(3, 4);
   const Bytes good = SomeFrames(enc, 1);
   Bytes dgram = {0xFD, 200, 0, 0, 0, 1, 1, 30, 0, 0};  // ATTITUDE header claiming 200 bytes...
-  dgram[1] = 20;                                      // ...20 (<= 28) so it is not rejected early
+  dgram[1] = 20;                                       // ...20 (<= 28) so it is not rejected early
   dgram.insert(dgram.end(), good.begin(), good.end());
   Parser parser;
   std::vector<Frame> frames = parser.PushDatagram(dgram.data(), dgram.size());
@@ -323,8 +323,8 @@ TEST(MavlinkParser, FuzzedInputNeverCrashesNorYieldsCorruptFrames) {
     // Bias toward start bytes and known ids so the deeper checks get exercised.
     for (std::size_t i = 0; i + 10 < noise.size(); i += 1 + rng.Next() % 64) {
       noise[i] = kStx;
-      noise[i + 7] = static_cast<std::uint8_t>(std::vector<int>{0, 30, 76, 77, 82, 105}
-                                                   [rng.Next() % 6]);
+      noise[i + 7] =
+          static_cast<std::uint8_t>(std::vector<int>{0, 30, 76, 77, 82, 105}[rng.Next() % 6]);
       noise[i + 8] = noise[i + 9] = 0;
       noise[i + 2] = 0;
     }

@@ -5,12 +5,11 @@
 // into tests/onboard/node/node_modules from the committed package-lock.json when missing.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "onboard/mavlink.h"
@@ -38,9 +37,7 @@ class NodeMavlink : public ::testing::Test {
     ready_ = r.status == 0;
     message_ = r.output;
   }
-  void SetUp() override {
-    ASSERT_TRUE(ready_) << "node-mavlink is not available: " << message_;
-  }
+  void SetUp() override { ASSERT_TRUE(ready_) << "node-mavlink is not available: " << message_; }
   // Decodes a byte file with node-mavlink: the packets and the splitter's summary.
   static std::vector<json> Decode(const std::string& file, json* summary) {
     const auto r = RunCommand("node " + NodeDir() + "/mavlink-check.js decode " + file);
@@ -203,11 +200,11 @@ TEST_F(NodeMavlink, DecodesWhatQuadlandOnboardSends) {
   ASSERT_TRUE(testing::WriteBoardVideo(video, 12, 15.0));
   testing::UdpReceiver rx;
   const std::string log = TmpDir() + "/hover_log.csv";
-  const std::string cmd = std::string(QL_BINARY_DIR) + "/quadland-onboard --camera file:" + video +
-                          " --board " + testing::BoardFile() + " --calibration " +
-                          testing::CalibrationFile() + " --link udp:127.0.0.1:" +
-                          std::to_string(rx.port()) + " --rate 50 --sysid 5 --compid 191" +
-                          " --target-system 1 --target-component 1 --log " + log;
+  const std::string cmd =
+      std::string(QL_BINARY_DIR) + "/quadland-onboard --camera file:" + video + " --board " +
+      testing::BoardFile() + " --calibration " + testing::CalibrationFile() +
+      " --link udp:127.0.0.1:" + std::to_string(rx.port()) + " --rate 50 --sysid 5 --compid 191" +
+      " --target-system 1 --target-component 1 --log " + log;
   const auto r = RunCommand(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
   const auto datagrams = rx.Drain(200);

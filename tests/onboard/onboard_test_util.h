@@ -10,11 +10,10 @@
 
 #include <array>
 #include <cstdio>
-#include <string>
-#include <vector>
-
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <string>
+#include <vector>
 
 #include "estimator/board.h"
 #include "estimator/camera_model.h"
@@ -22,9 +21,13 @@
 
 namespace quadland::onboard::testing {
 
-inline std::string SourcePath(const std::string& rel) { return std::string(QL_SOURCE_DIR) + "/" + rel; }
+inline std::string SourcePath(const std::string& rel) {
+  return std::string(QL_SOURCE_DIR) + "/" + rel;
+}
 inline std::string BoardFile() { return SourcePath("assets/boards/default.board"); }
-inline std::string CalibrationFile() { return SourcePath("assets/cameras/quickcam_messenger.yaml"); }
+inline std::string CalibrationFile() {
+  return SourcePath("assets/cameras/quickcam_messenger.yaml");
+}
 
 // Camera poses of a slow hover ~0.8 m above the board, frame i of n.
 inline Pose HoverCameraPose(int i) {

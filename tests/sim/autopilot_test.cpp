@@ -114,7 +114,9 @@ TEST(Autopilot, RunsAtItsOwnRateWithZeroOrderHold) {
   EXPECT_EQ(ap.ticks(), 500);
   for (int k = 0; k + 1 < 1000; k += 2) {
     EXPECT_EQ(u2[k], u2[k + 1]) << k;       // held between ticks
-    if (k >= 2) EXPECT_NE(u2[k], u2[k - 1]) << k;  // updated at each tick
+    if (k >= 2) {
+      EXPECT_NE(u2[k], u2[k - 1]) << k;  // updated at each tick
+    }
   }
   // A caller slower than the loop runs every tick that fell due.
   Autopilot slow(Quiet(), rotor, kInertia, 1);

@@ -17,10 +17,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "common/geometry.h"
 #include "common/rng.h"
@@ -70,7 +69,8 @@ inline Sample RandomPose(Rng& rng, const CameraModel& cam, double h_lo, double h
   const double yaw = rng.Uniform(-M_PI, M_PI);
   const double tilt = rng.Uniform(0.0, max_tilt);
   const double az = rng.Uniform(-M_PI, M_PI);
-  const Mat3 R_tilt = Eigen::AngleAxisd(tilt, Vec3(std::cos(az), std::sin(az), 0)).toRotationMatrix();
+  const Mat3 R_tilt =
+      Eigen::AngleAxisd(tilt, Vec3(std::cos(az), std::sin(az), 0)).toRotationMatrix();
   const Mat3 R_G_B = Eigen::AngleAxisd(yaw, Vec3::UnitZ()).toRotationMatrix() * R_tilt;
   s.att = EulerFromRotation(R_G_B);
   const double u = rng.Uniform(0.1 * cam.width, 0.9 * cam.width);
@@ -86,8 +86,11 @@ struct FrameErrors {
   bool detected = false;      // VBPEA ok (vision only)
   bool detected_imu = false;  // VBPEA ok with the IMU prior
   double z_pct = 0, xy_vbpea = 0, xy_thesis = 0, xy_imu = 0, z_pct_imu = 0;
+  double xy_aided = 0, z_pct_aided = 0;  // gravity-aided PnP (VbpeaResult::T_G_C_aided)
   double tilt_err = 0, yaw_err = 0;  // [rad] VBPEA with the prior
   int markers = 0;
+  std::string reason;  // why VBPEA failed
+  std::vector<int> ids_seen;
 };
 
 // Runs the three estimators on one image (fresh estimators: single frames, no tracking).
@@ -99,6 +102,8 @@ inline FrameErrors Evaluate(const cv::Mat& img, const Sample& s, const Board& bo
   estimator::FrameEstimator plain(board, cam, estimator::CameraMount{}, cfg);
   const estimator::FrameEstimate a = plain.Process(img, std::nullopt);
   const Vec3 p = s.T_G_C.translation();
+  for (const auto& m : a.detections.markers) e.ids_seen.push_back(m.id);
+  if (!a.ok()) e.reason = a.vbpea.reason;
   if (a.ok()) {
     e.detected = true;
     e.markers = a.vbpea.markers_used;
@@ -114,6 +119,10 @@ inline FrameErrors Evaluate(const cv::Mat& img, const Sample& s, const Board& bo
     e.detected_imu = true;
     e.z_pct_imu = 100.0 * std::abs(b.vbpea.T_G_C.translation().z() - p.z()) / p.z();
     e.xy_imu = b.vbhea_imu.ok ? (b.vbhea_imu.p_G_C - p).head<2>().norm() : 1e9;
+    e.xy_aided = b.vbpea.aided_ok ? (b.vbpea.T_G_C_aided.translation() - p).head<2>().norm() : 1e9;
+    e.z_pct_aided = b.vbpea.aided_ok
+                        ? 100.0 * std::abs(b.vbpea.T_G_C_aided.translation().z() - p.z()) / p.z()
+                        : 1e9;
     const Mat3 R_G_B_true = RotationFromEuler(s.att);
     const Mat3 R_G_B = b.vbpea.T_G_B.linear();
     // Tilt error: angle between the estimated and true body Z axes; yaw error wrapped.
@@ -135,7 +144,7 @@ inline double Quantile(std::vector<double> v, double q) {
 struct BandStats {
   double h_lo = 0, h_hi = 0;
   int n = 0, detected = 0, detected_imu = 0;
-  std::vector<double> z_pct, xy_vbpea, xy_thesis, xy_imu, z_pct_imu;
+  std::vector<double> z_pct, xy_vbpea, xy_thesis, xy_imu, z_pct_imu, xy_aided, z_pct_aided;
   void Add(const FrameErrors& e) {
     ++n;
     if (e.detected) {
@@ -148,6 +157,8 @@ struct BandStats {
       ++detected_imu;
       z_pct_imu.push_back(e.z_pct_imu);
       xy_imu.push_back(e.xy_imu);
+      xy_aided.push_back(e.xy_aided);
+      z_pct_aided.push_back(e.z_pct_aided);
     }
   }
   double rate() const { return n ? static_cast<double>(detected) / n : 0.0; }
@@ -163,6 +174,9 @@ inline void PrintBand(const BandStats& b) {
       100 * Quantile(b.xy_thesis, 0.5), 100 * Quantile(b.xy_thesis, 0.95),
       100 * Quantile(b.xy_imu, 0.5), 100 * Quantile(b.xy_imu, 0.95), Quantile(b.z_pct_imu, 0.5),
       Quantile(b.z_pct_imu, 0.95));
+  std::printf("    gravity-aided PnP: XY %.2f / %.2f cm, Z %.3f / %.3f %%\n",
+              100 * Quantile(b.xy_aided, 0.5), 100 * Quantile(b.xy_aided, 0.95),
+              Quantile(b.z_pct_aided, 0.5), Quantile(b.z_pct_aided, 0.95));
 }
 
 // Boards of the thesis' experiments (4.4.1, 4.4.3), written under assets/boards/.

@@ -53,7 +53,7 @@ TEST(ImuParams, DefaultsAreTheRotorSFigures) {
 }
 
 TEST(ImuParams, RejectsBadInput) {
-  for (const std::string& text :
+  for (const char* text :
        {"rate: 0", "rate: .inf", "gyro_noise_density: -1", "gyro_bias_correlation_time: 0",
         "accel_noise_density: x", "gyro_noise: 1", "rate: [200]"}) {
     config::Map m = FromText(text);

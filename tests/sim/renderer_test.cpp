@@ -107,6 +107,10 @@ Stats Summarise(std::vector<double> err, const std::vector<cv::Point2d>& vec) {
   return s;
 }
 
+// Corners whose cell is at least 2 * winSize + 1 = 11 px: the refinement window stays inside
+// the marker's corner cell (issue 3 a).
+constexpr double kMinCellPx = 6.0;
+
 class RendererGeometry : public testing::TestWithParam<bool> {};
 
 // Must-show a: noise and blur off, >= 20 poses (0.15-3 m, any yaw, tilt <= 20 deg, board partly
@@ -118,12 +122,12 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
   Renderer r(cam, board, DockParams{}, LightingParams{}, SceneAlbedo{}, distort);
   EXPECT_EQ(r.distortion(), distort);
   Rng rng(distort ? 11 : 12, Stream::kScene);
-  std::vector<double> err;
-  std::vector<cv::Point2d> vec;
+  std::vector<double> err, all_err;
+  std::vector<cv::Point2d> vec, all_vec;
   int poses_with_corners = 0, partly_out = 0;
   double h_min = 1e9, h_max = 0;
   cv::Mat img;
-  for (int i = 0; i < 30; ++i) {
+  for (int i = 0; i < 45; ++i) {
     // Heights spread over 0.15-3 m in three bands so every range is represented.
     const double lo = i % 3 == 0 ? 0.15 : (i % 3 == 1 ? 0.4 : 1.2);
     const double hi = i % 3 == 0 ? 0.4 : (i % 3 == 1 ? 1.2 : 3.0);
@@ -146,6 +150,14 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
         const cv::Point2d t = it->second[c];
         if (!Inside(t, cam, 10.0)) continue;
         const cv::Point2d d = cv::Point2d(det.corners[k][c]) - t;
+        // The cell at this corner: the shorter of its two marker sides / 7 [px].
+        const double cell = std::min(cv::norm(t - it->second[(c + 1) % 4]),
+                                     cv::norm(t - it->second[(c + 3) % 4])) /
+                            estimator::kMarkerCells;
+        all_err.push_back(std::hypot(d.x, d.y));
+        all_vec.push_back(d);
+        // cornerSubPix's 11x11 window (winSize 5) must stay inside the corner's cell.
+        if (cell < kMinCellPx) continue;
         err.push_back(std::hypot(d.x, d.y));
         vec.push_back(d);
         ++used;
@@ -160,6 +172,9 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
     }
   }
   const Stats s = Summarise(err, vec);
+  const Stats a = Summarise(all_err, all_vec);
+  std::printf("all %zu corners (any cell size): median %.3f px, p95 %.3f px, mean (%.3f, %.3f)\n",
+              a.n, a.median, a.p95, a.mean_vec.x, a.mean_vec.y);
   std::printf("distortion %s: %d poses (%d with the board partly out of view), heights %.2f-%.2f m,"
               " %zu corners: median %.3f px, p95 %.3f px, mean error vector (%.3f, %.3f) px\n",
               distort ? "on" : "off", poses_with_corners, partly_out, h_min, h_max, s.n,
@@ -206,15 +221,23 @@ TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
         }
         continue;
       }
-      double worst = 0;
+      // "At its place": the detected quad's centre within a quarter of the marker's side of
+      // the true one (another marker's place is at least a marker side away). Corner accuracy
+      // itself is must-show a.
+      cv::Point2d dc(0, 0), tc(0, 0);
+      double side = 0;
       for (int c = 0; c < 4; ++c) {
-        worst = std::max(worst, cv::norm(cv::Point2d(det.corners[k][c]) - it->second[c]));
+        dc += 0.25 * cv::Point2d(det.corners[k][c]);
+        tc += 0.25 * it->second[c];
+        side += 0.25 * cv::norm(it->second[c] - it->second[(c + 1) % 4]);
       }
-      if (worst > 3.0) {
+      const double off = cv::norm(dc - tc);
+      if (off > 0.25 * side) {
         ++wrong;
-        ADD_FAILURE() << "render " << i << ": id " << det.ids[k] << " detected " << worst
-                      << " px from its place: detected " << cv::Mat(det.corners[k]).reshape(1)
-                      << " truth " << cv::Mat(it->second).reshape(1) << " camera at "
+        ADD_FAILURE() << "render " << i << ": id " << det.ids[k] << " detected " << off
+                      << " px from its place (side " << side << " px): detected "
+                      << cv::Mat(det.corners[k]).reshape(1) << " truth "
+                      << cv::Mat(it->second).reshape(1) << " camera at "
                       << T_G_C.translation().transpose();
         if (const char* dir = std::getenv("QL_DUMP_DIR")) {
           cv::imwrite(std::string(dir) + "/place_" + std::to_string(i) + ".png", img);

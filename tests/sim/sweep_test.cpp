@@ -3,7 +3,10 @@
 // The trial function here is MachineryTestTrial: a deterministic, cheap stand-in that derives
 // its numbers from the seed and sleeps a few milliseconds. It tests the engine (seeds, workers,
 // resume, shards, merge, summary), not a landing; the real trial is sim::RunLandingTrial.
+#include "sim/sweep.h"
+
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/stat.h>
@@ -20,11 +23,8 @@
 #include <sstream>
 #include <thread>
 
-#include <gtest/gtest.h>
-
 #include "common/config.h"
 #include "common/rng.h"
-#include "sim/sweep.h"
 #include "sim/trial_result.h"
 
 namespace quadland::sim {
@@ -37,8 +37,8 @@ using nlohmann::json;
 
 // A fresh empty directory under the test temp dir.
 std::string TempDir(const std::string& name) {
-  const fs::path p = fs::path(::testing::TempDir()) /
-                     ("ql_sweep_" + std::to_string(::getpid()) + "_" + name);
+  const fs::path p =
+      fs::path(::testing::TempDir()) / ("ql_sweep_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(p);
   fs::create_directories(p);
   return p.string();
@@ -50,8 +50,8 @@ TrialResult MachineryTestTrial(std::uint64_t index, std::uint64_t seed, int slee
   Rng rng(seed, Stream::kScene);
   TrialResult r;
   const double u = rng.Uniform();
-  r.outcome = u < 0.8   ? Outcome::kLandedOnTarget
-              : u < 0.9 ? Outcome::kLandedOffTarget
+  r.outcome = u < 0.8    ? Outcome::kLandedOnTarget
+              : u < 0.9  ? Outcome::kLandedOffTarget
               : u < 0.95 ? Outcome::kTimeout
                          : Outcome::kCrash;
   if (r.outcome != Outcome::kTimeout) {
@@ -70,11 +70,11 @@ TrialResult MachineryTestTrial(std::uint64_t index, std::uint64_t seed, int slee
 }
 
 TrialFunction TestTrial(int sleep_ms = 2) {
-  return [sleep_ms](std::uint64_t i, std::uint64_t s) { return MachineryTestTrial(i, s, sleep_ms); };
+  return
+      [sleep_ms](std::uint64_t i, std::uint64_t s) { return MachineryTestTrial(i, s, sleep_ms); };
 }
 
-SweepConfig Config(const std::string& dir, std::uint64_t trials, int jobs,
-                   Shard shard = Shard{}) {
+SweepConfig Config(const std::string& dir, std::uint64_t trials, int jobs, Shard shard = Shard{}) {
   SweepConfig c;
   c.manifest.scene_path = "scenes/test_machinery.yaml";
   c.manifest.scene_hash = "fnv1a64:0123456789abcdef";

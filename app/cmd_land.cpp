@@ -1,0 +1,72 @@
+// `quadland land SCENE [--seed N] [--out DIR] [--video]`: one closed-loop trial (SPEC §7).
+// Writes DIR/summary.json (the trial's record, as in a sweep's trials.jsonl, plus run details),
+// DIR/trace.csv and with --video DIR/camera.mp4; prints a one-line summary. Exit 0 when the
+// vehicle landed on target, 1 for any other outcome, 2 for bad input.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "app/commands.h"
+#include "sim/randomize.h"
+#include "sim/trial.h"
+
+namespace quadland::app {
+
+int RunLand(const LandOptions& o) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  if (ec || !fs::is_directory(o.out)) {
+    throw UsageError("--out " + o.out + ": cannot create the directory (" + ec.message() + ")");
+  }
+  {
+    const std::string probe = (fs::path(o.out) / ".write_test").string();
+    std::ofstream t(probe);
+    if (!t) throw UsageError("--out " + o.out + ": directory is not writable");
+    t.close();
+    fs::remove(probe, ec);
+  }
+  const sim::SampledScene scene = sim::LoadSampledScene(o.scene, o.seed);
+  sim::TrialOptions opt;
+  opt.trace_csv = (fs::path(o.out) / "trace.csv").string();
+  if (o.video) opt.video_path = (fs::path(o.out) / "camera.mp4").string();
+  const sim::TrialRun run = sim::RunTrial(scene, o.seed, opt);
+  const sim::TrialResult& r = run.result;
+
+  nlohmann::json j = sim::ToJson(r);
+  j["scene"] = o.scene;
+  j["final_state"] = run.final_state;
+  j["end_reason"] = run.end_reason;
+  const sim::TrialTiming& tm = run.timing;
+  j["timing_s"] = {{"physics", tm.physics},     {"autopilot", tm.autopilot},
+                   {"render", tm.render},       {"estimator", tm.estimator},
+                   {"fusion", tm.fusion},       {"controller", tm.controller},
+                   {"total", tm.total},         {"simulated", tm.simulated},
+                   {"realtime_factor", tm.total > 0 ? tm.simulated / tm.total : 0.0}};
+  {
+    std::ofstream out(fs::path(o.out) / "summary.json");
+    out << j.dump(2) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.json");
+  }
+
+  char line[512];
+  if (r.touchdown_error_m) {
+    std::snprintf(line, sizeof line,
+                  "%s: touchdown error %.1f mm at (%.1f, %.1f) mm, yaw error %.1f deg, landed in "
+                  "%.1f s, contact %.2f m/s down; %lld frames used; %.1fx real time",
+                  sim::OutcomeName(r.outcome), 1000 * *r.touchdown_error_m,
+                  1000 * (*r.touchdown_xy_G_m)[0], 1000 * (*r.touchdown_xy_G_m)[1],
+                  *r.yaw_error_rad * 180 / M_PI, *r.time_to_land_s,
+                  r.v_vertical_contact_mps.value_or(0.0), static_cast<long long>(r.frames_used),
+                  tm.total > 0 ? tm.simulated / tm.total : 0.0);
+  } else {
+    std::snprintf(line, sizeof line, "%s (%s, final state %s) after %.1f s; %lld frames used",
+                  sim::OutcomeName(r.outcome), run.end_reason.c_str(), run.final_state.c_str(),
+                  tm.simulated, static_cast<long long>(r.frames_used));
+  }
+  std::cout << line << "\n";
+  return r.outcome == sim::Outcome::kLandedOnTarget ? 0 : 1;
+}
+
+}  // namespace quadland::app

@@ -1,0 +1,132 @@
+// Issue 3 d and f: OSMesa camera render speed and memory.
+//   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_repetitions=5
+//     --benchmark_report_aggregates_only=true
+// Bare render = the pinhole render (OSMesa draw + glFinish + grey extraction), 640x480.
+// Full pipeline = CameraSim::Expose with the default camera_sim parameters: distortion remap,
+// gain, read + shot noise; with the vehicle still (1 render) and moving (motion blur sub-frames).
+// Baseline in the same run: cv::warpPerspective of the printable board image into 640x480 (the
+// cost of a plain 2D textured warp of the same view).
+// BM_Rss10000 renders 10,000 frames in one process and reports resident memory before and after.
+#include <benchmark/benchmark.h>
+
+#include <fstream>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+#include "common/geometry.h"
+#include "sim/board_texture.h"
+#include "sim/camera_sim.h"
+#include "sim/renderer.h"
+
+namespace quadland::sim {
+namespace {
+
+const std::string kBoard = std::string(QL_SOURCE_DIR) + "/assets/boards/default.board";
+const std::string kCamera = std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml";
+
+// A hovering camera at ~1 m: small tilt, yaw turning from frame to frame.
+Pose HoverPose(int i) {
+  const double yaw = 0.01 * i, tilt = 0.05 * std::sin(0.1 * i);
+  const Mat3 R = RotationFromEuler({tilt, 0.5 * tilt, yaw}) * DownwardCameraRotation();
+  return MakePose(R, Vec3(0.09 + 0.02 * std::sin(0.05 * i), 0.05, 1.0));
+}
+
+long RssKiB() {
+  std::ifstream in("/proc/self/status");
+  std::string key;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      long kib = 0;
+      in >> kib;
+      return kib;
+    }
+    in.ignore(1 << 12, '\n');
+  }
+  return -1;
+}
+
+void BM_BaselineWarpPerspective(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const cv::Mat sheet = PrintableSheet(board, 2000.0);  // 0.5 mm per pixel
+  cv::Mat out(480, 640, CV_8UC1);
+  int i = 0;
+  for (auto _ : state) {
+    const double a = 0.01 * (i++);
+    cv::Mat H = (cv::Mat_<double>(3, 3) << std::cos(a), -std::sin(a), 60, std::sin(a),
+                 std::cos(a), 20, 1e-5, 2e-5, 1);
+    cv::warpPerspective(sheet, out, H, out.size(), cv::INTER_LINEAR);
+    benchmark::DoNotOptimize(out.data);
+  }
+}
+BENCHMARK(BM_BaselineWarpPerspective)->Unit(benchmark::kMillisecond);
+
+void BM_BareRender(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  Renderer r(cam, board, DockParams{}, LightingParams{}, SceneAlbedo{}, false);
+  int i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(r.RenderPinhole(HoverPose(i++)).data);
+}
+BENCHMARK(BM_BareRender)->Unit(benchmark::kMillisecond);
+
+void BM_RenderDistorted(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  Renderer r(cam, board, DockParams{});
+  cv::Mat img;
+  int i = 0;
+  for (auto _ : state) r.Render(HoverPose(i++), &img);
+}
+BENCHMARK(BM_RenderDistorted)->Unit(benchmark::kMillisecond);
+
+// Full pipeline. Arg: camera speed [mm/s] during the 10 ms exposure (0: still).
+void BM_FullPipeline(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  CameraSim sim(CameraSimParams{}, cam, board, DockParams{}, 1);
+  const double speed = state.range(0) * 1e-3;  // [m/s]
+  cv::Mat img;
+  int i = 0, subframes = 0;
+  for (auto _ : state) {
+    const Pose a = HoverPose(i);
+    Pose b = a;
+    b.translation().x() += speed * sim.params().exposure;
+    subframes += sim.Expose(i++, a, b, &img);
+  }
+  state.counters["subframes"] = static_cast<double>(subframes) / std::max(i, 1);
+}
+BENCHMARK(BM_FullPipeline)->Arg(0)->Arg(150)->Arg(300)->Unit(benchmark::kMillisecond);
+
+void BM_Rss10000(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  for (auto _ : state) {
+    CameraSim sim(CameraSimParams{}, cam, board, DockParams{}, 1);
+    cv::Mat img;
+    for (int i = 0; i < 100; ++i) sim.Expose(i, HoverPose(i), HoverPose(i), &img);  // warm-up
+    const long start = RssKiB();
+    long after1000 = 0;
+    for (int i = 0; i < 10000; ++i) {
+      sim.Expose(i, HoverPose(i), HoverPose(i + 1), &img);
+      if (i == 999) after1000 = RssKiB();
+    }
+    state.counters["rss_start_KiB"] = static_cast<double>(start);
+    state.counters["rss_after_1000_KiB"] = static_cast<double>(after1000);
+    state.counters["rss_end_KiB"] = static_cast<double>(RssKiB());
+    // Renderers made and destroyed: contexts and textures must be freed too.
+    const long before_ctx = RssKiB();
+    for (int k = 0; k < 50; ++k) {
+      Renderer r(cam, board, DockParams{});
+      r.Render(HoverPose(k), &img);
+    }
+    state.counters["rss_after_50_renderers_KiB"] = static_cast<double>(RssKiB());
+    state.counters["rss_before_renderers_KiB"] = static_cast<double>(before_ctx);
+  }
+}
+BENCHMARK(BM_Rss10000)->Iterations(1)->Unit(benchmark::kSecond);
+
+}  // namespace
+}  // namespace quadland::sim
+
+BENCHMARK_MAIN();

@@ -1,0 +1,143 @@
+// `quadland sweep` on the command line: bad input exits 2 with a clear message (issue 5
+// must-show g), and `--merge` joins shard directories. The sweep engine itself is tested in
+// tests/sim/sweep_test.cpp.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "common/rng.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kScene = std::string(QL_SOURCE_DIR) + "/scenes/landing.yaml";
+
+std::string TempPath(const std::string& name) {
+  return ::testing::TempDir() + "ql_sweepcli_" + std::to_string(::getpid()) + "_" + name;
+}
+
+struct Result {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+Result Sweep(const std::string& args) {
+  const std::string out = TempPath("stdout.txt"), err = TempPath("stderr.txt");
+  const std::string cmd = std::string(QL_QUADLAND) + " sweep " + args + " >" + out + " 2>" + err;
+  const int rc = std::system(cmd.c_str());
+  Result r;
+  r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  r.out = ReadText(out);
+  r.err = ReadText(err);
+  return r;
+}
+
+void ExpectUsageError(const std::string& args, const std::string& message) {
+  const Result r = Sweep(args);
+  EXPECT_EQ(r.status, 2) << args << "\n" << r.err;
+  EXPECT_NE(r.err.find(message), std::string::npos) << args << "\nstderr: " << r.err;
+}
+
+TEST(SweepCli, BadArgumentsExit2WithAClearMessage) {
+  const std::string out = " --out " + TempPath("out");
+  ExpectUsageError(kScene + " --trials 0" + out, "--trials");
+  ExpectUsageError(kScene + " --trials -5" + out, "--trials");
+  ExpectUsageError(kScene + out, "--trials");  // not given
+  ExpectUsageError(kScene + " --trials 10 --shard 3/2" + out, "--shard '3/2'");
+  ExpectUsageError(kScene + " --trials 10 --shard 0/2" + out, "--shard '0/2'");
+  ExpectUsageError(kScene + " --trials 10 --shard 1-2" + out, "--shard '1-2'");
+  ExpectUsageError(kScene + " --trials 10 --shard 1/" + out, "--shard '1/'");
+  ExpectUsageError(kScene + " --trials 10 --jobs -1" + out, "--jobs");
+  ExpectUsageError("--trials 10" + out, "SCENE");
+  // --out is required by the parser itself.
+  EXPECT_EQ(Sweep(kScene + " --trials 10").status, 2);
+}
+
+TEST(SweepCli, UnwritableOutExits2) {
+  const std::string file = TempPath("a_file");
+  std::ofstream(file) << "not a directory\n";
+  // Below a regular file no directory can be made, not even by root.
+  ExpectUsageError(kScene + " --trials 3 --out " + file + "/sub", "--out " + file + "/sub");
+  ExpectUsageError(kScene + " --trials 3 --out " + file, "--out " + file + ":");
+}
+
+TEST(SweepCli, InvalidSceneExits2NamingTheFile) {
+  const std::string missing = TempPath("missing.yaml");
+  ExpectUsageError(missing + " --trials 3 --out " + TempPath("o1"), missing);
+  const std::string syntax = TempPath("syntax.yaml");
+  std::ofstream(syntax) << "vehicle: [unclosed\n";
+  ExpectUsageError(syntax + " --trials 3 --out " + TempPath("o2"), syntax);
+  const std::string unknown = TempPath("unknown.yaml");
+  std::ofstream(unknown) << "no_such_key: 1\n";
+  ExpectUsageError(unknown + " --trials 3 --out " + TempPath("o3"), unknown);
+}
+
+// A shard directory written by hand: manifest plus one record per index.
+void WriteShard(const std::string& dir, const std::string& shard,
+                std::initializer_list<std::uint64_t> indices) {
+  fs::create_directories(dir);
+  std::ofstream(dir + "/sweep.json") << nlohmann::json{{"format", 1},
+                                                       {"scene", "s.yaml"},
+                                                       {"scene_hash", "fnv1a64:00000000000000aa"},
+                                                       {"base_seed", 5},
+                                                       {"trials", 3},
+                                                       {"shard", shard}}
+                                            .dump();
+  std::ofstream lines(dir + "/trials.jsonl");
+  for (std::uint64_t i : indices) {
+    const double e = 0.01 * static_cast<double>(i + 1);
+    lines << nlohmann::json{{"index", i},
+                            {"seed", quadland::TrialSeed(5, i)},
+                            {"outcome", "landed_on_target"},
+                            {"touchdown_error_m", e},
+                            {"touchdown_xy_G_m", {e, 0.0}},
+                            {"yaw_error_rad", 0.0},
+                            {"time_to_land_s", 20.0},
+                            {"v_vertical_contact_mps", 0.3},
+                            {"v_horizontal_contact_mps", 0.0},
+                            {"max_tilt_rad", 0.1},
+                            {"frames_used", 100},
+                            {"sampled", nlohmann::json::object()}}
+                 .dump()
+          << "\n";
+  }
+}
+
+TEST(SweepCli, MergeJoinsShards) {
+  const std::string a = TempPath("shard_a"), b = TempPath("shard_b"), m = TempPath("merged");
+  fs::remove_all(a);
+  fs::remove_all(b);
+  fs::remove_all(m);
+  WriteShard(a, "1/2", {0, 2});
+  WriteShard(b, "2/2", {1});
+  const Result r = Sweep("--merge " + a + " " + b + " --out " + m);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json s = nlohmann::json::parse(ReadText(m + "/summary.json"));
+  EXPECT_EQ(s["trials"], 3);
+  EXPECT_TRUE(s["complete"].get<bool>());
+  EXPECT_EQ(s["shard"], "1/1");
+  EXPECT_DOUBLE_EQ(s["touchdown_error_m"]["p50"].get<double>(), 0.02);
+  EXPECT_NE(r.out.find("3/3 trials"), std::string::npos) << r.out;
+
+  ExpectUsageError("--merge " + TempPath("nowhere") + " --out " + TempPath("m2"),
+                   "not a sweep directory");
+  ExpectUsageError(kScene + " --merge " + a + " --out " + TempPath("m3"), "--merge");
+}
+
+}  // namespace
