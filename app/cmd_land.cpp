@@ -44,12 +44,6 @@ int RunLand(const LandOptions& o) {
                    {"fusion", tm.fusion},       {"controller", tm.controller},
                    {"total", tm.total},         {"simulated", tm.simulated},
                    {"realtime_factor", tm.total > 0 ? tm.simulated / tm.total : 0.0}};
-  {
-    std::ofstream out(fs::path(o.out) / "summary.json");
-    out << j.dump(2) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.json");
-  }
-
   char line[512];
   if (r.touchdown_error_m) {
     std::snprintf(line, sizeof line,
@@ -65,7 +59,26 @@ int RunLand(const LandOptions& o) {
                   sim::OutcomeName(r.outcome), run.end_reason.c_str(), run.final_state.c_str(),
                   tm.simulated, static_cast<long long>(r.frames_used));
   }
+  if (run.hover_mode) {
+    j["hover"] = {{"max_abs_error_m", {run.hover_max_abs_error.x(), run.hover_max_abs_error.y(),
+                                       run.hover_max_abs_error.z()}},
+                  {"time_s", run.hover_time},
+                  {"ok", run.hover_ok}};
+    std::snprintf(line, sizeof line,
+                  "hover %s: max |error| x %.1f mm, y %.1f mm, z %.1f mm over %.1f s (tolerance "
+                  "%.0f mm); %lld frames used",
+                  run.hover_ok ? "held" : "NOT held", 1000 * run.hover_max_abs_error.x(),
+                  1000 * run.hover_max_abs_error.y(), 1000 * run.hover_max_abs_error.z(),
+                  run.hover_time, 1000 * scene.scene.trial.hover_tolerance,
+                  static_cast<long long>(r.frames_used));
+  }
+  {
+    std::ofstream out(fs::path(o.out) / "summary.json");
+    out << j.dump(2) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.json");
+  }
   std::cout << line << "\n";
+  if (run.hover_mode) return run.hover_ok ? 0 : 1;
   return r.outcome == sim::Outcome::kLandedOnTarget ? 0 : 1;
 }
 

@@ -67,6 +67,7 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(InClosed(p.final_height, p.cut_height, 2), "final_height in [cut_height, 2] m");
   Require(InOpenClosed(p.final_descent_speed, 0, 1), "final_descent_speed in (0, 1] m/s");
   Require(InOpenClosed(p.final_max_xy_error, 0, 1), "final_max_xy_error in (0, 1] m");
+  Require(InOpenClosed(p.final_max_xy_speed, 0, 5), "final_max_xy_speed in (0, 5] m/s");
   Require(InClosed(p.blind_cut_height, 0, 0.15), "blind_cut_height in [0, 0.15] m");
   Require(p.camera_position_B.allFinite() && p.camera_position_B.norm() <= 1,
           "|camera_position_B| <= 1 m");
@@ -124,6 +125,7 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.final_height = m.Number("final_height", p.final_height, Range::Closed(p.cut_height, 2));
   p.final_descent_speed = m.Number("final_descent_speed", p.final_descent_speed, oc(0, 1));
   p.final_max_xy_error = m.Number("final_max_xy_error", p.final_max_xy_error, oc(0, 1));
+  p.final_max_xy_speed = m.Number("final_max_xy_speed", p.final_max_xy_speed, oc(0, 5));
   p.blind_cut_height = m.Number("blind_cut_height", p.blind_cut_height, Range::Closed(0, 0.15));
   p.camera_position_B = m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
   p.gear_below_camera = m.Number("gear_below_camera", p.gear_below_camera, Range::Closed(0, 1));
@@ -407,7 +409,10 @@ void LandingController::StepFinalDescent(double t, double dt, const LandingInput
   }
   const Vec3 p = PositionNow(t, in.pose);
   const double xy_error = std::hypot(params_.target_x - p.x(), params_.target_y - p.y());
-  if (xy_error <= params_.final_max_xy_error && cond_.height_ok) {
+  const Vec3 v = in.pose.has_velocity ? in.pose.v_G_B : hover_.last_velocity_G();
+  const double xy_speed = v.head<2>().norm();
+  if (xy_error <= params_.final_max_xy_error && xy_speed <= params_.final_max_xy_speed &&
+      cond_.height_ok) {
     Lower(params_.final_descent_speed * dt);
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);

@@ -20,7 +20,8 @@
 //              set point's velocity, HoverTarget::v_G_d, so the D term does not brake it)
 //   kDescend ──[h_gear <= final_height]──► kFinalDescent   (Z_d := current Z)
 //   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
-//                   <= final_max_xy_error and (d) holds
+//                   <= final_max_xy_error, the horizontal speed <= final_max_xy_speed and (d)
+//                   holds (what the vehicle does at the cut is where it lands)
 //   kFinalDescent ──[h_gear <= cut_height]──► kMotorsOff   ("rotors cut at cut_height")
 //   kAlign/kDescend/kFinalDescent ──[board lost]──► kHoldLost, except
 //   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height]──► kMotorsOff
@@ -124,6 +125,7 @@ struct LandingParams {
   double final_height = 0.15;         // [m] h_gear entering kFinalDescent, [cut_height, 2]
   double final_descent_speed = 0.1;   // [m/s] Z_d ramp, (0, 1]
   double final_max_xy_error = 0.015;  // [m] ramp pauses above this horizontal error, (0, 1]
+  double final_max_xy_speed = 0.05;   // [m/s] ramp pauses above this horizontal speed, (0, 5]
   double cut_height = 0.05;           // [m] h_gear at which the rotors are cut, [0, 0.15]
   double blind_cut_height = 0.10;     // [m] board lost below this h_gear: cut, [0, 0.15]
   Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B, |.| <= 1

@@ -110,12 +110,12 @@ Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::
   const cv::Rect full(0, 0, grey.cols, grey.rows);
   if (config_.track_roi && roi_hint) {
     const cv::Rect roi = *roi_hint & full;
-    if (roi.area() > 0 && roi != full) {
-      double scale = 1.0;
-      if (config_.pyramid && expected_min_side_px > 0.0) {
-        scale = std::min(1.0, config_.pyramid_target_side / expected_min_side_px);
-        if (scale > 0.8) scale = 1.0;  // not worth a resize
-      }
+    double scale = 1.0;
+    if (config_.pyramid && expected_min_side_px > 0.0) {
+      scale = std::min(1.0, config_.pyramid_target_side / expected_min_side_px);
+      if (scale > 0.8) scale = 1.0;  // not worth a resize
+    }
+    if (roi.area() > 0 && (roi != full || scale < 1.0)) {
       Detections d = DetectIn(grey, roi, scale);
       if (!d.markers.empty()) {
         d.used_roi = true;

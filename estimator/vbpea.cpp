@@ -144,7 +144,7 @@ bool RefineWithGravity(const std::vector<cv::Point3d>& obj, const std::vector<cv
       rv.at<double>(c) += d(c);
       tv.at<double>(c) += d(3 + c);
     }
-    if (d.norm() < 1e-10) break;
+    if (d.norm() < 1e-9) break;
   }
   *rvec = rv;
   *tvec = tv;
@@ -235,11 +235,20 @@ VbpeaResult EstimatePose(const Detections& detections, const Board& board,
     cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
     cv::solvePnPRefineLM(
         obj, img, K, D, rv, tv,
-        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 1e-10));
+        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 10, 1e-8));
     Candidate refined = MakeCandidate(rv, tv);
     if (Finite(refined)) {
       refined.rms = Rms(obj, img, rv, tv, K, D);
-      if (refined.rms <= best.rms + 1e-9) best = refined;
+      // LM may slide from the chosen IPPE minimum into the other one (the two are close when
+      // the board is seen nearly head-on): keep the refinement only if it stays on the chosen
+      // side, i.e. nearer the chosen solution than the rejected one.
+      bool same_branch = true;
+      if (cands.size() > 1) {
+        const Candidate& other = cands[pick == 0 ? 1 : 0];
+        same_branch = RotationDistance(refined.R_C_G, best.R_C_G) <
+                      RotationDistance(refined.R_C_G, other.R_C_G);
+      }
+      if (same_branch && refined.rms <= best.rms + 1e-9) best = refined;
     }
   }
   r.rms_px = best.rms;

@@ -1,4 +1,5 @@
-# Hover scene: the vehicle holds 1 m above the board's reference point in light turbulence.
+# Hover scene (thesis Case 1): the vehicle holds 1 m above the board's reference point for
+# 60 s in a light breeze with light turbulence.
 # Paths are relative to this file; see scenes/landing.yaml for every key's unit and range.
 
 vehicle: ../assets/vehicles/ux4001.yaml
@@ -21,4 +22,13 @@ wind:
   mean: [0.5, 0.0, 0.0]      # [m/s] light breeze from the south (toward +X_G)
   w20: 1.0                   # [m/s] light turbulence
 
-duration: 30.0               # [s]
+duration: 70.0               # [s]
+
+controller:
+  landing:
+    mode: hover              # thesis Case 1: hold above the reference point, never descend
+    hover_height: 1.0        # [m] CM height Z_d
+
+trial:
+  hover_tolerance: 0.03      # [m] per axis, from hover_settle after acquisition on
+  hover_settle: 5.0          # [s]

@@ -45,8 +45,8 @@ AutopilotParams ParseAutopilotParams(config::Map& m) {
   return p;
 }
 
-Autopilot::Autopilot(const AutopilotParams& params, const RotorParams& rotor,
-                     const Vec3& inertia_B, std::uint64_t seed)
+Autopilot::Autopilot(const AutopilotParams& params, const RotorParams& rotor, const Vec3& inertia_B,
+                     std::uint64_t seed)
     : p_(params), rotor_(rotor), inertia_B_(inertia_B), rng_(seed, Stream::kAutopilot) {
   if (!(inertia_B.minCoeff() > 0.0) || !inertia_B.allFinite()) {
     throw std::invalid_argument("Autopilot: inertia must be positive and finite");

@@ -37,6 +37,12 @@
 //     b(t) = clamp(b0 + drift_rate t, -drift_limit, drift_limit), b0 ~ N(0, drift_initial_sigma).
 //     The autopilot then holds theta_true = theta_cmd - b, so an outer position controller sees
 //     a constant push it must keep correcting.
+// Calibration of the defaults: rate_sigma 0.0076 rad/s is the RotorS gyro density 3.39e-4
+// rad/s/sqrt(Hz) at 500 Hz. The loop's bandwidth (~kp/kd = 4 rad/s) band-limits whatever noise
+// enters, so the true-angle error has a ~0.1-0.2 s correlation time whatever the source.
+// attitude_sigma 0.005 rad / tau 0.05 s was chosen so that a 0.01 rad step (4 s run, step at
+// 0.5 s) has a peak |error| after settling of median 0.0051 rad over seeds 1-100, 98 of them in
+// 0.003-0.009 rad (thesis ~0.006).
 //
 // Timing: Step(t, dt, ...) is called at the vehicle's step (e.g. 1 kHz). The loop runs at
 // `rate_hz`: it updates on the first call with t >= k / rate_hz (k = 0, 1, ...) and holds its
@@ -54,25 +60,25 @@
 namespace quadland::sim {
 
 struct AutopilotNoiseParams {
-  double attitude_sigma = 0.005;    // [rad] stationary sigma of roll/pitch estimate error, [0, 0.2]
-  double attitude_tau = 0.05;       // [s] its correlation time, (0, 100]
-  double rate_sigma = 0.0076;       // [rad/s] white body-rate noise per sample, [0, 1]
-  double rotor_speed_sigma = 0.005; // [-] relative white rotor-speed jitter per sample, [0, 0.1]
+  double attitude_sigma = 0.005;  // [rad] stationary sigma of roll/pitch estimate error, [0, 0.2]
+  double attitude_tau = 0.05;     // [s] its correlation time, (0, 100]
+  double rate_sigma = 0.0076;     // [rad/s] white body-rate noise per sample, [0, 1]
+  double rotor_speed_sigma = 0.005;    // [-] relative white rotor-speed jitter per sample, [0, 0.1]
   double drift_initial_sigma = 0.005;  // [rad] sigma of the initial pitch bias b0, [0, 0.2]
-  double drift_rate = 0.0005;       // [rad/s] pitch bias growth rate (signed), [-0.1, 0.1]
-  double drift_limit = 0.03;        // [rad] |pitch bias| bound, [0, 0.5]
+  double drift_rate = 0.0005;          // [rad/s] pitch bias growth rate (signed), [-0.1, 0.1]
+  double drift_limit = 0.03;           // [rad] |pitch bias| bound, [0, 0.5]
 };
 
 struct AutopilotParams {
-  double rate_hz = 500.0;        // [Hz] inner loop rate, (0, 10000]
-  double attitude_kp = 150.0;    // [1/s^2] angle error -> angular acceleration, (0, 1e4]
-  double attitude_ki = 250.0;    // [1/s^3] integral of angle error, [0, 1e5]
-  double attitude_kd = 35.0;     // [1/s] body rate -> angular acceleration (damping), [0, 1e3]
+  double rate_hz = 500.0;         // [Hz] inner loop rate, (0, 10000]
+  double attitude_kp = 150.0;     // [1/s^2] angle error -> angular acceleration, (0, 1e4]
+  double attitude_ki = 250.0;     // [1/s^3] integral of angle error, [0, 1e5]
+  double attitude_kd = 35.0;      // [1/s] body rate -> angular acceleration (damping), [0, 1e3]
   double attitude_i_limit = 0.5;  // [rad s] anti-windup bound on each angle integral, (0, 100]
-  double yaw_rate_kp = 10.0;     // [1/s] yaw rate error -> yaw acceleration, (0, 1e3]
-  double yaw_rate_ki = 5.0;      // [1/s^2] its integral, [0, 1e4]
+  double yaw_rate_kp = 10.0;      // [1/s] yaw rate error -> yaw acceleration, (0, 1e3]
+  double yaw_rate_ki = 5.0;       // [1/s^2] its integral, [0, 1e4]
   double yaw_rate_i_limit = 1.0;  // [rad] anti-windup bound on the yaw rate integral, (0, 100]
-  AutopilotNoiseParams noise;    // section `noise:` (optional; all keys optional)
+  AutopilotNoiseParams noise;     // section `noise:` (optional; all keys optional)
 
   // The same parameters with every noise source and the drift set to zero.
   AutopilotParams WithoutNoise() const;
@@ -95,10 +101,10 @@ struct TrpyCommand {
 
 // What the autopilot holds between its ticks.
 struct AutopilotOutput {
-  Inputs U{};             // U1 [N], U2..U4 [N m]: the inputs asked for (before mixer clamping)
-  RotorSpeeds omega{};    // [rad/s] rotor speed commands from Mix (clamped to the limits)
-  bool saturated = false;  // the mixer clamped some rotor at the last tick
-  Euler estimate;         // [rad] the autopilot's own (noisy, biased) attitude estimate
+  Inputs U{};               // U1 [N], U2..U4 [N m]: the inputs asked for (before mixer clamping)
+  RotorSpeeds omega{};      // [rad/s] rotor speed commands from Mix (clamped to the limits)
+  bool saturated = false;   // the mixer clamped some rotor at the last tick
+  Euler estimate;           // [rad] the autopilot's own (noisy, biased) attitude estimate
   double pitch_bias = 0.0;  // [rad] the current drift bias on the pitch estimate
 };
 
@@ -129,14 +135,14 @@ class Autopilot {
   RotorParams rotor_;
   Vec3 inertia_B_;
   Rng rng_;
-  double period_;             // [s] 1 / rate_hz
-  std::int64_t ticks_ = 0;    // ticks run; the next is due at ticks_ * period_
-  double i_roll_ = 0.0;       // [rad s] integral of the roll error
-  double i_pitch_ = 0.0;      // [rad s]
-  double i_yaw_rate_ = 0.0;   // [rad]
+  double period_;               // [s] 1 / rate_hz
+  std::int64_t ticks_ = 0;      // ticks run; the next is due at ticks_ * period_
+  double i_roll_ = 0.0;         // [rad s] integral of the roll error
+  double i_pitch_ = 0.0;        // [rad s]
+  double i_yaw_rate_ = 0.0;     // [rad]
   double att_err_roll_ = 0.0;   // [rad] Gauss-Markov estimate errors
   double att_err_pitch_ = 0.0;  // [rad]
-  double pitch_bias0_ = 0.0;  // [rad] b0 of the drift
+  double pitch_bias0_ = 0.0;    // [rad] b0 of the drift
   AutopilotOutput out_;
 };
 

@@ -48,24 +48,23 @@ ImuParams ParseImuParams(config::Map& m) {
       m.Number("gyro_noise_density", p.gyro_noise_density, Range::NonNegative(1.0));
   p.gyro_bias_random_walk =
       m.Number("gyro_bias_random_walk", p.gyro_bias_random_walk, Range::NonNegative(1.0));
-  p.gyro_bias_correlation_time = m.Number("gyro_bias_correlation_time",
-                                          p.gyro_bias_correlation_time, Range::Positive(1e9));
+  p.gyro_bias_correlation_time =
+      m.Number("gyro_bias_correlation_time", p.gyro_bias_correlation_time, Range::Positive(1e9));
   p.gyro_turn_on_bias_sigma =
       m.Number("gyro_turn_on_bias_sigma", p.gyro_turn_on_bias_sigma, Range::NonNegative(1.0));
   p.accel_noise_density =
       m.Number("accel_noise_density", p.accel_noise_density, Range::NonNegative(10.0));
   p.accel_bias_random_walk =
       m.Number("accel_bias_random_walk", p.accel_bias_random_walk, Range::NonNegative(10.0));
-  p.accel_bias_correlation_time = m.Number("accel_bias_correlation_time",
-                                           p.accel_bias_correlation_time, Range::Positive(1e9));
+  p.accel_bias_correlation_time =
+      m.Number("accel_bias_correlation_time", p.accel_bias_correlation_time, Range::Positive(1e9));
   p.accel_turn_on_bias_sigma =
       m.Number("accel_turn_on_bias_sigma", p.accel_turn_on_bias_sigma, Range::NonNegative(10.0));
   m.Finish();
   return p;
 }
 
-Imu::Imu(const ImuParams& params, std::uint64_t seed)
-    : p_(params), rng_(seed, Stream::kImu) {
+Imu::Imu(const ImuParams& params, std::uint64_t seed) : p_(params), rng_(seed, Stream::kImu) {
   if (!(p_.rate_hz > 0.0) || !std::isfinite(p_.rate_hz)) {
     throw std::invalid_argument("Imu: rate must be positive and finite");
   }

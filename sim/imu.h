@@ -28,15 +28,15 @@
 namespace quadland::sim {
 
 struct ImuParams {
-  double rate_hz = 200.0;                       // [Hz] sample rate, (0, 10000]
-  double gyro_noise_density = 3.39e-4;          // [rad/s/sqrt(Hz)] white noise, [0, 1]
-  double gyro_bias_random_walk = 3.88e-5;       // [rad/s^2/sqrt(Hz)] bias diffusion, [0, 1]
-  double gyro_bias_correlation_time = 1000.0;   // [s] bias Gauss-Markov time, (0, 1e9]
-  double gyro_turn_on_bias_sigma = 8.7e-3;      // [rad/s] per-trial constant bias sigma, [0, 1]
-  double accel_noise_density = 4.0e-3;          // [m/s^2/sqrt(Hz)] white noise, [0, 10]
-  double accel_bias_random_walk = 6.0e-3;       // [m/s^3/sqrt(Hz)] bias diffusion, [0, 10]
-  double accel_bias_correlation_time = 300.0;   // [s] bias Gauss-Markov time, (0, 1e9]
-  double accel_turn_on_bias_sigma = 0.196;      // [m/s^2] per-trial constant bias sigma, [0, 10]
+  double rate_hz = 200.0;                      // [Hz] sample rate, (0, 10000]
+  double gyro_noise_density = 3.39e-4;         // [rad/s/sqrt(Hz)] white noise, [0, 1]
+  double gyro_bias_random_walk = 3.88e-5;      // [rad/s^2/sqrt(Hz)] bias diffusion, [0, 1]
+  double gyro_bias_correlation_time = 1000.0;  // [s] bias Gauss-Markov time, (0, 1e9]
+  double gyro_turn_on_bias_sigma = 8.7e-3;     // [rad/s] per-trial constant bias sigma, [0, 1]
+  double accel_noise_density = 4.0e-3;         // [m/s^2/sqrt(Hz)] white noise, [0, 10]
+  double accel_bias_random_walk = 6.0e-3;      // [m/s^3/sqrt(Hz)] bias diffusion, [0, 10]
+  double accel_bias_correlation_time = 300.0;  // [s] bias Gauss-Markov time, (0, 1e9]
+  double accel_turn_on_bias_sigma = 0.196;     // [m/s^2] per-trial constant bias sigma, [0, 10]
 
   // The same rate with every noise, bias and turn-on term zero (a perfect IMU).
   ImuParams WithoutNoise() const;
@@ -48,9 +48,9 @@ struct ImuParams {
 ImuParams ParseImuParams(config::Map& m);
 
 struct ImuSample {
-  double t = 0.0;          // [s] sample time k / rate_hz
-  Vec3 gyro_B{0, 0, 0};    // [rad/s] measured angular rate of B, in B
-  Vec3 accel_B{0, 0, 0};   // [m/s^2] measured specific force, in B
+  double t = 0.0;         // [s] sample time k / rate_hz
+  Vec3 gyro_B{0, 0, 0};   // [rad/s] measured angular rate of B, in B
+  Vec3 accel_B{0, 0, 0};  // [m/s^2] measured specific force, in B
 };
 
 class Imu {
@@ -66,7 +66,7 @@ class Imu {
   std::optional<ImuSample> Step(double t, double dt, const Vec3& w_B, const Vec3& f_B);
 
   // Current total biases (drifting + turn-on), for tests and logs.
-  Vec3 gyro_bias() const { return gyro_bias_ + gyro_bias0_; }    // [rad/s]
+  Vec3 gyro_bias() const { return gyro_bias_ + gyro_bias0_; }     // [rad/s]
   Vec3 accel_bias() const { return accel_bias_ + accel_bias0_; }  // [m/s^2]
   const ImuParams& params() const { return p_; }
   std::int64_t samples() const { return samples_; }
@@ -74,7 +74,7 @@ class Imu {
  private:
   ImuParams p_;
   Rng rng_;
-  double period_;  // [s]
+  double period_;             // [s]
   std::int64_t samples_ = 0;  // samples taken; the next is due at samples_ * period_
   Vec3 gyro_bias0_, accel_bias0_;
   Vec3 gyro_bias_{0, 0, 0}, accel_bias_{0, 0, 0};

@@ -36,13 +36,13 @@ struct StepResponseConfig {
 };
 
 struct StepSample {
-  double t = 0.0;            // [s] time at the end of the physics step
-  TrpyCommand cmd;           // the command held during the step
-  Euler actual;              // [rad] true attitude of B in G
-  Vec3 w_B{0, 0, 0};         // [rad/s] true body rate
-  RotorSpeeds omega_cmd{};   // [rad/s] autopilot rotor speed commands
-  RotorSpeeds omega{};       // [rad/s] actual rotor speeds (after the motor lag)
-  bool saturated = false;    // the mixer clamped a rotor at the last autopilot tick
+  double t = 0.0;           // [s] time at the end of the physics step
+  TrpyCommand cmd;          // the command held during the step
+  Euler actual;             // [rad] true attitude of B in G
+  Vec3 w_B{0, 0, 0};        // [rad/s] true body rate
+  RotorSpeeds omega_cmd{};  // [rad/s] autopilot rotor speed commands
+  RotorSpeeds omega{};      // [rad/s] actual rotor speeds (after the motor lag)
+  bool saturated = false;   // the mixer clamped a rotor at the last autopilot tick
 };
 
 struct StepRun {
@@ -53,9 +53,9 @@ struct StepRun {
 };
 
 struct StepFigures {
-  double rise_time = 0.0;      // [s] NaN if y never reaches 0.9 r
-  double settling_time = 0.0;  // [s] NaN if y is outside the band at the end
-  double overshoot_pct = 0.0;  // [%]
+  double rise_time = 0.0;         // [s] NaN if y never reaches 0.9 r
+  double settling_time = 0.0;     // [s] NaN if y is outside the band at the end
+  double overshoot_pct = 0.0;     // [%]
   double peak_error_after = 0.0;  // [rad] or [rad/s]; NaN if the window is empty
   double rms_error_after = 0.0;   // [rad] or [rad/s] over the same window
 };

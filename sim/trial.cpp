@@ -96,6 +96,12 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   for (const auto& [path, value] : sampled.sampled) res.sampled[path] = value;
 
   const estimator::CameraModel camera = estimator::LoadCameraModel(scene.camera_path);
+  estimator::CameraModel believed = camera;  // what the flight code is told (calibration error)
+  believed.fx *= 1.0 + scene.trial.calib_focal_error;
+  believed.fy *= 1.0 + scene.trial.calib_focal_error;
+  believed.cx += scene.trial.calib_cx_error;
+  believed.cy += scene.trial.calib_cy_error;
+  believed.dist[0] += scene.trial.calib_k1_error;
   const estimator::Board board = estimator::LoadBoard(scene.board_path);
   estimator::Board drawn_board = board;
   if (scene.faults.board_absent) drawn_board.markers.clear();
@@ -115,11 +121,12 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
 
   estimator::CameraMount mount;
   mount.p_B_C = scene.vehicle.p_B_C;
-  estimator::FrameEstimator frame_estimator(board, camera, mount, scene.estimator);
+  estimator::FrameEstimator frame_estimator(board, believed, mount, scene.estimator);
   estimator::PoseFusion fusion(scene.fusion);
-  const controller::ControllerParams ctl_params = ControllerFor(scene, camera);
+  const controller::ControllerParams ctl_params = ControllerFor(scene, believed);
   controller::LandingController controller(ctl_params.hover, ctl_params.landing);
 
+  run.hover_mode = ctl_params.landing.mode == controller::Mode::kHover;
   TraceWriter trace(options.trace_csv);
   cv::VideoWriter video;
   if (!options.video_path.empty()) {
@@ -347,6 +354,12 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
         ended = true;
       }
     }
+    if (run.hover_mode && ctl_out.state == controller::LandingState::kAlign &&
+        t - ctl_out.state_entry_t >= scene.trial.hover_settle) {
+      const Vec3 err = (now.p_G_B - ctl_out.target.p_G_d).cwiseAbs();
+      run.hover_max_abs_error = run.hover_max_abs_error.cwiseMax(err);
+      run.hover_time += dt;
+    }
     if (ctl_out.state == controller::LandingState::kAbortHover) {
       if (abort_since < 0) abort_since = t;
       if (t - abort_since >= 2.0) {
@@ -387,6 +400,8 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       res.outcome = Outcome::kLandedOffTarget;
     }
   }
+  run.hover_ok = run.hover_mode && run.hover_time > 0 &&
+                 run.hover_max_abs_error.maxCoeff() <= scene.trial.hover_tolerance;
   run.final_state = controller::ToString(ctl_out.state);
   run.end_reason = end_reason;
   run.timing.total = Since(t_wall0);

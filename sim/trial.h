@@ -50,6 +50,12 @@ struct TrialRun {
   TrialTiming timing;
   std::string final_state;  // the landing state machine's last state
   std::string end_reason;   // why the trial ended, for humans
+  // Hover scenes: largest |true CM - set point| per axis [m] from trial.hover_settle after the
+  // board was acquired, and over how long [s]; hover_ok: within trial.hover_tolerance.
+  bool hover_mode = false;
+  Vec3 hover_max_abs_error = Vec3::Zero();
+  double hover_time = 0.0;
+  bool hover_ok = false;
 };
 
 // The closed loop on an already sampled scene. Schedules, one simulated clock, step dt of the

@@ -16,7 +16,13 @@ TrialParams ParseTrialParams(config::Map& m) {
   p.rest_speed = m.Number("rest_speed", p.rest_speed, Range::Positive(1));
   p.rest_time = m.Number("rest_time", p.rest_time, Range::Positive(10));
   p.settle_timeout = m.Number("settle_timeout", p.settle_timeout, Range::Positive(60));
+  p.hover_tolerance = m.Number("hover_tolerance", p.hover_tolerance, Range::Positive(10));
+  p.hover_settle = m.Number("hover_settle", p.hover_settle, Range::Closed(0, 600));
   p.estimator_delay = m.Number("estimator_delay", p.estimator_delay, Range::Closed(0, 1));
+  p.calib_focal_error = m.Number("calib_focal_error", 0.0, Range::Closed(-0.5, 0.5));
+  p.calib_cx_error = m.Number("calib_cx_error", 0.0, Range::Closed(-100, 100));
+  p.calib_cy_error = m.Number("calib_cy_error", 0.0, Range::Closed(-100, 100));
+  p.calib_k1_error = m.Number("calib_k1_error", 0.0, Range::Closed(-1, 1));
   m.Finish();
   return p;
 }

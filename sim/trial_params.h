@@ -21,7 +21,17 @@ struct TrialParams {
   double rest_speed = 0.02;          // [m/s] CM speed counted as at rest, (0, 1]
   double rest_time = 0.5;            // [s] at rest that long after the cut: trial over, (0, 10]
   double settle_timeout = 5.0;       // [s] after the cut, end the trial anyway, (0, 60]
+  // Hover scenes (controller.landing.mode: hover): the run succeeds when the true CM stays within
+  // hover_tolerance of the set point (each axis) from hover_settle after acquisition on.
+  double hover_tolerance = 0.03;     // [m] (0, 10]
+  double hover_settle = 5.0;         // [s] [0, 600]
   double estimator_delay = 0.0;      // [s] processing time added to a frame's delivery, [0, 1]
+  // Calibration error: the estimator and controller use the scene's calibration perturbed by
+  // these, while the renderer uses it exactly (a miscalibrated camera).
+  double calib_focal_error = 0.0;    // [-] relative error of fx and fy, [-0.5, 0.5]
+  double calib_cx_error = 0.0;       // [px] error of cx, [-100, 100]
+  double calib_cy_error = 0.0;       // [px] error of cy, [-100, 100]
+  double calib_k1_error = 0.0;       // [-] error of k1, [-1, 1]
 };
 
 // Faults injected into the camera path (failsafe tests and robustness sweeps).

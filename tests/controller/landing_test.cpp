@@ -386,6 +386,15 @@ TEST(Landing, FinalDescentPausesWhileOffCentre) {
   // 1 cm: the ramp continues.
   d.Seen(Vec3(0.01, 0, gear + 0.14));
   EXPECT_LT(d.out.target.p_G_d.z(), z0);
+  // Centred but moving sideways at 6 cm/s > final_max_xy_speed: Z_d holds again.
+  const double z1 = d.out.target.p_G_d.z();
+  EXPECT_TRUE(d.Stays(1.0, [&] {
+    d.in.pose.v_G_B = Vec3(0, 0.06, 0);
+    d.in.pose.t = d.t;
+    d.in.t_detection = d.t;
+    return d.StepNow();
+  }));
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z1);
 }
 
 // ---------------------------------------------------------------------------------------------

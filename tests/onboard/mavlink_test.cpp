@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <set>
 #include <string>
 
 #include "common/rng.h"
@@ -337,6 +338,7 @@ TEST(MavlinkParser, FuzzedInputNeverCrashesNorYieldsCorruptFrames) {
 
   Encoder enc(9, 9);
   int sent = 0, received = 0, corrupted = 0;
+  std::set<std::uint32_t> intact_ids;
   for (int round = 0; round < 300; ++round) {
     Bytes stream;
     std::vector<bool> intact;
@@ -357,6 +359,7 @@ TEST(MavlinkParser, FuzzedInputNeverCrashesNorYieldsCorruptFrames) {
       }
       corrupted += ok ? 0 : 1;
       intact.push_back(ok);
+      if (ok) intact_ids.insert(a.time_boot_ms);
       stream.insert(stream.end(), f.begin(), f.end());
     }
     for (std::size_t i = 0; i < stream.size();) {
@@ -364,7 +367,8 @@ TEST(MavlinkParser, FuzzedInputNeverCrashesNorYieldsCorruptFrames) {
       for (const Frame& f : parser.Push(stream.data() + i, n)) {
         auto a = DecodeAttitude(f);
         ASSERT_TRUE(a);
-        ASSERT_LT(a->time_boot_ms, static_cast<std::uint32_t>(sent));
+        ASSERT_EQ(intact_ids.count(a->time_boot_ms), 1u) << "a corrupted frame was accepted";
+        intact_ids.erase(a->time_boot_ms);  // and each only once
         ++received;
       }
       i += n;
@@ -372,10 +376,9 @@ TEST(MavlinkParser, FuzzedInputNeverCrashesNorYieldsCorruptFrames) {
     }
   }
   const int intact_frames = sent - corrupted;
-  // Every intact frame is received, except those directly behind a cut frame that a
-  // resync has to rescan (they are still found: the cut frame fails its checksum).
-  EXPECT_GE(received, intact_frames * 95 / 100);
-  EXPECT_LE(received, intact_frames + 2);
+  // Every intact frame is received, also those right behind a corrupted or cut one (the
+  // parser drops only the bad frame's start byte and rescans), and no corrupted one.
+  EXPECT_EQ(received, intact_frames) << sent << " sent, " << corrupted << " corrupted";
 }
 
 }  // namespace

@@ -47,10 +47,17 @@ TEST(AutopilotParams, ReadsValues) {
 }
 
 TEST(AutopilotParams, RejectsBadInput) {
-  const std::vector<std::string> bad = {
-      "rate: 0",          "rate: -500",          "attitude_kp: .nan",  "attitude_kd: -1",
-      "attitude_ki: abc", "typo_kp: 3",          "noise:\n  attitude_tau: 0",
-      "noise:\n  sigma: 1", "noise:\n  drift_rate: 1", "noise: 3",    "rate: [1, 2]"};
+  const std::vector<std::string> bad = {"rate: 0",
+                                        "rate: -500",
+                                        "attitude_kp: .nan",
+                                        "attitude_kd: -1",
+                                        "attitude_ki: abc",
+                                        "typo_kp: 3",
+                                        "noise:\n  attitude_tau: 0",
+                                        "noise:\n  sigma: 1",
+                                        "noise:\n  drift_rate: 1",
+                                        "noise: 3",
+                                        "rate: [1, 2]"};
   for (const std::string& text : bad) {
     config::Map m = FromText(text);
     try {
@@ -113,7 +120,7 @@ TEST(Autopilot, RunsAtItsOwnRateWithZeroOrderHold) {
   }
   EXPECT_EQ(ap.ticks(), 500);
   for (int k = 0; k + 1 < 1000; k += 2) {
-    EXPECT_EQ(u2[k], u2[k + 1]) << k;       // held between ticks
+    EXPECT_EQ(u2[k], u2[k + 1]) << k;  // held between ticks
     if (k >= 2) {
       EXPECT_NE(u2[k], u2[k - 1]) << k;  // updated at each tick
     }
@@ -186,9 +193,9 @@ TEST(Autopilot, NoiseIsSeededAndHasTheConfiguredSigma) {
 TEST(Autopilot, PitchDriftGrowsAtItsRateAndIsBounded) {
   AutopilotParams p;
   p.noise.drift_initial_sigma = 0.0;
-  p.noise.drift_rate = 0.002;  // [rad/s]
-  p.noise.drift_limit = 0.03;  // reached after 15 s
-  const NoiseTrace tr = LevelTrace(p, 3, 10000);  // 20 s
+  p.noise.drift_rate = 0.002;                            // [rad/s]
+  p.noise.drift_limit = 0.03;                            // reached after 15 s
+  const NoiseTrace tr = LevelTrace(p, 3, 10000);         // 20 s
   EXPECT_NEAR(tr.pitch_bias[2500], 0.002 * 5.0, 1e-12);  // t = 5 s
   EXPECT_NEAR(tr.pitch_bias[9999], 0.03, 1e-12);
   // The initial bias is a per-seed draw.

@@ -95,7 +95,16 @@ TEST_F(EstimatorOnRenders, AmbiguityNeverFlips) {
     const double ye = std::abs(WrapAngle(EulerFromRotation(R).yaw - s.att.yaw));
     worst_tilt = std::max(worst_tilt, te);
     worst_yaw = std::max(worst_yaw, ye);
-    if (te > two_deg || ye > two_deg) ++flips;
+    if (te > two_deg || ye > two_deg) {
+      ++flips;
+      const Mat3 Ra = e.vbpea.T_G_B_aided.linear();
+      std::printf("  flip? h %.2f tilt %.2f deg: error tilt %.2f yaw %.2f deg (aided %.2f deg), "
+                  "rms %.2f / other %.2f px, gap %.2f deg, markers %d\n",
+                  h, tilt * 180 / M_PI, te * 180 / M_PI, ye * 180 / M_PI,
+                  std::acos(std::clamp(Ra.col(2).dot(R_G_B.col(2)), -1.0, 1.0)) * 180 / M_PI,
+                  e.vbpea.rms_px, e.vbpea.rms_other_px, e.vbpea.rotation_gap * 180 / M_PI,
+                  e.vbpea.markers_used);
+    }
     // For the record: how often the reprojection error alone would have chosen wrongly.
     estimator::FrameEstimator plain(*board_, *cam_, estimator::CameraMount{}, cfg);
     const auto q = plain.Process(img, std::nullopt);

@@ -3,4 +3,5 @@ camera: ../../../assets/cameras/quickcam_messenger.yaml
 board: ../../../assets/boards/default.board
 initial:
   position: [0, 0, 1]
-durration: 10
+gravity: 9.81
+duration: 10
