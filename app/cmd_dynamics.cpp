@@ -68,8 +68,9 @@ std::vector<InputRow> ReadInputs(const std::string& path) {
       continue;
     }
     if (cells.size() != 5) {
-      Bad(path, n, "expected 5 comma-separated numbers (t,U1,U2,U3,U4), got " +
-                       std::to_string(cells.size()) + " fields");
+      Bad(path, n,
+          "expected 5 comma-separated numbers (t,U1,U2,U3,U4), got " +
+              std::to_string(cells.size()) + " fields");
     }
     double v[5];
     for (int i = 0; i < 5; ++i) {
@@ -80,8 +81,8 @@ std::vector<InputRow> ReadInputs(const std::string& path) {
         used = 0;
       }
       if (cells[i].empty() || used != cells[i].size() || !std::isfinite(v[i])) {
-        Bad(path, n, "field " + std::to_string(i + 1) + " '" + cells[i] +
-                         "' is not a finite number");
+        Bad(path, n,
+            "field " + std::to_string(i + 1) + " '" + cells[i] + "' is not a finite number");
       }
     }
     if (std::abs(v[1]) > 1e4 || std::abs(v[2]) > 1e4 || std::abs(v[3]) > 1e4 ||

@@ -27,8 +27,8 @@ nlohmann::json PixelJson(const cv::Point2d& p, bool in_front, const estimator::C
   nlohmann::json j;
   // In the frame: in front of the camera and inside the pixel area [-0.5, W - 0.5) x [-0.5,
   // H - 0.5) (OpenCV pixel centres).
-  const bool in = in_front && p.x >= -0.5 && p.y >= -0.5 && p.x < cam.width - 0.5 &&
-                  p.y < cam.height - 0.5;
+  const bool in =
+      in_front && p.x >= -0.5 && p.y >= -0.5 && p.x < cam.width - 0.5 && p.y < cam.height - 0.5;
   if (in_front) {
     j["u"] = p.x;
     j["v"] = p.y;
@@ -74,22 +74,20 @@ int RunRender(const RenderOptions& o) {
 
   nlohmann::json j;
   const Euler e = EulerFromRotation(T_G_B.linear());
-  j["body"] = {{"p_G_B", {q[0], q[1], q[2]}}, {"roll", e.roll}, {"pitch", e.pitch},
-               {"yaw", e.yaw}};
+  j["body"] = {{"p_G_B", {q[0], q[1], q[2]}}, {"roll", e.roll}, {"pitch", e.pitch}, {"yaw", e.yaw}};
   const Quat q_G_C(T_G_C.linear());
   nlohmann::json R_G_C = nlohmann::json::array();
   for (int r = 0; r < 3; ++r)
     R_G_C.push_back({T_G_C.linear()(r, 0), T_G_C.linear()(r, 1), T_G_C.linear()(r, 2)});
-  j["camera"] = {{"p_G_C", {T_G_C.translation().x(), T_G_C.translation().y(),
-                            T_G_C.translation().z()}},
-                 {"R_G_C", R_G_C},
-                 {"q_G_C_wxyz", {q_G_C.w(), q_G_C.x(), q_G_C.y(), q_G_C.z()}},
-                 {"p_B_C", {scene.vehicle.p_B_C.x(), scene.vehicle.p_B_C.y(),
-                            scene.vehicle.p_B_C.z()}},
-                 {"calibration", scene.camera_path},
-                 {"width", cam.width},
-                 {"height", cam.height},
-                 {"distortion_applied", distorted}};
+  j["camera"] = {
+      {"p_G_C", {T_G_C.translation().x(), T_G_C.translation().y(), T_G_C.translation().z()}},
+      {"R_G_C", R_G_C},
+      {"q_G_C_wxyz", {q_G_C.w(), q_G_C.x(), q_G_C.y(), q_G_C.z()}},
+      {"p_B_C", {scene.vehicle.p_B_C.x(), scene.vehicle.p_B_C.y(), scene.vehicle.p_B_C.z()}},
+      {"calibration", scene.camera_path},
+      {"width", cam.width},
+      {"height", cam.height},
+      {"distortion_applied", distorted}};
   j["image"] = o.out;
   j["seed"] = o.seed;
   j["board"] = scene.board_path;
@@ -112,9 +110,8 @@ int RunRender(const RenderOptions& o) {
   for (const auto& m : board.markers) {
     if (!m.p_G) continue;
     const auto c = m.CornersG();
-    j["markers"].push_back({{"id", m.id},
-                            {"size", m.size},
-                            {"corners", project({c[0], c[1], c[2], c[3]})}});
+    j["markers"].push_back(
+        {{"id", m.id}, {"size", m.size}, {"corners", project({c[0], c[1], c[2], c[3]})}});
   }
   j["reference_point"] = project({Vec3::Zero()})[0];
 

@@ -20,7 +20,8 @@ using namespace quadland;
 using namespace quadland::sim;
 
 const VehicleParams& Vehicle() {
-  static const VehicleParams v = LoadVehicle(std::string(QL_SOURCE_DIR) + "/assets/vehicles/ux4001.yaml");
+  static const VehicleParams v =
+      LoadVehicle(std::string(QL_SOURCE_DIR) + "/assets/vehicles/ux4001.yaml");
   return v;
 }
 

@@ -53,13 +53,13 @@ void BM_BaselineWarpPerspective(benchmark::State& state) {
   int i = 0;
   for (auto _ : state) {
     const double a = 0.01 * (i++);
-    cv::Mat H = (cv::Mat_<double>(3, 3) << std::cos(a), -std::sin(a), 60, std::sin(a),
-                 std::cos(a), 20, 1e-5, 2e-5, 1);
+    cv::Mat H = (cv::Mat_<double>(3, 3) << std::cos(a), -std::sin(a), 60, std::sin(a), std::cos(a),
+                 20, 1e-5, 2e-5, 1);
     cv::warpPerspective(sheet, out, H, out.size(), cv::INTER_LINEAR);
     benchmark::DoNotOptimize(out.data);
   }
 }
-BENCHMARK(BM_BaselineWarpPerspective)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BaselineWarpPerspective)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
 void BM_BareRender(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
@@ -68,7 +68,7 @@ void BM_BareRender(benchmark::State& state) {
   int i = 0;
   for (auto _ : state) benchmark::DoNotOptimize(r.RenderPinhole(HoverPose(i++)).data);
 }
-BENCHMARK(BM_BareRender)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BareRender)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
 void BM_RenderDistorted(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
@@ -78,7 +78,7 @@ void BM_RenderDistorted(benchmark::State& state) {
   int i = 0;
   for (auto _ : state) r.Render(HoverPose(i++), &img);
 }
-BENCHMARK(BM_RenderDistorted)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderDistorted)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
 // Full pipeline. Arg: camera speed [mm/s] during the 10 ms exposure (0: still).
 void BM_FullPipeline(benchmark::State& state) {
@@ -96,7 +96,12 @@ void BM_FullPipeline(benchmark::State& state) {
   }
   state.counters["subframes"] = static_cast<double>(subframes) / std::max(i, 1);
 }
-BENCHMARK(BM_FullPipeline)->Arg(0)->Arg(150)->Arg(300)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FullPipeline)
+    ->MeasureProcessCPUTime()
+    ->Arg(0)
+    ->Arg(150)
+    ->Arg(300)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_Rss10000(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);

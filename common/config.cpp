@@ -1,5 +1,6 @@
 #include "common/config.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -283,8 +284,9 @@ YAML::Node LoadYamlNode(const std::string& path) {
   buf << in.rdbuf();
   const std::string text = buf.str();
   if (text.size() > (16u << 20)) throw ConfigError(path, 0, "", "file larger than 16 MiB");
-  if (text.find('\0') != std::string::npos) {
-    throw ConfigError(path, 0, "", "binary data (NUL byte) in a YAML file");
+  if (const std::size_t nul = text.find('\0'); nul != std::string::npos) {
+    const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + nul, '\n'));
+    throw ConfigError(path, line, "", "binary data (NUL byte) in a YAML file");
   }
   YAML::Node root;
   try {

@@ -224,11 +224,18 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
     if (ok) {
       const double gap = in.t_detection - last_frame_t_;
       if (have_frame_ && gap <= P.max_frame_gap) {
-        const double raw = (px - last_pixel_).norm() / gap;  // Eq. 3.11
+        // Eq. 3.11 on the low-passed pixel track: the autopilot's attitude jitter moves the
+        // image by a few pixels per frame at random; the mean of |u_i - u_{i-1}| / dt of the raw
+        // track would be that noise (~60-90 px/s), not the sustained image motion that blurs
+        // and that the condition is about.
+        const Eigen::Vector2d prev_f = pixel_f_;
+        pixel_f_ += Alpha(gap, P.image_speed_tau) * (px - pixel_f_);
+        const double raw = (pixel_f_ - prev_f).norm() / gap;
         image_speed_ =
             have_speed_ ? image_speed_ + Alpha(gap, P.image_speed_tau) * (raw - image_speed_) : raw;
         have_speed_ = true;
       } else {
+        pixel_f_ = px;
         have_speed_ = false;
         image_speed_ = std::numeric_limits<double>::infinity();
       }

@@ -57,7 +57,9 @@
 //      distortion) of G's origin through the pose estimate (roll, pitch, yaw) and the camera
 //      mount (camera_position_B, R_B_C = DownwardCameraRotation()).
 //  (c) image slow: Eq. 3.11, v = |u_i - u_{i-1}| / (t_i - t_{i-1}) over consecutive detections
-//      (gaps > max_frame_gap restart it), low-pass filtered with image_speed_tau; slow iff
+//      (gaps > max_frame_gap restart it), applied to the pixel track low-passed with
+//      image_speed_tau (so per-frame attitude jitter does not count as motion), the result
+//      low-passed again with image_speed_tau; slow iff
 //      v <= max_image_speed [px/s]. Unknown (fewer than two frames) counts as not slow.
 //  (d) height: Z <= Z_d + z_thresh (thesis: "will not get lower while the quadcopter is above
 //      Z_d + Z_thresh").
@@ -280,6 +282,7 @@ class LandingController {
   double last_frame_t_ = -std::numeric_limits<double>::infinity();
   bool have_frame_ = false;
   Eigen::Vector2d last_pixel_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d pixel_f_ = Eigen::Vector2d::Zero();  // [px] low-passed pixel track (c)
   bool have_speed_ = false;
   double image_speed_ = std::numeric_limits<double>::infinity();
   DescentConditions cond_;

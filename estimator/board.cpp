@@ -44,9 +44,9 @@ class LineScanner {
   double Number(const char* what) {
     SkipSpace();
     const std::size_t start = pos_;
-    while (pos_ < s_.size() && (std::isdigit(static_cast<unsigned char>(s_[pos_])) ||
-                                s_[pos_] == '.' || s_[pos_] == '-' || s_[pos_] == '+' ||
-                                s_[pos_] == 'e' || s_[pos_] == 'E')) {
+    while (pos_ < s_.size() &&
+           (std::isdigit(static_cast<unsigned char>(s_[pos_])) || s_[pos_] == '.' ||
+            s_[pos_] == '-' || s_[pos_] == '+' || s_[pos_] == 'e' || s_[pos_] == 'E')) {
       ++pos_;
     }
     const std::string tok = s_.substr(start, pos_ - start);
@@ -140,9 +140,9 @@ Board ParseBoard(const std::string& text, const std::string& file) {
     }
     const auto eq = body.find('=');
     if (eq == std::string::npos) {
-      throw ConfigError(file, line_no, "line",
-                        "expected 'id = size_in_m' or 'id = size_in_m (x,y,z)', got '" + body +
-                            "'");
+      throw ConfigError(
+          file, line_no, "line",
+          "expected 'id = size_in_m' or 'id = size_in_m (x,y,z)', got '" + body + "'");
     }
     const std::string lhs = Trim(body.substr(0, eq));
     const std::string rhs = body.substr(eq + 1);
@@ -162,11 +162,10 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       sh.line = line_no;
       continue;
     }
-    if (lhs.empty() || lhs.size() > 9 ||
-        lhs.find_first_not_of("0123456789") != std::string::npos) {
-      throw ConfigError(file, line_no, "line",
-                        "marker id must be a whole number 0.." + std::to_string(kMaxId) +
-                            ", got '" + lhs + "'");
+    if (lhs.empty() || lhs.size() > 9 || lhs.find_first_not_of("0123456789") != std::string::npos) {
+      throw ConfigError(
+          file, line_no, "line",
+          "marker id must be a whole number 0.." + std::to_string(kMaxId) + ", got '" + lhs + "'");
     }
     BoardMarker m;
     m.id = std::stoi(lhs);
@@ -204,13 +203,12 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       if (d.z() > 1e-9) continue;  // different planes: not on the same sheet
       // 1e-9 m tolerance for rounding in the file.
       if (d.x() < black + gap - 1e-9 && d.y() < black + gap - 1e-9) {
-        throw ConfigError(file, a.line, "marker " + std::to_string(a.id),
-                          std::string(d.x() < black && d.y() < black ? "overlaps"
-                                                                     : "is too close to") +
-                              " marker " + std::to_string(b.id) + " (line " +
-                              std::to_string(b.line) +
-                              "): black squares need a white gap of at least half a cell "
-                              "(size/14) of the larger marker between them");
+        throw ConfigError(
+            file, a.line, "marker " + std::to_string(a.id),
+            std::string(d.x() < black && d.y() < black ? "overlaps" : "is too close to") +
+                " marker " + std::to_string(b.id) + " (line " + std::to_string(b.line) +
+                "): black squares need a white gap of at least half a cell "
+                "(size/14) of the larger marker between them");
       }
     }
   }

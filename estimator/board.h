@@ -33,9 +33,9 @@ namespace quadland::estimator {
 
 struct BoardMarker {
   int id = 0;
-  double size = 0.0;          // [m] side of the black square (outer edge of the border)
-  std::optional<Vec3> p_G;    // [m] centre in G; nullopt: detectable only
-  int line = 0;               // 1-based line in the board file (for messages)
+  double size = 0.0;        // [m] side of the black square (outer edge of the border)
+  std::optional<Vec3> p_G;  // [m] centre in G; nullopt: detectable only
+  int line = 0;             // 1-based line in the board file (for messages)
 
   // The four corners in G, TL, TR, BR, BL. Precondition: p_G has a value.
   std::array<Vec3, 4> CornersG() const;
@@ -43,8 +43,8 @@ struct BoardMarker {
 
 // The printed sheet, axis-aligned in G.
 struct BoardSheet {
-  double extent_x = 0.0;  // [m] along X_G
-  double extent_y = 0.0;  // [m] along Y_G
+  double extent_x = 0.0;         // [m] along X_G
+  double extent_y = 0.0;         // [m] along Y_G
   Vec3 centre_G = Vec3::Zero();  // [m]
   int line = 0;                  // 0: derived, not from the file
 };

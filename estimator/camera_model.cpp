@@ -20,8 +20,7 @@ std::vector<double> ReadMatrix(config::Map& parent, const std::string& key, int 
     m.Fail("rows", "must be a " + std::to_string(rows) + "x" + std::to_string(cols) +
                        " matrix, got " + std::to_string(r) + "x" + std::to_string(c));
   }
-  std::vector<double> data =
-      m.Numbers("data", static_cast<std::size_t>(rows * cols), range);
+  std::vector<double> data = m.Numbers("data", static_cast<std::size_t>(rows * cols), range);
   m.Finish();
   return data;
 }
@@ -88,16 +87,16 @@ CameraModel LoadCameraModel(const std::string& path) {
     fail_k("must be upper triangular [fx, s, cx, 0, fy, cy, 0, 0, 1]");
   }
   if (k[1] != 0.0) {
-    fail_k("skew data[1] must be 0: OpenCV's projectPoints and solvePnP ignore it, so the "
-           "renderer and the estimator would disagree");
+    fail_k(
+        "skew data[1] must be 0: OpenCV's projectPoints and solvePnP ignore it, so the "
+        "renderer and the estimator would disagree");
   }
   cam.fx = k[0];
   cam.skew = k[1];
   cam.cx = k[2];
   cam.fy = k[4];
   cam.cy = k[5];
-  if (!(cam.cx > -0.5 && cam.cx < cam.width - 0.5 && cam.cy > -0.5 &&
-        cam.cy < cam.height - 0.5)) {
+  if (!(cam.cx > -0.5 && cam.cx < cam.width - 0.5 && cam.cy > -0.5 && cam.cy < cam.height - 0.5)) {
     fail_k("principal point (cx, cy) must lie inside the image");
   }
   m.Choice("distortion_model", {"plumb_bob"});

@@ -9,24 +9,23 @@
 //   rectification_matrix, projection_matrix (optional, accepted and checked for shape).
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "common/geometry.h"
 
 namespace quadland::estimator {
 
 struct CameraModel {
-  int width = 640;    // [px]
-  int height = 480;   // [px]
-  double fx = 772.5;  // [px]
-  double fy = 772.5;  // [px]
-  double cx = 319.5;  // [px]
-  double cy = 239.5;  // [px]
-  double skew = 0.0;  // [px] gamma of Eq. 2.30
+  int width = 640;                               // [px]
+  int height = 480;                              // [px]
+  double fx = 772.5;                             // [px]
+  double fy = 772.5;                             // [px]
+  double cx = 319.5;                             // [px]
+  double cy = 239.5;                             // [px]
+  double skew = 0.0;                             // [px] gamma of Eq. 2.30
   std::array<double, 5> dist = {0, 0, 0, 0, 0};  // k1, k2, p1, p2, k3 (Eq. 2.32)
   std::string name;
 
@@ -38,8 +37,8 @@ struct CameraModel {
 };
 
 // Throws config::ConfigError (file, line, key, rule): missing keys, matrix of the wrong
-// dimensions, fx/fy <= 0, skew != 0 (OpenCV ignores it), principal point outside the image, non-finite numbers, unknown keys,
-// distortion_model other than plumb_bob.
+// dimensions, fx/fy <= 0, skew != 0 (OpenCV ignores it), principal point outside the image,
+// non-finite numbers, unknown keys, distortion_model other than plumb_bob.
 CameraModel LoadCameraModel(const std::string& path);
 
 }  // namespace quadland::estimator

@@ -31,7 +31,8 @@ CameraSimParams ParseCameraSimParams(config::Map& m) {
   p.read_noise = m.Number("read_noise", p.read_noise, Range::Closed(0.0, 100.0));
   p.shot_noise = m.Number("shot_noise", p.shot_noise, Range::Closed(0.0, 10.0));
   p.motion_blur = m.Boolean("motion_blur", p.motion_blur);
-  p.blur_max_subframes = m.Integer("blur_max_subframes", p.blur_max_subframes, Range::Closed(1, 64));
+  p.blur_max_subframes =
+      m.Integer("blur_max_subframes", p.blur_max_subframes, Range::Closed(1, 64));
   p.blur_step = m.Number("blur_step", p.blur_step, Range::Positive(100.0));
   p.vignetting = m.Number("vignetting", p.vignetting, Range::Closed(0.0, 1.0));
   p.distortion = m.Boolean("distortion", p.distortion);
@@ -68,7 +69,8 @@ CameraSim::CameraSim(const CameraSimParams& params, const estimator::CameraModel
   }
   sigma_lut_.resize(256);
   for (int s = 0; s < 256; ++s) {
-    sigma_lut_[s] = static_cast<float>(std::sqrt(p_.read_noise * p_.read_noise + p_.shot_noise * s));
+    sigma_lut_[s] =
+        static_cast<float>(std::sqrt(p_.read_noise * p_.read_noise + p_.shot_noise * s));
   }
   if (p_.vignetting > 0.0) {
     gain_map_.create(camera.height, camera.width, CV_32F);
@@ -106,12 +108,13 @@ double CameraSim::ImageMotion(const Pose& a, const Pose& b) const {
     const Vec3 ray_C((px.x() - cam.cx) / cam.fx, (px.y() - cam.cy) / cam.fy, 1.0);
     const Vec3 ray_G = a.linear() * ray_C;
     const Vec3 o = a.translation();
-    if (!(ray_G.z() < -1e-9)) continue;  // looking up: nothing there to move
+    if (!(ray_G.z() < -1e-9)) continue;   // looking up: nothing there to move
     const double s = -o.z() / ray_G.z();  // hit the board plane z = 0
     if (s <= 0.0) continue;
     const Vec3 p_C = b_inv * (o + s * ray_G);
     if (p_C.z() <= 1e-6) continue;
-    const Eigen::Vector2d q(cam.fx * p_C.x() / p_C.z() + cam.cx, cam.fy * p_C.y() / p_C.z() + cam.cy);
+    const Eigen::Vector2d q(cam.fx * p_C.x() / p_C.z() + cam.cx,
+                            cam.fy * p_C.y() / p_C.z() + cam.cy);
     worst = std::max(worst, (q - px).norm());
   }
   return worst;

@@ -37,20 +37,20 @@ namespace quadland::sim {
 
 // Scene section `camera_sim:` (all keys optional; defaults below).
 struct CameraSimParams {
-  double rate = 15.0;              // [Hz] frame rate, (0, 1000]
-  double exposure = 0.01;          // [s] exposure time, (0, 1 / rate]
-  double latency = 0.03;           // [s] end of exposure -> image delivered, [0, 2]
-  double drop_probability = 0.0;   // [-] probability a frame is lost, [0, 1)
-  double gain = 1.0;               // [-] brightness multiplier, (0, 20]
-  double offset = 0.0;             // [DN] black level added, [-255, 255]
-  double read_noise = 1.5;         // [DN] Gaussian read noise sigma, [0, 100]
-  double shot_noise = 0.02;        // [DN per electron] shot-noise variance / signal, [0, 10]
-  bool motion_blur = true;         // sub-frame motion blur on/off
-  int blur_max_subframes = 8;      // [-] most sub-renders per frame, [1, 64]
-  double blur_step = 1.0;          // [px] image motion per sub-render, (0, 100]
-  double vignetting = 0.0;         // [-] blend towards the cos^4 fall-off, [0, 1]
-  bool distortion = true;          // apply the calibration's distortion (false: ideal pinhole)
-  LightingParams lighting;         // `lighting: {ambient, sun, sun_direction}` (renderer.h)
+  double rate = 15.0;             // [Hz] frame rate, (0, 1000]
+  double exposure = 0.01;         // [s] exposure time, (0, 1 / rate]
+  double latency = 0.03;          // [s] end of exposure -> image delivered, [0, 2]
+  double drop_probability = 0.0;  // [-] probability a frame is lost, [0, 1)
+  double gain = 1.0;              // [-] brightness multiplier, (0, 20]
+  double offset = 0.0;            // [DN] black level added, [-255, 255]
+  double read_noise = 1.5;        // [DN] Gaussian read noise sigma, [0, 100]
+  double shot_noise = 0.02;       // [DN per electron] shot-noise variance / signal, [0, 10]
+  bool motion_blur = true;        // sub-frame motion blur on/off
+  int blur_max_subframes = 8;     // [-] most sub-renders per frame, [1, 64]
+  double blur_step = 1.0;         // [px] image motion per sub-render, (0, 100]
+  double vignetting = 0.0;        // [-] blend towards the cos^4 fall-off, [0, 1]
+  bool distortion = true;         // apply the calibration's distortion (false: ideal pinhole)
+  LightingParams lighting;        // `lighting: {ambient, sun, sun_direction}` (renderer.h)
 };
 
 // Reads the section; rejects unknown keys (config::Map::Finish) and values out of range.
@@ -88,9 +88,9 @@ class CameraSim {
   CameraSimParams p_;
   std::uint64_t seed_;
   Renderer renderer_;
-  std::vector<float> normals_;   // standard normal table (empty when noise is off)
-  cv::Mat gain_map_;             // CV_32F gain * vignetting (empty when vignetting is off)
-  std::vector<float> sigma_lut_;  // noise sigma by signal level 0..255 [DN]
+  std::vector<float> normals_;     // standard normal table (empty when noise is off)
+  cv::Mat gain_map_;               // CV_32F gain * vignetting (empty when vignetting is off)
+  std::vector<float> sigma_lut_;   // noise sigma by signal level 0..255 [DN]
   cv::Mat acc_, sub_, distorted_;  // per-frame work buffers, reused
 };
 

@@ -82,8 +82,8 @@ VehicleSim::VehicleSim(const VehicleParams& vehicle, const WorldParams& world)
 
   if (world.contact) {
     const DockParams& d = world.dock;
-    b.dock_shape = std::make_unique<btBoxShape>(
-        btVector3(d.size_x / 2.0, d.size_y / 2.0, d.height / 2.0));
+    b.dock_shape =
+        std::make_unique<btBoxShape>(btVector3(d.size_x / 2.0, d.size_y / 2.0, d.height / 2.0));
     btTransform t = btTransform::getIdentity();
     t.setOrigin(btVector3(d.centre_x, d.centre_y, -d.height / 2.0));
     btRigidBody::btRigidBodyConstructionInfo di(0.0, nullptr, b.dock_shape.get());

@@ -2,13 +2,13 @@
 //
 // Model (SPEC §4, issue 2):
 //   m dv_G/dt = R_G_B (0, 0, U1) + m g_G - c v_G + f_ext_G          (Eq. 2.20a/c + drag, Eq. 2.19a)
-//   I dw_B/dt = (U2, U3, U4) - w_B x (I w_B)                         (Eq. 2.20d, gyroscopic term kept)
-//   dR_G_B/dt = R_G_B [w_B]x
+//   I dw_B/dt = (U2, U3, U4) - w_B x (I w_B)                         (Eq. 2.20d, gyroscopic term
+//   kept) dR_G_B/dt = R_G_B [w_B]x
 // with g_G = (0, 0, -g), c = VehicleParams::linear_drag, and U from the rotor speeds by Eq. 2.11
 // (Unmix). Rotor speeds follow their commands through a first-order lag of time constant
-// VehicleParams::motor_time_constant, discretised exactly (Omega += (1 - e^{-dt/tau})(cmd - Omega)),
-// commands being clamped to [omega_min, omega_max] first (clamping is reported as saturation).
-// f_ext_G is any other force at the CM, e.g. the wind force of sim/wind.h.
+// VehicleParams::motor_time_constant, discretised exactly (Omega += (1 - e^{-dt/tau})(cmd -
+// Omega)), commands being clamped to [omega_min, omega_max] first (clamping is reported as
+// saturation). f_ext_G is any other force at the CM, e.g. the wind force of sim/wind.h.
 //
 // Bullet (single precision in Debian) integrates with semi-implicit Euler; one Step(dt) is one
 // btDiscreteDynamicsWorld::stepSimulation(dt, 0): no sub-stepping, no interpolation. Bullet's
@@ -46,12 +46,12 @@ struct WorldParams {
 
 // Ground truth of the vehicle after a step.
 struct VehicleState {
-  double t = 0.0;      // [s] simulated time since construction / SetState
-  Vec3 p_G_B{0, 0, 0};  // [m] CM position in G
+  double t = 0.0;          // [s] simulated time since construction / SetState
+  Vec3 p_G_B{0, 0, 0};     // [m] CM position in G
   Quat q_G_B{1, 0, 0, 0};  // rotation B -> G (unit)
   Mat3 R_G_B = Mat3::Identity();
-  Vec3 v_G{0, 0, 0};  // [m/s] CM velocity in G
-  Vec3 w_B{0, 0, 0};  // [rad/s] angular velocity of B relative to G, in B
+  Vec3 v_G{0, 0, 0};    // [m/s] CM velocity in G
+  Vec3 w_B{0, 0, 0};    // [rad/s] angular velocity of B relative to G, in B
   RotorSpeeds omega{};  // [rad/s] actual rotor speeds (after the lag)
   Inputs U{};           // [N, N m] the inputs applied during the last step
   // [m/s^2] specific force in B, R_B_G (a_G - g_G), with a_G the CM acceleration over the last
@@ -66,8 +66,8 @@ struct VehicleState {
 struct InitialState {
   Vec3 p_G_B{0, 0, 0.5};  // [m]
   Mat3 R_G_B = Mat3::Identity();
-  Vec3 v_G{0, 0, 0};  // [m/s]
-  Vec3 w_B{0, 0, 0};  // [rad/s]
+  Vec3 v_G{0, 0, 0};    // [m/s]
+  Vec3 w_B{0, 0, 0};    // [rad/s]
   RotorSpeeds omega{};  // [rad/s]
 };
 

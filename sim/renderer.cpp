@@ -21,12 +21,12 @@ namespace {
 constexpr int kTexelsPerCell = 64;
 constexpr int kMarginTexels = 16;
 constexpr int kMarkerLevels = 5;
-constexpr int kGroundSize = 512;    // [texels] ground tile
-constexpr double kGroundTile = 2.0; // [m] ground tile side
+constexpr int kGroundSize = 512;       // [texels] ground tile
+constexpr double kGroundTile = 2.0;    // [m] ground tile side
 constexpr double kGroundHalf = 200.0;  // [m] half side of the ground plane
-constexpr int kDotSize = 64;        // [texels] reference dot texture
-constexpr double kNear = 0.005;     // [m]
-constexpr double kFar = 1000.0;     // [m]
+constexpr int kDotSize = 64;           // [texels] reference dot texture
+constexpr double kNear = 0.005;        // [m]
+constexpr double kFar = 1000.0;        // [m]
 
 void Upload(GLuint tex, const std::vector<cv::Mat>& levels, bool repeat) {
   glBindTexture(GL_TEXTURE_2D, tex);
@@ -72,8 +72,8 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
                    const DockParams& dock, const LightingParams& lighting,
                    const SceneAlbedo& albedo, bool distortion)
     : camera_(camera), board_(board), dock_(dock), lighting_(lighting), albedo_(albedo) {
-  distort_ = distortion && std::any_of(camera.dist.begin(), camera.dist.end(),
-                                       [](double d) { return d != 0.0; });
+  distort_ = distortion &&
+             std::any_of(camera.dist.begin(), camera.dist.end(), [](double d) { return d != 0.0; });
   // Margin: how far outside the image the undistorted sources of the border pixels reach.
   cv::Mat mapx, mapy;
   if (distort_) {
@@ -112,7 +112,10 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
   OSMesaPixelStore(OSMESA_Y_UP, 0);  // buffer row 0 = top image row
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   const char* ext = reinterpret_cast<const char*>(glGetString(GL_EXTENSIONS));
-  if (ext && std::strstr(ext, "GL_EXT_texture_filter_anisotropic")) {
+  // Anisotropic filtering costs llvmpipe several times the fill rate; at tilts up to ~20 deg
+  // trilinear filtering suffices, so it is only enabled when QL_ANISOTROPY is set.
+  if (ext && std::getenv("QL_ANISOTROPY") &&
+      std::strstr(ext, "GL_EXT_texture_filter_anisotropic")) {
     glGetFloatv(GL_MAX_TEXTURE_MAX_ANISOTROPY_EXT, &gl_->anisotropy);
     gl_->anisotropy = std::min(gl_->anisotropy, 8.0f);
   }
@@ -126,9 +129,10 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
     if (!m.p_G) continue;
     GLuint t = 0;
     glGenTextures(1, &t);
-    Upload(t, MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print),
-                       kMarkerLevels),
-           false);
+    Upload(
+        t,
+        MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print), kMarkerLevels),
+        false);
     if (gl_->anisotropy > 1.0f) {
       glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
     }
@@ -141,7 +145,7 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
 
   glDisable(GL_DEPTH_TEST);  // painter's order (DrawScene) needs no depth buffer
   glDisable(GL_LIGHTING);
-  glDisable(GL_CULL_FACE);   // faces are culled on the CPU
+  glDisable(GL_CULL_FACE);  // faces are culled on the CPU
   glDisable(GL_DITHER);
   glTexEnvi(GL_TEXTURE_ENV, GL_TEXTURE_ENV_MODE, GL_MODULATE);
   glShadeModel(GL_FLAT);
@@ -193,9 +197,8 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   const Vec3 cam = T_G_C.translation();
   const Vec3 sun = lighting_.sun_direction_G.normalized();
   auto shade = [&](const Vec3& n, double albedo) {
-    const float g = static_cast<float>(
-        std::clamp(albedo * (lighting_.ambient + lighting_.sun * std::max(0.0, n.dot(sun))), 0.0,
-                   1.0));
+    const float g = static_cast<float>(std::clamp(
+        albedo * (lighting_.ambient + lighting_.sun * std::max(0.0, n.dot(sun))), 0.0, 1.0));
     glColor3f(g, g, g);
   };
   const double zg = -dock_.height;

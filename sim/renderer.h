@@ -91,8 +91,8 @@ class Renderer {
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
-  cv::Mat canvas_;      // CV_8UC1 canvas (pinhole image)
-  cv::Mat map1_, map2_; // fixed-point distortion remap (cv::convertMaps)
+  cv::Mat canvas_;       // CV_8UC1 canvas (pinhole image)
+  cv::Mat map1_, map2_;  // fixed-point distortion remap (cv::convertMaps)
   std::unique_ptr<Gl> gl_;
 };
 

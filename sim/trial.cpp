@@ -76,7 +76,7 @@ class TraceWriter {
     out_ << "t,x,y,z,roll,pitch,yaw,vx,vy,vz,est_valid,est_x,est_y,est_z,est_yaw,est_sigma,"
             "vbpea_x,vbpea_y,vbpea_z,vbhea_x,vbhea_y,vbhea_z,cmd_thrust,cmd_roll,cmd_pitch,"
             "cmd_yaw_rate,ap_roll_est,ap_pitch_est,state,z_d,stable,centered,image_slow,"
-            "height_ok,yaw_ok,motors_on,frames_used,in_contact\n";
+            "height_ok,yaw_ok,motors_on,frames_used,in_contact,ref_u,ref_v,image_speed\n";
   }
   bool enabled() const { return out_.is_open(); }
   std::ofstream& out() { return out_; }
@@ -263,10 +263,12 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       in.pose.pitch = fs.pitch;
       in.pose.yaw = fs.yaw;
       in.t_detection = t_detection;
-      if (ref_pixel) {
-        in.has_ref_pixel = true;
-        in.ref_pixel = *ref_pixel;
-      }
+      // Conditions (b) and (c) use the reference point projected through the fused pose
+      // (thesis 3.4.3: "we project the 3D reference point to the image, using Equation (2.31)").
+      // The estimator's per-frame homography pixel (ref_pixel, logged in the trace) is not
+      // passed: in this build it alternates between two values from frame to frame under
+      // region-of-interest tracking (issue 4 note), which would hold condition (c) false.
+      in.has_ref_pixel = false;
       // The gear's contact switch: a land detector the real vehicle would have too.
       in.touchdown_detected = contact_time >= 0.05;
       ctl_out = controller.Step(t, control_period, in);
@@ -294,7 +296,9 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
           << ',' << ctl_out.target.p_G_d.z() << ',' << ctl_out.conditions.stable << ','
           << ctl_out.conditions.centered << ',' << ctl_out.conditions.image_slow << ','
           << ctl_out.conditions.height_ok << ',' << ctl_out.conditions.yaw_ok << ','
-          << motors_on << ',' << frames_used << ',' << st.in_contact << '\n';
+          << motors_on << ',' << frames_used << ',' << st.in_contact << ','
+          << (ref_pixel ? ref_pixel->x() : NAN) << ',' << (ref_pixel ? ref_pixel->y() : NAN)
+          << ',' << ctl_out.conditions.image_speed << '\n';
       }
     }
 

@@ -31,12 +31,13 @@ struct LandingGearParams {
 };
 
 struct VehicleParams {
-  double mass = 1.0;                        // [kg] (0, 100]
-  Vec3 inertia = Vec3(0.0105, 0.0105, 0.019);  // [kg m^2] diagonal Ixx, Iyy, Izz in B, each (0, 100]
-  RotorParams rotors;                       // b, d, l, speed limits (sim/mixer.h, Eq. 2.11)
-  double motor_time_constant = 0.03;        // [s] first-order motor lag, [0, 1] (0: no lag)
-  double linear_drag = 0.1;                 // [N s/m] force -c * (v_G - wind_G), [0, 100]
-  Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);       // [m] camera position in B; z < 0 (below the CM)
+  double mass = 1.0;  // [kg] (0, 100]
+  Vec3 inertia =
+      Vec3(0.0105, 0.0105, 0.019);     // [kg m^2] diagonal Ixx, Iyy, Izz in B, each (0, 100]
+  RotorParams rotors;                  // b, d, l, speed limits (sim/mixer.h, Eq. 2.11)
+  double motor_time_constant = 0.03;   // [s] first-order motor lag, [0, 1] (0: no lag)
+  double linear_drag = 0.1;            // [N s/m] force -c * (v_G - wind_G), [0, 100]
+  Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);  // [m] camera position in B; z < 0 (below the CM)
   LandingGearParams gear;
   AutopilotParams autopilot;  // sim/autopilot.h (helper B)
   ImuParams imu;              // sim/imu.h (helper B)

@@ -28,8 +28,8 @@
 namespace quadland::sim {
 
 struct WindParams {
-  Vec3 mean_G{0, 0, 0};            // [m/s] constant wind in G, each component [-50, 50]
-  double w20 = 0.0;                // [m/s] wind speed at 20 ft setting the turbulence, [0, 50]; 0: none
+  Vec3 mean_G{0, 0, 0};  // [m/s] constant wind in G, each component [-50, 50]
+  double w20 = 0.0;      // [m/s] wind speed at 20 ft setting the turbulence, [0, 50]; 0: none
   double min_advection_speed = 1.0;  // [m/s] floor of V in T = L/V, (0, 50]
 };
 

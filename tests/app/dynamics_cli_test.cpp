@@ -2,6 +2,7 @@
 // every malformed scene/vehicle file of tests/sim/bad_input/ gives exit 2 and a message naming
 // the file and a line; never a crash, hang or silent default.
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -19,24 +20,26 @@ namespace {
 namespace fs = std::filesystem;
 const std::string kRoot = QL_SOURCE_DIR;
 
-struct Run {
+struct CliResult {
   int status = -1;  // exit status, or -1 when killed by a signal
   std::string err;
 };
 
 std::string Dir() {
-  const fs::path d = fs::path(testing::TempDir()) / "ql_dynamics_cli";
+  // One directory per test process: ctest runs the cases of this file in parallel.
+  const fs::path d =
+      fs::path(testing::TempDir()) / ("ql_dynamics_cli_" + std::to_string(::getpid()));
   fs::create_directories(d);
   return d.string();
 }
 
 // Runs quadland with a time limit (a hang is a failure, not a stuck CI job).
-Run Quadland(const std::string& args) {
+CliResult Quadland(const std::string& args) {
   const std::string err = Dir() + "/stderr.txt";
   const std::string cmd =
       "timeout 60 " + std::string(QL_QUADLAND) + " " + args + " >/dev/null 2>" + err;
   const int rc = std::system(cmd.c_str());
-  Run r;
+  CliResult r;
   r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   std::ifstream in(err);
   std::stringstream ss;
@@ -67,7 +70,8 @@ const char* kInputs =
 TEST(DynamicsCli, WritesTheTrajectory) {
   const std::string u = Write("u.csv", kInputs);
   const std::string out = Dir() + "/traj.csv";
-  const Run r = Quadland("dynamics " + kRoot + "/scenes/hover.yaml --inputs " + u + " --out " + out);
+  const CliResult r =
+      Quadland("dynamics " + kRoot + "/scenes/hover.yaml --inputs " + u + " --out " + out);
   ASSERT_EQ(r.status, 0) << r.err;
   std::ifstream in(out);
   std::string line;
@@ -117,8 +121,8 @@ TEST(DynamicsCli, MalformedInputsCsvNamesFileAndLine) {
   for (const Case& c : cases) {
     const std::string name = "bad_inputs_" + std::to_string(k++) + ".csv";
     const std::string u = Write(name, c.text);
-    const Run r = Quadland("dynamics " + kRoot + "/scenes/landing.yaml --inputs " + u + " --out " +
-                           Dir() + "/x.csv");
+    const CliResult r = Quadland("dynamics " + kRoot + "/scenes/landing.yaml --inputs " + u +
+                                 " --out " + Dir() + "/x.csv");
     EXPECT_EQ(r.status, 2) << name << ": " << r.err;
     EXPECT_NE(r.err.find(name + ":" + std::to_string(c.line) + ":"), std::string::npos)
         << name << ": " << r.err;
@@ -138,21 +142,17 @@ TEST(DynamicsCli, EveryMalformedSceneOrVehicleExitsTwoNamingFileAndLine) {
     if (name.rfind("vehicle_", 0) == 0) {
       // A vehicle asset is reached through a scene that names it.
       scene = Write("wrap_" + name, "vehicle: " + f.string() + "\ncamera: " + kRoot +
-                                        "/assets/cameras/quickcam_messenger.yaml\nboard: " +
-                                        kRoot + "/assets/boards/default.board\n"
+                                        "/assets/cameras/quickcam_messenger.yaml\nboard: " + kRoot +
+                                        "/assets/boards/default.board\n"
                                         "initial:\n  position: [0, 0, 1]\nduration: 1\n");
     }
-    const Run r = Quadland("dynamics " + scene + " --inputs " + u + " --out " + Dir() + "/y.csv");
+    const CliResult r =
+        Quadland("dynamics " + scene + " --inputs " + u + " --out " + Dir() + "/y.csv");
     EXPECT_EQ(r.status, 2) << name << ": " << r.err;
     // The file at fault, then ":LINE:" with LINE >= 1.
     const std::regex file_line(std::regex_replace(name, std::regex(R"([.])"), R"(\.)") +
                                ":[1-9][0-9]*:");
-    // (A NUL byte is rejected before parsing without a line: common/config.cpp gives line 0.)
-    if (name != "scene_nul_byte.yaml") {
-      EXPECT_TRUE(std::regex_search(r.err, file_line)) << name << ": " << r.err;
-    } else {
-      EXPECT_NE(r.err.find(name), std::string::npos) << r.err;
-    }
+    EXPECT_TRUE(std::regex_search(r.err, file_line)) << name << ": " << r.err;
     EXPECT_LT(r.err.size(), 2000u) << name;  // a message, not a dump
   }
 }

@@ -28,7 +28,7 @@ struct Result {
   std::string err;
 };
 
-Result Run(const std::string& args) {
+Result Invoke(const std::string& args) {
   const std::string out = TempPath("stdout.txt"), err = TempPath("stderr.txt");
   const std::string cmd = std::string(QL_QUADLAND) + " estimate " + args + " >" + out + " 2>" + err;
   const int rc = std::system(cmd.c_str());
@@ -65,7 +65,7 @@ TEST(Estimate, BadImagesGiveOneErrorLineEachAndExit2) {
   }
   const std::string small = WritePgm("small.pgm", 100, 80, 128);
   const std::string blank = WritePgm("blank.pgm", 640, 480, 200);
-  const Result r = Run("--board " + kBoard + " --camera " + kCamera + " " + missing + " " + empty +
+  const Result r = Invoke("--board " + kBoard + " --camera " + kCamera + " " + missing + " " + empty +
                        " " + corrupt + " " + small + " " + blank);
   EXPECT_EQ(r.status, 2) << r.err;
   ASSERT_EQ(r.lines.size(), 5u) << r.err;
@@ -85,24 +85,24 @@ TEST(Estimate, BadImagesGiveOneErrorLineEachAndExit2) {
 TEST(Estimate, ImageWithoutMarkersExits0) {
   const std::string blank = WritePgm("blank0.pgm", 640, 480, 30);
   const std::string truncated = WritePgm("trunc.pgm", 640, 480, 30, 1000);
-  Result r = Run("--board " + kBoard + " --camera " + kCamera + " " + blank);
+  Result r = Invoke("--board " + kBoard + " --camera " + kCamera + " " + blank);
   EXPECT_EQ(r.status, 0) << r.err;
   ASSERT_EQ(r.lines.size(), 1u);
   EXPECT_FALSE(r.lines[0]["detected"].get<bool>());
   // A truncated file either decodes (OpenCV pads) or is reported; never a crash.
-  r = Run("--board " + kBoard + " --camera " + kCamera + " " + truncated);
+  r = Invoke("--board " + kBoard + " --camera " + kCamera + " " + truncated);
   EXPECT_TRUE(r.status == 0 || r.status == 2) << r.err;
   ASSERT_EQ(r.lines.size(), 1u);
 }
 
 TEST(Estimate, BadBoardCameraOrImuExit2) {
   const std::string blank = WritePgm("blank1.pgm", 640, 480, 30);
-  Result r = Run("--board /nonexistent.board --camera " + kCamera + " " + blank);
+  Result r = Invoke("--board /nonexistent.board --camera " + kCamera + " " + blank);
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("/nonexistent.board"), std::string::npos) << r.err;
-  r = Run("--board " + kBoard + " --camera " + kBoard + " " + blank);
+  r = Invoke("--board " + kBoard + " --camera " + kBoard + " " + blank);
   EXPECT_EQ(r.status, 2);
-  r = Run("--board " + kBoard + " --camera " + kCamera + " --imu 0.1 " + blank);
+  r = Invoke("--board " + kBoard + " --camera " + kCamera + " --imu 0.1 " + blank);
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("--imu"), std::string::npos) << r.err;
 }

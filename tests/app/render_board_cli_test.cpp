@@ -11,16 +11,16 @@
 
 namespace {
 
-struct Run {
+struct Result {
   int code;
   std::string err;
 };
 
-Run Quadland(const std::string& args) {
+Result Quadland(const std::string& args) {
   const std::string errfile =
       (std::filesystem::temp_directory_path() / ("ql_c_err_" + std::to_string(getpid()))).string();
-  const std::string cmd = "LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " " + args + " 2>" +
-                          errfile + " >/dev/null";
+  const std::string cmd =
+      "LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " " + args + " 2>" + errfile + " >/dev/null";
   const int status = std::system(cmd.c_str());
   std::ifstream in(errfile);
   std::string err((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -54,7 +54,8 @@ std::string SceneWith(const std::string& key, const std::string& file) {
 
 TEST(RenderCli, WritesImageAndSidecar) {
   const auto out = (TempDir() / "r.png").string();
-  const Run r = Quadland("render " + kSrc + "/scenes/landing.yaml --pose 0.05,0.03,1.05,0,0,0.3 --out " + out);
+  const Result r = Quadland("render " + kSrc +
+                            "/scenes/landing.yaml --pose 0.05,0.03,1.05,0,0,0.3 --out " + out);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(std::filesystem::exists(out));
   std::ifstream in(out + ".json");
@@ -74,16 +75,16 @@ TEST(RenderCli, BadAssetsExitTwoWithFileAndLine) {
     const char* file;
     const char* where;  // "file:line"
   };
-  for (const Case& c : {Case{"board", "board_duplicate.board", "board_duplicate.board:4"},
-                        Case{"board", "board_overlap.board", "board_overlap.board:3"},
-                        Case{"board", "board_garbage.board", "board_garbage.board:1"},
-                        Case{"camera", "camera_focal_zero.yaml", "camera_focal_zero.yaml:4"},
-                        Case{"camera", "camera_wrong_dims.yaml", "camera_wrong_dims.yaml:4"},
-                        Case{"camera", "camera_missing_matrix.yaml",
-                             "camera_missing_matrix.yaml:1"}}) {
+  for (const Case& c :
+       {Case{"board", "board_duplicate.board", "board_duplicate.board:4"},
+        Case{"board", "board_overlap.board", "board_overlap.board:3"},
+        Case{"board", "board_garbage.board", "board_garbage.board:1"},
+        Case{"camera", "camera_focal_zero.yaml", "camera_focal_zero.yaml:4"},
+        Case{"camera", "camera_wrong_dims.yaml", "camera_wrong_dims.yaml:4"},
+        Case{"camera", "camera_missing_matrix.yaml", "camera_missing_matrix.yaml:1"}}) {
     const std::string scene = SceneWith(c.key, kBad + c.file);
-    const Run r = Quadland("render " + scene + " --pose 0,0,1,0,0,0 --out " +
-                           (TempDir() / "bad.png").string());
+    const Result r = Quadland("render " + scene + " --pose 0,0,1,0,0,0 --out " +
+                              (TempDir() / "bad.png").string());
     EXPECT_EQ(r.code, 2) << c.file << ": " << r.err;
     EXPECT_NE(r.err.find(c.where), std::string::npos) << r.err;
   }
@@ -91,7 +92,7 @@ TEST(RenderCli, BadAssetsExitTwoWithFileAndLine) {
 
 TEST(BoardCli, PrintableA4At300DpiWithPhys) {
   const auto out = (TempDir() / "board.png").string();
-  const Run r = Quadland("board --out " + out);
+  const Result r = Quadland("board --out " + out);
   ASSERT_EQ(r.code, 0) << r.err;
   std::ifstream in(out, std::ios::binary);
   std::string png((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -108,7 +109,7 @@ TEST(BoardCli, PrintableA4At300DpiWithPhys) {
   ASSERT_NE(phys, std::string::npos);
   EXPECT_EQ(be32(phys + 4), 11811u);  // pixels per metre = 300 dpi
   EXPECT_EQ(png[phys + 12], 1);       // unit: metre
-  const Run bad = Quadland("board --board " + kBad + "board_id_range.board --out " + out);
+  const Result bad = Quadland("board --board " + kBad + "board_id_range.board --out " + out);
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("board_id_range.board:3"), std::string::npos) << bad.err;
 }

@@ -32,7 +32,7 @@ struct Result {
   std::string err;  // stderr
 };
 
-Result Run(const std::string& args) {
+Result RunQuadland(const std::string& args) {
   const std::string out = TempPath("stdout.txt"), err = TempPath("stderr.txt");
   const std::string cmd = std::string(QL_QUADLAND) + " " + args + " >" + out + " 2>" + err;
   const int rc = std::system(cmd.c_str());
@@ -51,7 +51,7 @@ nlohmann::json LastJsonLine(const std::string& out) {
 
 TEST(StepResponseCommand, PrintsTheThesisFiguresAndWritesTheCsv) {
   const std::string csv = TempPath("roll.csv");
-  const Result r = Run("step-response " + kScene + " --axis roll --step 0.1 --out " + csv);
+  const Result r = RunQuadland("step-response " + kScene + " --axis roll --step 0.1 --out " + csv);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("rise time"), std::string::npos);
   EXPECT_NE(r.out.find("settling time"), std::string::npos);
@@ -68,9 +68,9 @@ TEST(StepResponseCommand, PrintsTheThesisFiguresAndWritesTheCsv) {
 TEST(StepResponseCommand, SameSeedByteIdenticalOtherSeedDifferentNoise) {
   const std::string a = TempPath("a.csv"), b = TempPath("b.csv"), c = TempPath("c.csv");
   const std::string base = "step-response " + kScene + " --step 0.01 --noise --duration 2";
-  ASSERT_EQ(Run(base + " --seed 42 --out " + a).status, 0);
-  ASSERT_EQ(Run(base + " --seed 42 --out " + b).status, 0);
-  const Result rc = Run(base + " --seed 43 --out " + c);
+  ASSERT_EQ(RunQuadland(base + " --seed 42 --out " + a).status, 0);
+  ASSERT_EQ(RunQuadland(base + " --seed 42 --out " + b).status, 0);
+  const Result rc = RunQuadland(base + " --seed 43 --out " + c);
   ASSERT_EQ(rc.status, 0);
   const std::string ta = ReadFile(a), tb = ReadFile(b), tc = ReadFile(c);
   ASSERT_FALSE(ta.empty());
@@ -82,11 +82,11 @@ TEST(StepResponseCommand, SameSeedByteIdenticalOtherSeedDifferentNoise) {
 
 TEST(StepResponseCommand, BadInputExitsTwo) {
   const std::string out = " --out " + TempPath("bad.csv");
-  EXPECT_EQ(Run("step-response " + kScene + " --step 0" + out).status, 2);
-  EXPECT_EQ(Run("step-response " + kScene + " --step 5" + out).status, 2);
-  EXPECT_EQ(Run("step-response " + kScene + " --duration 0.5" + out).status, 2);
-  EXPECT_EQ(Run("step-response " + kScene + " --axis sideways" + out).status, 2);
-  const Result missing = Run("step-response /nonexistent/scene.yaml" + out);
+  EXPECT_EQ(RunQuadland("step-response " + kScene + " --step 0" + out).status, 2);
+  EXPECT_EQ(RunQuadland("step-response " + kScene + " --step 5" + out).status, 2);
+  EXPECT_EQ(RunQuadland("step-response " + kScene + " --duration 0.5" + out).status, 2);
+  EXPECT_EQ(RunQuadland("step-response " + kScene + " --axis sideways" + out).status, 2);
+  const Result missing = RunQuadland("step-response /nonexistent/scene.yaml" + out);
   EXPECT_EQ(missing.status, 2);
   EXPECT_NE(missing.err.find("/nonexistent/scene.yaml"), std::string::npos) << missing.err;
 }

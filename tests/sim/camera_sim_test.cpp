@@ -32,9 +32,9 @@ TEST(CameraSimParams, ParsesAndRejects) {
   EXPECT_DOUBLE_EQ(p.exposure, 0.02);
   EXPECT_FALSE(p.motion_blur);
   EXPECT_DOUBLE_EQ(p.lighting.sun_direction_G.z(), 1.0);
-  for (const char* bad : {"rate: 0", "exposure: 0.5", "drop_probability: 1", "gain: -1",
-                          "typo: 1", "lighting: {sun_direction: [0, 0, -1]}",
-                          "blur_max_subframes: 0", "read_noise: .nan"}) {
+  for (const char* bad :
+       {"rate: 0", "exposure: 0.5", "drop_probability: 1", "gain: -1", "typo: 1",
+        "lighting: {sun_direction: [0, 0, -1]}", "blur_max_subframes: 0", "read_noise: .nan"}) {
     config::Map b = FromText(bad);
     EXPECT_THROW(ParseCameraSimParams(b), config::ConfigError) << bad;
   }

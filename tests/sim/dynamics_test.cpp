@@ -63,9 +63,7 @@ State12 Rk4Step(const RefModel& M, const State12& x, const Inputs& U, double h) 
   return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
 }
 
-Eigen::Matrix3d RefRotation(const State12& x) {
-  return RotationFromEuler({x[3], x[4], x[5]});
-}
+Eigen::Matrix3d RefRotation(const State12& x) { return RotationFromEuler({x[3], x[4], x[5]}); }
 
 // Piecewise-constant U exciting thrust, roll, pitch and yaw (and, through yaw rate times roll
 // and pitch rates, the gyroscopic coupling). Times [s], U1 in units of m g, torques [N m].
@@ -73,9 +71,9 @@ struct Segment {
   double t0, u1_rel, u2, u3, u4;
 };
 const std::vector<Segment> kProfile = {
-    {0.0, 1.00, 0.0, 0.0, 0.02},       {0.5, 1.10, 0.01, 0.0, 0.0},
-    {0.8, 1.10, -0.01, 0.01, 0.0},     {1.1, 0.95, 0.0, -0.015, -0.01},
-    {1.4, 1.00, 0.005, -0.005, 0.0},   {1.8, 1.05, -0.008, 0.01, 0.01},
+    {0.0, 1.00, 0.0, 0.0, 0.02},     {0.5, 1.10, 0.01, 0.0, 0.0},
+    {0.8, 1.10, -0.01, 0.01, 0.0},   {1.1, 0.95, 0.0, -0.015, -0.01},
+    {1.4, 1.00, 0.005, -0.005, 0.0}, {1.8, 1.05, -0.008, 0.01, 0.01},
     {2.2, 1.00, 0.0, 0.0, 0.0},
 };
 
@@ -124,10 +122,11 @@ Comparison CompareWithRk4(const VehicleParams& v, bool gyroscopic_in_reference) 
 TEST(Dynamics, BulletAgreesWithRk4OfEq220) {
   const VehicleParams v = LoadVehicle(AssetPath());
   const Comparison c = CompareWithRk4(v, true);
-  std::printf("Bullet vs RK4 over 3 s at 1 kHz: max position error %.3f mm, max attitude error "
-              "%.4f deg (max tilt %.1f deg, max |r| %.2f rad/s, max |w| %.2f rad/s)\n",
-              c.max_pos_err * 1e3, c.max_att_err * 180 / M_PI, c.max_tilt * 180 / M_PI,
-              c.max_yaw_rate, c.max_rate);
+  std::printf(
+      "Bullet vs RK4 over 3 s at 1 kHz: max position error %.3f mm, max attitude error "
+      "%.4f deg (max tilt %.1f deg, max |r| %.2f rad/s, max |w| %.2f rad/s)\n",
+      c.max_pos_err * 1e3, c.max_att_err * 180 / M_PI, c.max_tilt * 180 / M_PI, c.max_yaw_rate,
+      c.max_rate);
   // The profile really excites the attitude (not a trivially level flight).
   EXPECT_GT(c.max_tilt, 8.0 * M_PI / 180.0);
   EXPECT_GT(c.max_yaw_rate, 0.5);
@@ -271,9 +270,10 @@ TEST(Contact, DroppedOntoTheDockComesToRestUpright) {
   // Lowest point of the gear 0.3 m above the dock's top (z = 0), near the board's centre.
   init.p_G_B = Vec3(0.09, 0.05, 0.3 - GearBottomZ(v));
   const DropResult r = Drop(init, v);
-  std::printf("drop 0.3 m level: settled at %.3f s, tilt %.3f deg, lowest foot %.3f mm, creep over "
-              "the next 5 s %.4f mm\n",
-              r.settle_time, r.final_tilt * 180 / M_PI, r.min_gear_z * 1e3, r.creep * 1e3);
+  std::printf(
+      "drop 0.3 m level: settled at %.3f s, tilt %.3f deg, lowest foot %.3f mm, creep over "
+      "the next 5 s %.4f mm\n",
+      r.settle_time, r.final_tilt * 180 / M_PI, r.min_gear_z * 1e3, r.creep * 1e3);
   EXPECT_TRUE(r.contact);
   ASSERT_GE(r.settle_time, 0.0);
   EXPECT_LE(r.settle_time, 2.0);
@@ -290,9 +290,10 @@ TEST(Contact, TiltedDriftingDropAlsoSettlesUpright) {
   init.v_G = Vec3(0.1, -0.05, 0.0);
   init.w_B = Vec3(0.2, 0.0, 0.3);
   const DropResult r = Drop(init, v);
-  std::printf("drop 0.3 m tilted/drifting: settled at %.3f s, tilt %.3f deg, lowest foot %.3f mm, "
-              "creep %.4f mm\n",
-              r.settle_time, r.final_tilt * 180 / M_PI, r.min_gear_z * 1e3, r.creep * 1e3);
+  std::printf(
+      "drop 0.3 m tilted/drifting: settled at %.3f s, tilt %.3f deg, lowest foot %.3f mm, "
+      "creep %.4f mm\n",
+      r.settle_time, r.final_tilt * 180 / M_PI, r.min_gear_z * 1e3, r.creep * 1e3);
   ASSERT_GE(r.settle_time, 0.0);
   EXPECT_LE(r.settle_time, 2.0);
   EXPECT_LT(r.final_tilt, 2.0 * M_PI / 180.0);

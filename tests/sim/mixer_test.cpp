@@ -38,10 +38,12 @@ TEST(Mixer, RoundTripUnsaturated) {
     const MixResult m = Mix(p, U);
     ASSERT_FALSE(m.saturated) << "k=" << k;
     worst = std::max(worst, RelErr(Unmix(p, m.omega), U));
-    for (int i = 0; i < 4; ++i) worst_omega = std::max(worst_omega, std::abs(m.omega[i] - w[i]) / w[i]);
+    for (int i = 0; i < 4; ++i)
+      worst_omega = std::max(worst_omega, std::abs(m.omega[i] - w[i]) / w[i]);
   }
-  std::printf("mixer round trip over 10000 random feasible U: max relative error %.3g (Omega %.3g)\n",
-              worst, worst_omega);
+  std::printf(
+      "mixer round trip over 10000 random feasible U: max relative error %.3g (Omega %.3g)\n",
+      worst, worst_omega);
   EXPECT_LE(worst, 1e-9);
   EXPECT_LE(worst_omega, 1e-9);
 }

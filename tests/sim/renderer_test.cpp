@@ -31,8 +31,8 @@ Pose RandomCameraPose(Rng& rng, double h_lo, double h_hi, double max_tilt, doubl
   const Euler e{tilt * std::cos(az), tilt * std::sin(az), yaw};
   const Mat3 R_G_C = RotationFromEuler(e) * DownwardCameraRotation();
   // Aim: a point on/near the sheet; the camera sits along -optical axis from it.
-  const Vec3 aim(rng.Uniform(-0.06 - spread, 0.24 + spread), rng.Uniform(-0.05 - spread,
-                                                                          0.16 + spread), 0.0);
+  const Vec3 aim(rng.Uniform(-0.06 - spread, 0.24 + spread),
+                 rng.Uniform(-0.05 - spread, 0.16 + spread), 0.0);
   const Vec3 axis = R_G_C.col(2);  // z_C in G (points down-ish)
   const double dist = h / -axis.z();
   return MakePose(R_G_C, aim - dist * axis);
@@ -151,9 +151,9 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
         if (!Inside(t, cam, 10.0)) continue;
         const cv::Point2d d = cv::Point2d(det.corners[k][c]) - t;
         // The cell at this corner: the shorter of its two marker sides / 7 [px].
-        const double cell = std::min(cv::norm(t - it->second[(c + 1) % 4]),
-                                     cv::norm(t - it->second[(c + 3) % 4])) /
-                            estimator::kMarkerCells;
+        const double cell =
+            std::min(cv::norm(t - it->second[(c + 1) % 4]), cv::norm(t - it->second[(c + 3) % 4])) /
+            estimator::kMarkerCells;
         all_err.push_back(std::hypot(d.x, d.y));
         all_vec.push_back(d);
         // cornerSubPix's 11x11 window (winSize 5) must stay inside the corner's cell.
@@ -175,10 +175,11 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
   const Stats a = Summarise(all_err, all_vec);
   std::printf("all %zu corners (any cell size): median %.3f px, p95 %.3f px, mean (%.3f, %.3f)\n",
               a.n, a.median, a.p95, a.mean_vec.x, a.mean_vec.y);
-  std::printf("distortion %s: %d poses (%d with the board partly out of view), heights %.2f-%.2f m,"
-              " %zu corners: median %.3f px, p95 %.3f px, mean error vector (%.3f, %.3f) px\n",
-              distort ? "on" : "off", poses_with_corners, partly_out, h_min, h_max, s.n,
-              s.median, s.p95, s.mean_vec.x, s.mean_vec.y);
+  std::printf(
+      "distortion %s: %d poses (%d with the board partly out of view), heights %.2f-%.2f m,"
+      " %zu corners: median %.3f px, p95 %.3f px, mean error vector (%.3f, %.3f) px\n",
+      distort ? "on" : "off", poses_with_corners, partly_out, h_min, h_max, s.n, s.median, s.p95,
+      s.mean_vec.x, s.mean_vec.y);
   EXPECT_GE(poses_with_corners, 20);
   EXPECT_GE(partly_out, 3);
   EXPECT_LT(h_min, 0.3);

@@ -75,9 +75,7 @@ TEST(Scene, EveryMalformedFileIsRejectedWithFileAndLine) {
         EXPECT_NE(what.find("no_such_vehicle.yaml"), std::string::npos) << what;
       }
       EXPECT_NE(what.find(name), std::string::npos) << what;
-      // A NUL byte is rejected before parsing; common/config.cpp reports no line for it (line 0),
-      // so only for that file the line is not required.
-      if (name != "scene_nul_byte.yaml") EXPECT_GE(e.line(), 1) << what;
+      EXPECT_GE(e.line(), 1) << what;
       EXPECT_FALSE(e.rule().empty());
     } catch (const std::exception& e) {
       ADD_FAILURE() << name << ": not a ConfigError: " << e.what();
