@@ -157,6 +157,18 @@ struct LandingParams {
   double land_accel = 0.5;  // [m/s^2] blind descent profile, (0, 5]
 
   double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
+  // Fills the camera geometry used by condition (b) from the calibration and the mount (the
+  // simulator and the onboard program both configure it this way).
+  void SetCamera(int width, int height, double fx_px, double fy_px, double cx_px, double cy_px,
+                 const Vec3& p_B_C) {
+    image_width = width;
+    image_height = height;
+    fx = fx_px;
+    fy = fy_px;
+    cx = cx_px;
+    cy = cy_px;
+    camera_position_B = p_B_C;
+  }
 };
 
 // Throws std::invalid_argument when a value is out of the ranges above or inconsistent.

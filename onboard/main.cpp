@@ -122,13 +122,8 @@ int Run(const Options& o) {
   if (o.mode == "land") cp.landing.mode = controller::Mode::kLand;
   estimator::CameraMount mount;
   mount.p_B_C = Vec3(o.camera_offset[0], o.camera_offset[1], o.camera_offset[2]);
-  cp.landing.camera_position_B = mount.p_B_C;
-  cp.landing.image_width = camera.width;
-  cp.landing.image_height = camera.height;
-  cp.landing.fx = camera.fx;
-  cp.landing.fy = camera.fy;
-  cp.landing.cx = camera.cx;
-  cp.landing.cy = camera.cy;
+  cp.landing.SetCamera(camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy,
+                       mount.p_B_C);
   FlightLoopParams lp = o.loop;
   lp.target_system = static_cast<std::uint8_t>(o.target_system);
   lp.target_component = static_cast<std::uint8_t>(o.target_component);

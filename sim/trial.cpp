@@ -55,14 +55,8 @@ RotorSpeeds HoverOmega(const VehicleParams& v, double g) {
 // onboard configuration would be written from.
 controller::ControllerParams ControllerFor(const Scene& s, const estimator::CameraModel& cam) {
   controller::ControllerParams c = s.controller;
-  c.landing.camera_position_B = s.vehicle.p_B_C;
+  c.landing.SetCamera(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, s.vehicle.p_B_C);
   c.landing.gear_below_camera = s.vehicle.gear.drop;
-  c.landing.image_width = cam.width;
-  c.landing.image_height = cam.height;
-  c.landing.fx = cam.fx;
-  c.landing.fy = cam.fy;
-  c.landing.cx = cam.cx;
-  c.landing.cy = cam.cy;
   return c;
 }
 
