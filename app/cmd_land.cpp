@@ -39,10 +39,14 @@ int RunLand(const LandOptions& o) {
   j["final_state"] = run.final_state;
   j["end_reason"] = run.end_reason;
   const sim::TrialTiming& tm = run.timing;
-  j["timing_s"] = {{"physics", tm.physics},     {"autopilot", tm.autopilot},
-                   {"render", tm.render},       {"estimator", tm.estimator},
-                   {"fusion", tm.fusion},       {"controller", tm.controller},
-                   {"total", tm.total},         {"simulated", tm.simulated},
+  j["timing_s"] = {{"physics", tm.physics},
+                   {"autopilot", tm.autopilot},
+                   {"render", tm.render},
+                   {"estimator", tm.estimator},
+                   {"fusion", tm.fusion},
+                   {"controller", tm.controller},
+                   {"total", tm.total},
+                   {"simulated", tm.simulated},
                    {"realtime_factor", tm.total > 0 ? tm.simulated / tm.total : 0.0}};
   char line[512];
   if (r.touchdown_error_m) {
@@ -60,10 +64,11 @@ int RunLand(const LandOptions& o) {
                   tm.simulated, static_cast<long long>(r.frames_used));
   }
   if (run.hover_mode) {
-    j["hover"] = {{"max_abs_error_m", {run.hover_max_abs_error.x(), run.hover_max_abs_error.y(),
-                                       run.hover_max_abs_error.z()}},
-                  {"time_s", run.hover_time},
-                  {"ok", run.hover_ok}};
+    j["hover"] = {
+        {"max_abs_error_m",
+         {run.hover_max_abs_error.x(), run.hover_max_abs_error.y(), run.hover_max_abs_error.z()}},
+        {"time_s", run.hover_time},
+        {"ok", run.hover_ok}};
     std::snprintf(line, sizeof line,
                   "hover %s: max |error| x %.1f mm, y %.1f mm, z %.1f mm over %.1f s (tolerance "
                   "%.0f mm); %lld frames used",

@@ -78,6 +78,7 @@ struct BoardOptions {
 int RunBoard(const BoardOptions& o);
 
 // Parses "a,b,c" into exactly n finite numbers; throws UsageError naming `what`.
-std::vector<double> ParseNumberList(const std::string& text, std::size_t n, const std::string& what);
+std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
+                                    const std::string& what);
 
 }  // namespace quadland::app

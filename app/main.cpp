@@ -1,6 +1,5 @@
 // quadland: the command line of SPEC §7. Exit 0 on success, 1 when a run fails, 2 for bad input.
 #include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <iostream>
 #include <sstream>

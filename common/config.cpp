@@ -114,9 +114,7 @@ double Map::ToNumber(const YAML::Node& n, const std::string& key, Range range) c
   return v;
 }
 
-double Map::Number(const std::string& key, Range range) {
-  return ToNumber(Get(key), key, range);
-}
+double Map::Number(const std::string& key, Range range) { return ToNumber(Get(key), key, range); }
 
 double Map::Number(const std::string& key, double default_value, Range range) {
   taken_->insert(key);
@@ -205,8 +203,9 @@ std::vector<double> Map::NumberList(const std::string& key, std::size_t min_n, s
   if (!n.IsSequence()) FailAt(n, key, "must be a sequence of numbers, got " + Shown(n));
   if (n.size() < min_n || n.size() > max_n) {
     FailAt(n, key,
-           "must have " + (min_n == max_n ? std::to_string(min_n)
-                                          : std::to_string(min_n) + ".." + std::to_string(max_n)) +
+           "must have " +
+               (min_n == max_n ? std::to_string(min_n)
+                               : std::to_string(min_n) + ".." + std::to_string(max_n)) +
                " numbers, got " + std::to_string(n.size()));
   }
   std::vector<double> out;

@@ -57,9 +57,7 @@ inline double RotationDistance(const Mat3& a, const Mat3& b) {
 }
 
 // Tilt of the body: angle between Z_B and Z_G [rad].
-inline double TiltAngle(const Mat3& R_G_B) {
-  return std::acos(std::clamp(R_G_B(2, 2), -1.0, 1.0));
-}
+inline double TiltAngle(const Mat3& R_G_B) { return std::acos(std::clamp(R_G_B(2, 2), -1.0, 1.0)); }
 
 // R_B_C of the downward camera of SPEC §2: z_C = -Z_B, y_C = -X_B, x_C = -Y_B.
 inline Mat3 DownwardCameraRotation() {

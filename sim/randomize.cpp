@@ -91,9 +91,9 @@ double Draw(const YAML::Node& spec, const std::string& file, const std::string& 
     const std::string k = it->first.as<std::string>();
     if (k == "clip") continue;
     if (k != "uniform" && k != "normal" && k != "loguniform" && k != "choice" && k != "integer") {
-      throw ConfigError(file, LineOf(it->first), key,
-                        "unknown distribution '" + k +
-                            "' (uniform, normal, loguniform, choice, integer)");
+      throw ConfigError(
+          file, LineOf(it->first), key,
+          "unknown distribution '" + k + "' (uniform, normal, loguniform, choice, integer)");
     }
     if (!kind.empty()) throw ConfigError(file, LineOf(spec), key, "give exactly one distribution");
     kind = k;
@@ -113,7 +113,8 @@ double Draw(const YAML::Node& spec, const std::string& file, const std::string& 
       } catch (const YAML::Exception&) {
         throw ConfigError(file, LineOf(e), key, "choice values must be numbers");
       }
-      if (!std::isfinite(x)) throw ConfigError(file, LineOf(e), key, "choice values must be finite");
+      if (!std::isfinite(x))
+        throw ConfigError(file, LineOf(e), key, "choice values must be finite");
       values.push_back(x);
     }
     const std::size_t i = rng ? static_cast<std::size_t>(rng->Uniform() * values.size()) : 0;
@@ -163,9 +164,9 @@ void Write(YAML::Node root, const std::vector<Segment>& segs, double v, const st
     YAML::Node next = cur[seg.key];
     if (seg.index) {
       if (!next.IsDefined() || !next.IsSequence() || *seg.index >= next.size()) {
-        throw ConfigError(file, line, key,
-                          "'" + seg.key + "' is not a sequence with element " +
-                              std::to_string(*seg.index));
+        throw ConfigError(
+            file, line, key,
+            "'" + seg.key + "' is not a sequence with element " + std::to_string(*seg.index));
       }
       YAML::Node elem = next[*seg.index];
       next.reset(elem);  // reset, not operator=: assigning a Node writes through into the tree

@@ -124,14 +124,14 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   TraceWriter trace(options.trace_csv);
   cv::VideoWriter video;
   if (!options.video_path.empty()) {
-    video.open(options.video_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'),
-               cam_params.rate, cv::Size(camera.width, camera.height), true);
+    video.open(options.video_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), cam_params.rate,
+               cv::Size(camera.width, camera.height), true);
     if (!video.isOpened()) throw std::runtime_error("cannot write video " + options.video_path);
   }
 
   std::deque<PendingFrame> pending;
-  std::int64_t next_frame = 0;           // index of the next frame to expose
-  std::optional<Pose> exposure_start;    // T_G_C at the start of the current exposure
+  std::int64_t next_frame = 0;         // index of the next frame to expose
+  std::optional<Pose> exposure_start;  // T_G_C at the start of the current exposure
   cv::Mat frame_image;
   const double control_period = 1.0 / scene.trial.control_rate;
   double next_control = 0.0;
@@ -143,12 +143,12 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   controller::Trpy trpy;
   trpy.thrust = scene.vehicle.mass * g;
   bool motors_on = true;
-  double contact_time = 0.0;      // [s] continuous gear contact so far
+  double contact_time = 0.0;  // [s] continuous gear contact so far
   bool had_contact = false;
-  double t_cut = -1.0;            // [s] motors cut
-  double rest_since = -1.0;       // [s] at rest since
+  double t_cut = -1.0;       // [s] motors cut
+  double rest_since = -1.0;  // [s] at rest since
   double abort_since = -1.0;
-  Vec3 v_before_G = init.v_G;     // [m/s] velocity before the current step (contact speed)
+  Vec3 v_before_G = init.v_G;  // [m/s] velocity before the current step (contact speed)
   std::int64_t frames_used = 0;
   const std::int64_t n_steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt));
   std::string end_reason = "time limit";
@@ -273,26 +273,26 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       if (trace.enabled()) {
         const Euler e = EulerFromRotation(st.R_G_B);
         auto& o = trace.out();
-        o << t << ',' << st.p_G_B.x() << ',' << st.p_G_B.y() << ',' << st.p_G_B.z() << ','
-          << e.roll << ',' << e.pitch << ',' << e.yaw << ',' << st.v_G.x() << ',' << st.v_G.y()
-          << ',' << st.v_G.z() << ',' << (fs.initialized ? 1 : 0) << ',' << fs.p_G_B.x() << ','
+        o << t << ',' << st.p_G_B.x() << ',' << st.p_G_B.y() << ',' << st.p_G_B.z() << ',' << e.roll
+          << ',' << e.pitch << ',' << e.yaw << ',' << st.v_G.x() << ',' << st.v_G.y() << ','
+          << st.v_G.z() << ',' << (fs.initialized ? 1 : 0) << ',' << fs.p_G_B.x() << ','
           << fs.p_G_B.y() << ',' << fs.p_G_B.z() << ',' << fs.yaw << ',' << fs.PositionSigma();
         const Vec3 nan3 = Vec3::Constant(NAN);
-        const Vec3 pp = last_estimate.vbpea.ok ? Vec3(last_estimate.vbpea.T_G_B.translation())
-                                               : nan3;
-        const Vec3 ph = last_estimate.vbhea_imu.ok     ? last_estimate.vbhea_imu.p_G_B
+        const Vec3 pp =
+            last_estimate.vbpea.ok ? Vec3(last_estimate.vbpea.T_G_B.translation()) : nan3;
+        const Vec3 ph = last_estimate.vbhea_imu.ok      ? last_estimate.vbhea_imu.p_G_B
                         : last_estimate.vbhea_thesis.ok ? last_estimate.vbhea_thesis.p_G_B
                                                         : nan3;
         o << ',' << pp.x() << ',' << pp.y() << ',' << pp.z() << ',' << ph.x() << ',' << ph.y()
           << ',' << ph.z() << ',' << trpy.thrust << ',' << trpy.roll << ',' << trpy.pitch << ','
           << trpy.yaw_rate << ',' << autopilot.output().estimate.roll << ','
-          << autopilot.output().estimate.pitch << ',' << controller::ToString(ctl_out.state)
-          << ',' << ctl_out.target.p_G_d.z() << ',' << ctl_out.conditions.stable << ','
+          << autopilot.output().estimate.pitch << ',' << controller::ToString(ctl_out.state) << ','
+          << ctl_out.target.p_G_d.z() << ',' << ctl_out.conditions.stable << ','
           << ctl_out.conditions.centered << ',' << ctl_out.conditions.image_slow << ','
-          << ctl_out.conditions.height_ok << ',' << ctl_out.conditions.yaw_ok << ','
-          << motors_on << ',' << frames_used << ',' << st.in_contact << ','
-          << (ref_pixel ? ref_pixel->x() : NAN) << ',' << (ref_pixel ? ref_pixel->y() : NAN)
-          << ',' << ctl_out.conditions.image_speed << '\n';
+          << ctl_out.conditions.height_ok << ',' << ctl_out.conditions.yaw_ok << ',' << motors_on
+          << ',' << frames_used << ',' << st.in_contact << ',' << (ref_pixel ? ref_pixel->x() : NAN)
+          << ',' << (ref_pixel ? ref_pixel->y() : NAN) << ',' << ctl_out.conditions.image_speed
+          << '\n';
       }
     }
 
@@ -382,8 +382,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   } else {
     res.touchdown_xy_G_m = std::array<double, 2>{fin.p_G_B.x(), fin.p_G_B.y()};
     res.touchdown_error_m = fin.p_G_B.head<2>().norm();
-    res.yaw_error_rad =
-        WrapAngle(EulerFromRotation(fin.R_G_B).yaw - ctl_params.landing.target_yaw);
+    res.yaw_error_rad = WrapAngle(EulerFromRotation(fin.R_G_B).yaw - ctl_params.landing.target_yaw);
     res.time_to_land_s = t_cut;
     const bool fast = res.v_vertical_contact_mps.value_or(0.0) > scene.trial.max_contact_speed;
     const double half_x = 0.5 * scene.dock.size_x, half_y = 0.5 * scene.dock.size_y;

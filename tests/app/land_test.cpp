@@ -22,9 +22,8 @@ std::string Tmp(const std::string& name) {
 
 int Quadland(const std::string& args, std::string* out = nullptr) {
   const std::string log = Tmp("log") + "/stdout.txt";
-  const int rc = std::system(("timeout 300 " + std::string(QL_QUADLAND) + " " + args + " >" +
-                              log + " 2>&1")
-                                 .c_str());
+  const int rc = std::system(
+      ("timeout 300 " + std::string(QL_QUADLAND) + " " + args + " >" + log + " 2>&1").c_str());
   if (out) {
     std::ifstream in(log);
     std::stringstream ss;
@@ -44,8 +43,7 @@ std::string Slurp(const std::string& path) {
 TEST(LandCommand, DefaultSceneLandsOnTheBoardAndRepeatsExactly) {
   const std::string a = Tmp("a"), b = Tmp("b");
   std::string out;
-  ASSERT_EQ(Quadland("land " + kRoot + "/scenes/landing.yaml --seed 3 --out " + a, &out), 0)
-      << out;
+  ASSERT_EQ(Quadland("land " + kRoot + "/scenes/landing.yaml --seed 3 --out " + a, &out), 0) << out;
   EXPECT_NE(out.find("landed_on_target"), std::string::npos) << out;
   const auto j = nlohmann::json::parse(Slurp(a + "/summary.json"));
   EXPECT_EQ(j["outcome"], "landed_on_target");
