@@ -10,8 +10,8 @@
 //                 cv::aruco::estimatePoseBoard over the board's positioned markers.
 // Counters: markers = board markers detected per frame; pose_rate = fraction of frames with a
 // pose. Run (Release, one core):
-//   LP_NUM_THREADS=1 taskset -c 0 build/sim_estimator_bench --benchmark_repetitions=5 \
-//       --benchmark_report_aggregates_only=true
+//   LP_NUM_THREADS=1 taskset -c 0 build/sim_estimator_bench --benchmark_repetitions=5
+//       --benchmark_report_aggregates_only=true   (one command line)
 #include <benchmark/benchmark.h>
 
 #include <opencv2/aruco.hpp>
@@ -27,6 +27,7 @@ struct Frames {
   estimator::CameraModel cam;
   std::vector<cv::Mat> images;
   std::vector<Euler> att;
+  std::vector<Pose> poses;  // T_G_C of each image
 };
 
 const Frames& FramesAt(double h) {
@@ -45,7 +46,8 @@ const Frames& FramesAt(double h) {
     const double a = 2 * M_PI * k / 16.0;
     const Euler e{0.0175 * std::sin(a), 0.0175 * std::cos(a), 0.3 + 0.035 * std::sin(a)};
     const Vec3 p = centre + Vec3(0.01 * std::cos(a), 0.01 * std::sin(a), h);
-    f.images.push_back(study::Capture(r, study::CameraPose(p, RotationFromEuler(e)), 2.0, noise));
+    f.poses.push_back(study::CameraPose(p, RotationFromEuler(e)));
+    f.images.push_back(study::Capture(r, f.poses.back(), 2.0, noise));
     f.att.push_back(e);
   }
   return cache.emplace(h, std::move(f)).first->second;
@@ -69,6 +71,32 @@ void Ours(benchmark::State& state, bool tracking) {
   }
   state.counters["markers"] = markers / n;
   state.counters["pose_rate"] = poses / n;
+}
+
+// The split of Ours: detection alone (ROI and pyramid from the true pose of the frame, as the
+// tracked steady state gives them), and the whole FrameEstimator on the same frames.
+void BM_OursDetectOnly(benchmark::State& state) {
+  const double h = state.range(0) / 10.0;
+  const Frames& f = FramesAt(h);
+  const estimator::EstimatorConfig cfg;
+  estimator::MarkerDetector det(f.board, cfg.detector, f.cam);
+  std::vector<std::optional<cv::Rect>> rois;
+  std::vector<double> sides;
+  for (const Pose& T : f.poses) {
+    double side = 0.0;
+    rois.push_back(estimator::PredictBoardRoi(f.board, f.cam, T, cfg.detector, &side));
+    sides.push_back(side);
+  }
+  std::size_t k = 0;
+  double markers = 0, n = 0;
+  for (auto _ : state) {
+    const estimator::Detections d = det.Detect(f.images[k], rois[k], sides[k]);
+    benchmark::DoNotOptimize(d.markers.data());
+    markers += d.markers.size();
+    ++n;
+    k = (k + 1) % f.images.size();
+  }
+  state.counters["markers"] = markers / n;
 }
 
 void BM_Ours(benchmark::State& state) { Ours(state, true); }
@@ -114,6 +142,7 @@ void BM_Stock(benchmark::State& state) {
 // range(0) = height in decimetres.
 BENCHMARK(BM_Stock)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Ours)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_OursDetectOnly)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_OursCold)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

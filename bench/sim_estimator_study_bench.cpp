@@ -18,9 +18,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <string>
-
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "tests/sim/estimator_study.h"
 
@@ -55,6 +54,22 @@ void Envelope(int poses, std::uint64_t seed) {
                     TiltAngle(RotationFromEuler(s.att)) * 180 / M_PI, ref.x(), ref.y());
         for (int id : fe.ids_seen) std::printf(" %d", id);
         std::printf(" : %s\n", fe.reason.c_str());
+        // Which marker is off: each detected marker's worst corner error against the truth.
+        estimator::EstimatorConfig cfg;
+        cfg.track_previous_pose = false;
+        estimator::FrameEstimator est(board, cam, estimator::CameraMount{}, cfg);
+        const auto e = est.Process(img, std::nullopt);
+        for (const auto& m : e.detections.markers) {
+          const auto c = board.Find(m.id)->CornersG();
+          double worst = 0.0;
+          std::printf("      id %d corners", m.id);
+          for (int k = 0; k < 4; ++k) {
+            const Eigen::Vector2d uv = cam.Project(s.T_G_C.inverse() * c[k]);
+            worst = std::max(worst, std::hypot(m.corners[k].x - uv.x(), m.corners[k].y - uv.y()));
+            std::printf(" (%.0f,%.0f)", uv.x(), uv.y());
+          }
+          std::printf(" worst corner error %.2f px\n", worst);
+        }
         if (std::getenv("QL_STUDY_DUMP")) {
           cv::imwrite("/tmp/ql_miss_" + std::to_string(i) + ".png", img);
         }

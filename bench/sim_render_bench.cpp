@@ -1,11 +1,13 @@
 // Issue 3 d and f: OSMesa camera render speed and memory.
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true
-// Bare render = the pinhole render (OSMesa draw + glFinish + grey extraction), 640x480.
+// Bare render = the pinhole render (OSMesa draw into the R8 framebuffer + glReadPixels), 640x480.
 // Full pipeline = CameraSim::Expose with the default camera_sim parameters: distortion remap,
 // gain, read + shot noise; with the vehicle still (1 render) and moving (motion blur sub-frames).
 // Baseline in the same run: cv::warpPerspective of the printable board image into 640x480 (the
 // cost of a plain 2D textured warp of the same view).
+// BM_NewRendererFirstFrame / BM_ResetRendererFirstFrame: the cost per trial of a new Renderer
+// (context, textures, distortion tables, shader compilation at the first frame) vs Reset.
 // BM_Rss10000 renders 10,000 frames in one process and reports resident memory before and after.
 #include <benchmark/benchmark.h>
 
@@ -102,6 +104,31 @@ BENCHMARK(BM_FullPipeline)
     ->Arg(150)
     ->Arg(300)
     ->Unit(benchmark::kMillisecond);
+
+void BM_NewRendererFirstFrame(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  cv::Mat img;
+  int i = 0;
+  for (auto _ : state) {
+    Renderer r(cam, board, DockParams{});
+    r.Render(HoverPose(i++), &img);
+  }
+}
+BENCHMARK(BM_NewRendererFirstFrame)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
+
+void BM_ResetRendererFirstFrame(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  Renderer r(cam, board, DockParams{});
+  cv::Mat img;
+  int i = 0;
+  for (auto _ : state) {
+    r.Reset(cam, board, DockParams{});
+    r.Render(HoverPose(i++), &img);
+  }
+}
+BENCHMARK(BM_ResetRendererFirstFrame)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
 void BM_Rss10000(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);

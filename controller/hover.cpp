@@ -13,6 +13,12 @@
 //    outer loop is kept near 1.2 rad/s: kp = 0.16 rad/m (g kp ~ 1.6 s^-2), kd = 0.20 rad s/m
 //    (g kd ~ 2 s^-1, damping ~0.8), ki = 0.07 rad/(m s), well inside the Routh bound
 //    ki < g kp kd ~ 0.31, enough to cancel a 0.02 rad pitch drift in a few seconds.
+//    These defaults must also hold with per-frame vision (latency, no IMU propagation; the
+//    onboard program and tests/controller/harness.h fly that way). With the simulator's
+//    IMU-propagated fusion (no latency left) a stiffer loop pays: scenes/hover.yaml sets
+//    kp 0.32 / ki 0.30 / kd 0.36 (seed 1, 60 s: +-29 mm against +-42 mm with these defaults;
+//    0.40 / 0.35 / 0.40 is no better); with 80 ms latency and per-frame fixes (the harness)
+//    those gains diverge (0.67 m), so they are not the default.
 //  - Vertical: thrust acts within the motor lag (30 ms), so kp = 2.5 s^-2, kd = 2.4 s^-1
 //    (omega ~ 1.6 rad/s, damping ~0.76), ki = 0.8 s^-3 to learn the hover thrust error.
 //  - Yaw: the autopilot takes a yaw rate, so yaw is a first-order loop; kp = 1.2 s^-1.
@@ -54,6 +60,8 @@ void ValidateHoverParams(const HoverParams& p) {
   Require(p.blind_brake_time > 0 && p.blind_brake_time <= 5, "blind_brake_time in (0, 5] s");
   Require(p.trim_tau > 0 && p.trim_tau <= 60, "trim_tau in (0, 60] s");
   Require(p.trim_max_speed >= 0 && p.trim_max_speed <= 10, "trim_max_speed in [0, 10] m/s");
+  Require(p.blind_velocity_gain > 0 && p.blind_velocity_gain <= 20,
+          "blind_velocity_gain in (0, 20] 1/s");
   ValidatePidGains(p.xy);
   ValidatePidGains(p.z);
   ValidatePidGains(p.yaw);
@@ -78,6 +86,8 @@ HoverParams ParseHoverParams(config::Map& m) {
       m.Number("blind_brake_time", p.blind_brake_time, Range{0.0, 5.0, true, false});
   p.trim_tau = m.Number("trim_tau", p.trim_tau, Range{0.0, 60.0, true, false});
   p.trim_max_speed = m.Number("trim_max_speed", p.trim_max_speed, Range::Closed(0.0, 10.0));
+  p.blind_velocity_gain =
+      m.Number("blind_velocity_gain", p.blind_velocity_gain, Range{0.0, 20.0, true, false});
   if (auto sub = m.OptionalSubMap("xy")) p.xy = ParsePidGains(*sub, p.xy);
   if (auto sub = m.OptionalSubMap("z")) p.z = ParsePidGains(*sub, p.z);
   if (auto sub = m.OptionalSubMap("yaw")) p.yaw = ParsePidGains(*sub, p.yaw);
@@ -211,6 +221,21 @@ Trpy HoverController::Step(double t, double dt, const HoverTarget& target,
 }
 
 Trpy HoverController::Blind(double t, double vertical_accel) {
+  return BlindCommand(t, vertical_accel, /*brake_z=*/true, params_.max_climb_accel);
+}
+
+Trpy HoverController::BlindVertical(double t, double v_z_G, double v_z_d, double a_z_ff,
+                                    double a_z_max) {
+  if (!std::isfinite(v_z_G) || !std::isfinite(v_z_d)) return Blind(t, a_z_ff);
+  if (!std::isfinite(a_z_ff)) a_z_ff = 0.0;
+  if (std::isnan(a_z_max)) a_z_max = std::numeric_limits<double>::infinity();
+  // Proportional only: the trim already carries the weight; an integrator would wind up on
+  // the velocity estimate's own drift.
+  const double a = a_z_ff + params_.blind_velocity_gain * (v_z_d - v_z_G);
+  return BlindCommand(t, a, /*brake_z=*/false, std::min(params_.max_climb_accel, a_z_max));
+}
+
+Trpy HoverController::BlindCommand(double t, double vertical_accel, bool brake_z, double a_z_max) {
   if (!std::isfinite(vertical_accel)) vertical_accel = 0.0;
   if (!std::isfinite(t)) return last_;
   if (!blind_) {
@@ -225,8 +250,9 @@ Trpy HoverController::Blind(double t, double vertical_accel) {
   if (t - blind_t0_ < params_.blind_brake_time) a_brake_H = -blind_v0_H_ / params_.blind_brake_time;
   const double g = params_.gravity;
   // The trim learnt while the estimate was good, plus the braking manoeuvre.
-  const double a_z = std::clamp(trim_a_z_ + a_brake_H.z() + vertical_accel,
-                                -params_.max_descent_accel, params_.max_climb_accel);
+  const double a_z_hi = std::max(-params_.max_descent_accel, a_z_max);
+  const double a_z = std::clamp(trim_a_z_ + (brake_z ? a_brake_H.z() : 0.0) + vertical_accel,
+                                -params_.max_descent_accel, a_z_hi);
   Trpy cmd;
   cmd.pitch = std::clamp(trim_pitch_ + a_brake_H.x() / g, -params_.max_tilt, params_.max_tilt);
   cmd.roll = std::clamp(trim_roll_ - a_brake_H.y() / g, -params_.max_tilt, params_.max_tilt);

@@ -50,6 +50,8 @@ struct HoverParams {
   double blind_brake_time = 0.5;   // [s] see Blind(), (0, 5]
   double trim_tau = 3.0;           // [s] slow mean of the commands used by Blind(), (0, 60]
   double trim_max_speed = 0.2;     // [m/s] trim learnt only below this speed, [0, 10]
+  // [1/s] vertical-velocity gain of BlindVertical(): a_z = trim + gain (v_z_d - v_z), (0, 20]
+  double blind_velocity_gain = 2.0;
   // Position loop: tilt [rad] per metre of error; see hover.cpp for the tuning argument.
   PidGains xy = MakeGains(0.16, 0.07, 0.20, 0.10);
   // Height loop: vertical acceleration [m/s^2] per metre of error.
@@ -95,6 +97,18 @@ class HoverController {
   // Integrators are frozen; derivative history is cleared so the
   // next Step does not differentiate across the gap. The total a_z is clamped to its limits.
   Trpy Blind(double t, double vertical_accel);
+  // Blind flight with vertical-velocity feedback (beyond the thesis): as Blind() for roll, pitch
+  // and yaw rate, but the vertical acceleration is
+  //     a_z = clamp(trim_a_z + a_z_ff + blind_velocity_gain (v_z_d - v_z_G),
+  //                 -max_descent_accel, min(max_climb_accel, a_z_max))
+  // on a measured vertical velocity v_z_G [m/s] (an IMU-propagated fusion keeps one without
+  // vision), with no open-loop vertical brake (the loop brakes). A biased trim then costs a
+  // steady speed error of bias / gain instead of a growing climb or sink. Why vertical only:
+  // the propagated horizontal velocity drifts with the attitude error (g * tilt error, ~0.05
+  // m/s^2 for 5 mrad), the vertical one only with the residual accelerometer bias. Non-finite
+  // v_z_G or v_z_d => Blind(t, a_z_ff). a_z_max [m/s^2] is an extra upper bound (+inf: none).
+  Trpy BlindVertical(double t, double v_z_G, double v_z_d, double a_z_ff = 0.0,
+                     double a_z_max = std::numeric_limits<double>::infinity());
   // roll [rad], pitch [rad], a_z [m/s^2] trims used by Blind().
   Eigen::Vector3d trim() const { return Eigen::Vector3d(trim_roll_, trim_pitch_, trim_a_z_); }
 
@@ -114,6 +128,8 @@ class HoverController {
 
  private:
   double ThrustFor(double a_z, double roll, double pitch) const;
+  // Blind() / BlindVertical(): a_z = clamp(trim + (brake_z ? vertical brake : 0) + accel).
+  Trpy BlindCommand(double t, double vertical_accel, bool brake_z, double a_z_max);
   void UpdateRates(const PoseEstimate& est);
 
   HoverParams params_;

@@ -68,6 +68,7 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(InOpenClosed(p.final_descent_speed, 0, 1), "final_descent_speed in (0, 1] m/s");
   Require(InOpenClosed(p.final_max_xy_error, 0, 1), "final_max_xy_error in (0, 1] m");
   Require(InOpenClosed(p.final_max_xy_speed, 0, 5), "final_max_xy_speed in (0, 5] m/s");
+  Require(InClosed(p.final_cut_wait, 0, 60), "final_cut_wait in [0, 60] s");
   Require(InClosed(p.blind_cut_height, 0, 0.15), "blind_cut_height in [0, 0.15] m");
   Require(p.camera_position_B.allFinite() && p.camera_position_B.norm() <= 1,
           "|camera_position_B| <= 1 m");
@@ -88,10 +89,12 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(InClosed(p.hold_timeout, 0, 60), "hold_timeout in [0, 60] s");
   Require(InClosed(p.search_climb, 0, 5), "search_climb in [0, 5] m");
   Require(InOpenClosed(p.search_climb_accel, 0, 5), "search_climb_accel in (0, 5] m/s^2");
+  Require(InOpenClosed(p.climb_speed, 0, 3), "climb_speed in (0, 3] m/s");
   Require(InOpenClosed(p.search_timeout, 0, 600), "search_timeout in (0, 600] s");
   Require(p.max_retries >= 0 && p.max_retries <= 100, "max_retries in [0, 100]");
   Require(InOpenClosed(p.land_speed, 0, 2), "land_speed in (0, 2] m/s");
   Require(InOpenClosed(p.land_accel, 0, 5), "land_accel in (0, 5] m/s^2");
+  Require(InClosed(p.blind_land_margin, 0, 2), "blind_land_margin in [0, 2] m/s^2");
 }
 
 LandingParams ParseLandingParams(config::Map& m) {
@@ -126,6 +129,7 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.final_descent_speed = m.Number("final_descent_speed", p.final_descent_speed, oc(0, 1));
   p.final_max_xy_error = m.Number("final_max_xy_error", p.final_max_xy_error, oc(0, 1));
   p.final_max_xy_speed = m.Number("final_max_xy_speed", p.final_max_xy_speed, oc(0, 5));
+  p.final_cut_wait = m.Number("final_cut_wait", p.final_cut_wait, Range::Closed(0, 60));
   p.blind_cut_height = m.Number("blind_cut_height", p.blind_cut_height, Range::Closed(0, 0.15));
   p.camera_position_B = m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
   p.gear_below_camera = m.Number("gear_below_camera", p.gear_below_camera, Range::Closed(0, 1));
@@ -144,12 +148,14 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.hold_timeout = m.Number("hold_timeout", p.hold_timeout, Range::Closed(0, 60));
   p.search_climb = m.Number("search_climb", p.search_climb, Range::Closed(0, 5));
   p.search_climb_accel = m.Number("search_climb_accel", p.search_climb_accel, oc(0, 5));
+  p.climb_speed = m.Number("climb_speed", p.climb_speed, oc(0, 3));
   p.search_timeout = m.Number("search_timeout", p.search_timeout, oc(0, 600));
   p.max_retries = m.Integer("max_retries", p.max_retries, Range::Closed(0, 100));
   p.last_resort = m.Choice("last_resort", {"land", "hover"}, "land") == "land" ? LastResort::kLand
                                                                                : LastResort::kHover;
   p.land_speed = m.Number("land_speed", p.land_speed, oc(0, 2));
   p.land_accel = m.Number("land_accel", p.land_accel, oc(0, 5));
+  p.blind_land_margin = m.Number("blind_land_margin", p.blind_land_margin, Range::Closed(0, 2));
   // The one rule spanning keys that the ranges above do not already express.
   if (!(p.gear_below_cm() >= 0.0 && p.gear_below_cm() < p.min_height)) {
     m.Fail(m.Has("gear_below_camera") ? "gear_below_camera" : "camera_position_B",
@@ -175,6 +181,18 @@ bool LandingController::PoseUsable(double t, const LandingInputs& in) const {
          std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
          (!pose.has_velocity || pose.v_G_B.allFinite()) && t - pose.t <= params_.max_pose_age &&
          std::isfinite(in.t_detection) && t - in.t_detection <= params_.max_dead_reckoning;
+}
+
+bool LandingController::VelocityUsable(double t, const LandingInputs& in) const {
+  const PoseEstimate& pose = in.pose;
+  return pose.valid && pose.has_velocity && std::isfinite(pose.t) && pose.v_G_B.allFinite() &&
+         t - pose.t <= params_.max_pose_age;
+}
+
+Trpy LandingController::BlindStep(double t, const LandingInputs& in, double v_z_d, double a_z_ff,
+                                  double a_z_max) {
+  if (!VelocityUsable(t, in)) return hover_.Blind(t, a_z_ff);
+  return hover_.BlindVertical(t, in.pose.v_G_B.z(), v_z_d, a_z_ff, a_z_max);
 }
 
 bool LandingController::BoardVisible(double t, const LandingInputs& in) const {
@@ -273,6 +291,10 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
     last_gear_height_ = GearHeight(p.z());
     last_p_G_ = p;
     have_last_p_ = true;
+    if (visible) {
+      seen_p_G_ = p;
+      have_seen_p_ = true;
+    }
   }
 }
 
@@ -303,6 +325,7 @@ void LandingController::Transition(LandingState next, double t, const char* reas
       // Start the ramp where the vehicle is: a leading Z_d would carry it down faster than
       // final_descent_speed and past the horizontal guard of the ramp.
       z_d_ = ClampZd(z_now);
+      below_cut_since_ = std::numeric_limits<double>::quiet_NaN();
       break;
     case LandingState::kHoldLost:
       resume_state_ = prev;
@@ -318,7 +341,10 @@ void LandingController::Transition(LandingState next, double t, const char* reas
     case LandingState::kAbortHover:
       hold_p_G_ = have_last_p_ ? last_p_G_ : Vec3(params_.target_x, params_.target_y, z_d_);
       if (usable) hold_p_G_ = PositionNow(t, in.pose);
+      // Horizontally, the last vision-confirmed point: the dead-reckoned one has drifted.
+      if (have_seen_p_) hold_p_G_.head<2>() = seen_p_G_.head<2>();
       z_d_ = ClampZd(hold_p_G_.z());
+      land_pause_since_ = std::numeric_limits<double>::quiet_NaN();
       blind_since_ = t;
       break;
     default:
@@ -365,14 +391,37 @@ void LandingController::StepAcquire(double t, double dt, const LandingInputs& in
   if (t - state_entry_t_ >= params_.acquire_timeout) {
     return EnterLastResort(t, "board never seen: acquire_timeout", in);
   }
-  cmd_ = hover_.Blind(t, ClimbProfile(t - state_entry_t_, params_.acquire_climb));
+  const double tau = t - state_entry_t_;
+  cmd_ = BlindStep(t, in, ClimbSpeed(tau, params_.acquire_climb),
+                   ClimbProfile(tau, params_.acquire_climb));
+}
+
+double LandingController::ClimbSpeed(double tau, double climb) const {
+  const double a = params_.search_climb_accel;
+  const double v = std::min(params_.climb_speed, std::sqrt(climb * a));
+  if (!(v > 0.0) || !(tau > 0.0)) return 0.0;
+  const double T1 = v / a;
+  const double Tc = std::max(0.0, (climb - v * v / a) / v);
+  if (tau < T1) return a * tau;
+  if (tau < T1 + Tc) return v;
+  if (tau < 2.0 * T1 + Tc) return v - a * (tau - T1 - Tc);
+  return 0.0;
 }
 
 double LandingController::ClimbProfile(double tau, double climb) const {
-  // Bang-bang: +a for T, -a for T, climb = a T^2 (assuming the trim holds the weight).
+  // Trapezoid: +a for T1 = v/a, coast at v for Tc, -a for T1; climb = v^2/a + v Tc (assuming
+  // the trim holds the weight). A climb shorter than v^2/a is a triangle of peak a sqrt(climb/a).
+  // The speed cap keeps the vehicle slow when the board comes into view mid-climb (kAlign then
+  // brakes from at most climb_speed).
   const double a = params_.search_climb_accel;
-  const double T = std::sqrt(climb / a);
-  return tau < T ? a : (tau < 2.0 * T ? -a : 0.0);
+  const double v = std::min(params_.climb_speed, std::sqrt(climb * a));
+  if (!(v > 0.0)) return 0.0;
+  const double T1 = v / a;
+  const double Tc = std::max(0.0, (climb - v * v / a) / v);
+  if (tau < T1) return a;
+  if (tau < T1 + Tc) return 0.0;
+  if (tau < 2.0 * T1 + Tc) return -a;
+  return 0.0;
 }
 
 void LandingController::StepAlign(double t, double dt, const LandingInputs& in) {
@@ -411,15 +460,20 @@ void LandingController::StepDescend(double t, double dt, const LandingInputs& in
 
 void LandingController::StepFinalDescent(double t, double dt, const LandingInputs& in) {
   if (HandleLoss(t, in)) return;
-  if (last_gear_height_ <= params_.cut_height) {
-    return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
-  }
   const Vec3 p = PositionNow(t, in.pose);
   const double xy_error = std::hypot(params_.target_x - p.x(), params_.target_y - p.y());
   const Vec3 v = in.pose.has_velocity ? in.pose.v_G_B : hover_.last_velocity_G();
   const double xy_speed = v.head<2>().norm();
-  if (xy_error <= params_.final_max_xy_error && xy_speed <= params_.final_max_xy_speed &&
-      cond_.height_ok) {
+  const bool guard =
+      xy_error <= params_.final_max_xy_error && xy_speed <= params_.final_max_xy_speed;
+  if (last_gear_height_ <= params_.cut_height) {
+    // What the vehicle does at the cut is where it lands: wait (Z_d held) for the guard, but
+    // not forever (a persistent offset must not keep it hovering a few cm up).
+    if (std::isnan(below_cut_since_)) below_cut_since_ = t;
+    if (guard || t - below_cut_since_ >= params_.final_cut_wait) {
+      return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
+    }
+  } else if (guard && cond_.height_ok) {
     Lower(params_.final_descent_speed * dt);
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
@@ -435,7 +489,7 @@ void LandingController::StepHoldLost(double t, double dt, const LandingInputs& i
     }
     return EnterLastResort(t, "board lost: retries exhausted", in);
   }
-  cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose) : hover_.Blind(t, 0.0);
+  cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose) : BlindStep(t, in, 0.0, 0.0);
 }
 
 void LandingController::StepClimbSearch(double t, double dt, const LandingInputs& in) {
@@ -451,7 +505,8 @@ void LandingController::StepClimbSearch(double t, double dt, const LandingInputs
     cmd_ = hover_.Step(t, dt, Target(climb_target_z_), in.pose);
     return;
   }
-  cmd_ = hover_.Blind(t, ClimbProfile(t - blind_since_, blind_climb_));
+  const double tau = t - blind_since_;
+  cmd_ = BlindStep(t, in, ClimbSpeed(tau, blind_climb_), ClimbProfile(tau, blind_climb_));
 }
 
 void LandingController::StepLandInPlace(double t, double dt, const LandingInputs& in) {
@@ -461,7 +516,16 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
                         in);
     }
     blind_since_ = t;
-    Lower(params_.land_speed * dt);
+    // With the board back in view, do not come down displaced (the dead reckoning drifted).
+    const Vec3 p = PositionNow(t, in.pose);
+    const double xy_error = (hold_p_G_.head<2>() - p.head<2>()).norm();
+    bool pause = false;
+    // (The pose is re-anchored by a detection since entry: the board was seen again.)
+    if (in.t_detection > state_entry_t_ && xy_error > 2.0 * params_.final_max_xy_error) {
+      if (std::isnan(land_pause_since_)) land_pause_since_ = t;
+      pause = t - land_pause_since_ < params_.final_cut_wait;
+    }
+    if (!pause) Lower(params_.land_speed * dt);
     HoverTarget target;
     target.p_G_d = Vec3(hold_p_G_.x(), hold_p_G_.y(), z_d_);
     target.yaw_d = in.pose.yaw;  // no heading demand: land as we are
@@ -469,7 +533,17 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     cmd_ = hover_.Step(t, dt, target, in.pose);
     return;
   }
-  // Blind: accelerate down to land_speed, then coast at constant speed until touchdown.
+  if (VelocityUsable(t, in)) {
+    // Blind on the propagated velocity: descend at land_speed; below the learnt hover thrust
+    // (by blind_land_margin) until the estimate says we do, so the descent cannot stall.
+    const double v_z = in.pose.v_G_B.z();
+    const double a_z_max = v_z > -params_.land_speed ? hover_.trim().z() - params_.blind_land_margin
+                                                     : std::numeric_limits<double>::infinity();
+    cmd_ = hover_.BlindVertical(t, v_z, -params_.land_speed, 0.0, a_z_max);
+    return;
+  }
+  // Blind open loop: accelerate down to land_speed, then coast at constant speed until
+  // touchdown.
   const double tau = t - blind_since_;
   cmd_ = hover_.Blind(t, tau < params_.land_speed / params_.land_accel ? -params_.land_accel : 0.0);
 }
@@ -481,7 +555,7 @@ void LandingController::StepAbortHover(double t, double dt, const LandingInputs&
     target.yaw_d = in.pose.yaw;
     cmd_ = hover_.Step(t, dt, target, in.pose);
   } else {
-    cmd_ = hover_.Blind(t, 0.0);
+    cmd_ = BlindStep(t, in, 0.0, 0.0);
   }
 }
 
@@ -544,6 +618,10 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
                           state_ == LandingState::kLandInPlace;
   if (!descending) {
     z_d_rate_ = 0.0;
+  } else if (state_ != LandingState::kDescend) {
+    // Continuous ramps: the exact rate of this step. A filtered rate would keep feeding a
+    // descent forward for ~0.4 s after the ramp pauses and carry the vehicle below Z_d.
+    z_d_rate_ = -lowered_ / dt;
   } else {
     const double tau = std::max(2.0 * params_.step_period, 0.2);
     z_d_rate_ += Alpha(dt, tau) * (-lowered_ / dt - z_d_rate_);

@@ -22,7 +22,11 @@
 //   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
 //                   <= final_max_xy_error, the horizontal speed <= final_max_xy_speed and (d)
 //                   holds (what the vehicle does at the cut is where it lands)
-//   kFinalDescent ──[h_gear <= cut_height]──► kMotorsOff   ("rotors cut at cut_height")
+//   kFinalDescent ──[h_gear <= cut_height and the horizontal guard holds, or final_cut_wait
+//                    spent below cut_height]──► kMotorsOff   ("rotors cut at cut_height")
+//                   (the 5 cm fall keeps the horizontal position: cutting while off centre or
+//                   drifting is what puts the vehicle off the point; below cut_height Z_d
+//                   holds until the guard holds)
 //   kAlign/kDescend/kFinalDescent ──[board lost]──► kHoldLost, except
 //   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height]──► kMotorsOff
 //   kHoldLost : holds position at Z_d := max(Z_d, Z) with a usable pose, else flies blind
@@ -32,8 +36,15 @@
 //   kClimbSearch ──[board seen]──► kAlign (Z_d := current height: a new attempt)
 //   kClimbSearch ──[search_timeout]──► last resort
 //   last resort = kLandInPlace (last_resort: land) or kAbortHover (last_resort: hover)
-//   kLandInPlace : no heading or position demand beyond holding the entry point; Z_d ramps
-//                  down at land_speed (usable pose) or blind descent at land_speed
+//   kLandInPlace : no heading demand; holds the horizontal position of the last step with the
+//                  board visible (the last vision-confirmed point; the dead-reckoned position
+//                  at entry has drifted by then, ~8 cm in 2 s of kHoldLost), else the entry
+//                  point; Z_d ramps down at land_speed (usable pose) or blind descent at
+//                  land_speed. Once the board was seen again (a detection since entry; the
+//                  propagated pose is then re-anchored), the ramp pauses
+//                  (at most final_cut_wait in all) while the horizontal error to that point is
+//                  above 2 final_max_xy_error: a cut while displaced can leave the gear over
+//                  the dock's edge. (kAbortHover holds the same horizontal point.)
 //   kLandInPlace ──[h_gear <= cut_height (with a usable pose) or touchdown_detected]──►
 //                   kMotorsOff   (no cut on a timer: blind, the height is unknown, so the
 //                   vehicle coasts down at land_speed until the land detector fires)
@@ -67,9 +78,35 @@
 //
 // Flying without a usable pose (kAcquire, kHoldLost, kClimbSearch, kLandInPlace) uses
 // HoverController::Blind: attitude = learnt trim, thrust = learnt hover thrust plus an
-// open-loop vertical acceleration profile (climb in kAcquire and kClimbSearch: +a then -a over
-// sqrt(climb/a) each, a = search_climb_accel; land: -a until land_speed, then coast at constant
-// speed).
+// open-loop vertical acceleration profile (climb in kAcquire and kClimbSearch: a trapezoidal
+// speed profile, +a up to climb_speed, coast, -a to rest after `climb` metres, a =
+// search_climb_accel (a triangle, +a then -a over sqrt(climb/a) each, when the climb is too
+// short to reach climb_speed); land: -a until land_speed, then coast at constant speed).
+// kAcquire therefore climbs until the board is seen, at most acquire_climb: from a low start
+// the 45 deg field of view may not reach the board (SPEC sweep: up to 0.5 m off at 1 m).
+//
+// Blind flight with a propagated velocity (beyond the thesis; our sim has no barometer or
+// range finder). Once the pose is no longer usable (max_dead_reckoning after the last
+// detection) but the input still carries a fresh velocity (pose.valid, has_velocity, finite,
+// age <= max_pose_age: the IMU-propagated fusion keeps predicting v_G_B from the
+// accelerometer without vision), the blind states close a vertical-velocity loop on it
+// (HoverController::BlindVertical) instead of flying the open-loop profile on the learnt trim:
+//   kHoldLost, kAbortHover: v_z_d = 0;
+//   kAcquire, kClimbSearch: v_z_d = the speed of the trapezoidal climb profile above, whose
+//     acceleration is fed forward;
+//   kLandInPlace: v_z_d = -land_speed, and while the measured v_z > -land_speed the vertical
+//     acceleration is capped at trim_a_z - blind_land_margin: the thrust stays below the
+//     learnt hover thrust until the estimate says the vehicle descends at land_speed, so a
+//     biased trim (seen: +0.11 m/s^2, a climb to 71 m) or a biased velocity cannot hold it up
+//     or make it climb, as long as the velocity error stays below land_speed; above that speed
+//     the loop may brake (a contact-speed bound of ~land_speed + bias / gain).
+// Why a velocity, not the propagated position: the position error of dead reckoning grows
+// with t^2 (that is why max_dead_reckoning exists), the vertical velocity error only with t
+// (the residual accelerometer bias after the fusion's bias estimate; the tilt error enters
+// vertically only to second order). The horizontal channel stays open loop (trim and brake):
+// its propagated velocity drifts with g times the attitude error. Without a velocity (no
+// fusion yet, e.g. the board never seen), the open-loop profiles above are flown.
+// A real vehicle would fuse a barometer or range finder here; the simulator models neither.
 //
 // Pure: Step(t, dt, inputs) has no clock, no files, no allocation; same inputs => same outputs.
 #pragma once
@@ -124,12 +161,13 @@ struct LandingParams {
   double max_yaw_error = 0.1;           // [rad] (+), (0, pi]
   double align_time = 1.0;              // [s] conditions held before leaving kAlign, [0, 60]
   // Final descent and rotor cut-off.
-  double final_height = 0.15;         // [m] h_gear entering kFinalDescent, [cut_height, 2]
-  double final_descent_speed = 0.1;   // [m/s] Z_d ramp, (0, 1]
-  double final_max_xy_error = 0.015;  // [m] ramp pauses above this horizontal error, (0, 1]
-  double final_max_xy_speed = 0.05;   // [m/s] ramp pauses above this horizontal speed, (0, 5]
-  double cut_height = 0.05;           // [m] h_gear at which the rotors are cut, [0, 0.15]
-  double blind_cut_height = 0.10;     // [m] board lost below this h_gear: cut, [0, 0.15]
+  double final_height = 0.15;        // [m] h_gear entering kFinalDescent, [cut_height, 2]
+  double final_descent_speed = 0.1;  // [m/s] Z_d ramp, (0, 1]
+  double final_max_xy_error = 0.01;  // [m] ramp/cut pause above this horizontal error, (0, 1]
+  double final_max_xy_speed = 0.03;  // [m/s] ramp/cut pause above this horizontal speed, (0, 5]
+  double final_cut_wait = 3.0;  // [s] below cut_height the cut waits for the guard so long, [0, 60]
+  double cut_height = 0.05;     // [m] h_gear at which the rotors are cut, [0, 0.15]
+  double blind_cut_height = 0.10;  // [m] board lost below this h_gear: cut, [0, 0.15]
   Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B, |.| <= 1
   double gear_below_camera = 0.08;                 // [m] gear bottom below the camera, [0, 1]
   // Pinhole for (b) when no pixel is given (plain numbers from the calibration).
@@ -145,16 +183,22 @@ struct LandingParams {
   // [s] a pose is used for at most this long after the latest detection (the dead reckoning
   // of an IMU-propagating fusion drifts), [lost_timeout, 600]
   double max_dead_reckoning = 3.0;
-  double acquire_timeout = 10.0;    // [s] board never seen => last resort, (0, 600]
-  double acquire_climb = 0.8;       // [m] blind climb in kAcquire to widen the view, [0, 5]
+  double acquire_timeout = 10.0;  // [s] board never seen => last resort, (0, 600]
+  // [m] longest blind climb in kAcquire (it stops when the board is seen): from 1 m up, 0.5 m
+  // off in X and Y and any yaw, a marker is in view by ~2.4 m. [0, 5]
+  double acquire_climb = 1.5;
   double hold_timeout = 2.0;        // [s] kHoldLost duration (PX4 PLD_BTOUT), [0, 60]
   double search_climb = 0.5;        // [m] climb of kClimbSearch, [0, 5]
   double search_climb_accel = 0.5;  // [m/s^2] open-loop climb profile, (0, 5]
+  double climb_speed = 0.5;         // [m/s] top speed of the open-loop climbs, (0, 3]
   double search_timeout = 8.0;      // [s] kClimbSearch duration (PX4 PLD_SRCH_TOUT), (0, 600]
   int max_retries = 3;              // climb-and-search attempts (PLND_RET_MAX), [0, 100]
   LastResort last_resort = LastResort::kLand;
   double land_speed = 0.3;  // [m/s] kLandInPlace descent speed, (0, 2]
   double land_accel = 0.5;  // [m/s^2] blind descent profile, (0, 5]
+  // [m/s^2] blind kLandInPlace on a propagated velocity: while that velocity is slower than
+  // land_speed downward, a_z <= trim - blind_land_margin (see "Blind flight" above), [0, 2]
+  double blind_land_margin = 0.2;
 
   double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
   // Fills the camera geometry used by condition (b) from the calibration and the mount (the
@@ -262,6 +306,13 @@ class LandingController {
   HoverTarget Target(double z) const;  // (target_x, target_y, z), target_yaw
   // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m].
   double ClimbProfile(double tau, double climb) const;
+  // Speed [m/s] of that profile (its integral from 0 to tau).
+  double ClimbSpeed(double tau, double climb) const;
+  // A fresh, finite velocity for blind flight (see "Blind flight with a propagated velocity").
+  bool VelocityUsable(double t, const LandingInputs& in) const;
+  // Blind command: vertical-velocity loop when VelocityUsable, else open loop.
+  Trpy BlindStep(double t, const LandingInputs& in, double v_z_d, double a_z_ff,
+                 double a_z_max = std::numeric_limits<double>::infinity());
 
   HoverParams hover_params_;
   LandingParams params_;
@@ -280,10 +331,14 @@ class LandingController {
   Vec3 hold_p_G_ = Vec3::Zero();  // [m] where kLandInPlace / kAbortHover hold
   double climb_target_z_ = 0.0;   // [m]
   double last_step_t_ = -std::numeric_limits<double>::infinity();
+  double below_cut_since_ = std::numeric_limits<double>::quiet_NaN();  // [s] kFinalDescent
   double conditions_since_ = std::numeric_limits<double>::quiet_NaN();
   double last_gear_height_ = std::numeric_limits<double>::quiet_NaN();
   Vec3 last_p_G_ = Vec3::Zero();  // [m] last usable CM position (brought to its step's t)
   bool have_last_p_ = false;
+  Vec3 seen_p_G_ = Vec3::Zero();  // [m] CM position at the last step with the board visible
+  bool have_seen_p_ = false;
+  double land_pause_since_ = std::numeric_limits<double>::quiet_NaN();  // [s] kLandInPlace
   double blind_climb_ = 0.0;  // [m] open-loop climb still to do in kClimbSearch
   double blind_since_ = 0.0;  // [s] start of the blind part of kClimbSearch / kLandInPlace
   int retries_used_ = 0;

@@ -109,11 +109,19 @@ Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::
   }
   const cv::Rect full(0, 0, grey.cols, grey.rows);
   if (config_.track_roi && roi_hint) {
-    const cv::Rect roi = *roi_hint & full;
+    cv::Rect roi = *roi_hint & full;
     double scale = 1.0;
     if (config_.pyramid && expected_min_side_px > 0.0) {
-      scale = std::min(1.0, config_.pyramid_target_side / expected_min_side_px);
-      if (scale > 0.8) scale = 1.0;  // not worth a resize
+      // An integer factor n (smallest marker still >= the target side) and a region whose size
+      // is a multiple of n: cv::resize INTER_AREA then takes its fast n x n block-average path
+      // (the general fractional-area path costs about as much as the detection it saves).
+      const int n =
+          static_cast<int>(std::floor(expected_min_side_px / config_.pyramid_target_side));
+      if (n >= 2 && roi.width >= 8 * n && roi.height >= 8 * n) {
+        roi.width -= roi.width % n;
+        roi.height -= roi.height % n;
+        scale = 1.0 / n;
+      }
     }
     if (roi.area() > 0 && (roi != full || scale < 1.0)) {
       Detections d = DetectIn(grey, roi, scale);
@@ -126,19 +134,31 @@ Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::
   return DetectIn(grey, full, 1.0);
 }
 
-Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
-                                    double pyr) const {
+Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region, double pyr) const {
   Detections out;
   out.searched = region;
+  out.pyramid_scale = pyr;
   cv::Mat view = grey(region);
   if (pyr < 1.0) {
+    // The size is fixed here (not by fx, fy) so the mapping below uses the exact ratio resize
+    // applied: with an explicit dsize, cv::resize scales by dsize / region size.
+    const cv::Size dsize(std::max(1, static_cast<int>(std::lround(region.width * pyr))),
+                         std::max(1, static_cast<int>(std::lround(region.height * pyr))));
+    // (With Detect's integer factors dsize * n equals the region size exactly.)
     cv::Mat small;
-    cv::resize(view, small, cv::Size(), pyr, pyr, cv::INTER_AREA);
+    cv::resize(view, small, dsize, 0.0, 0.0, cv::INTER_AREA);
     view = small;
   }
-  // Back to full-resolution pixels (pixel centres: small pixel i covers full (i + 0.5) / s - 0.5).
-  const double inv = 1.0 / static_cast<double>(view.cols) * region.width;
-  const double inv_y = 1.0 / static_cast<double>(view.rows) * region.height;
+  // Back to full-resolution pixels of the whole image: small pixel centre i lies at region
+  // pixel (i + 0.5) * inv - 0.5 (pixel centres at integers, OpenCV), plus the region's offset.
+  // Why explicit: before this mapping existed, pyramid detections came back in downscaled
+  // coordinates, every other tracked frame (issue 4: the alternating reference pixel).
+  const double inv_x = static_cast<double>(region.width) / static_cast<double>(view.cols);
+  const double inv_y = static_cast<double>(region.height) / static_cast<double>(view.rows);
+  const auto to_full = [&](const cv::Point2f& q) {
+    return cv::Point2f(static_cast<float>((q.x + 0.5) * inv_x - 0.5 + region.x),
+                       static_cast<float>((q.y + 0.5) * inv_y - 0.5 + region.y));
+  };
 
   // The perimeter limits are rates of the searched image's larger side; keep them fixed in
   // pixels of the full frame so a region finds exactly the markers the full frame would.
@@ -166,10 +186,7 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
     m.id = ids[i];
     m.size = bm->size;
     m.positioned = bm->p_G.has_value();
-    for (int k = 0; k < 4; ++k) {
-      m.corners[k] =
-          corners[i][k] + cv::Point2f(static_cast<float>(region.x), static_cast<float>(region.y));
-    }
+    for (int k = 0; k < 4; ++k) m.corners[k] = to_full(corners[i][k]);
     out.markers.push_back(m);
   }
   // A duplicated id (two prints of one marker, or a false decode) makes the correspondence
@@ -245,14 +262,6 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
   const double step = 0.25;
   const int n_prof = static_cast<int>(std::ceil(reach / step));
   std::array<cv::Vec4d, 4> lines;  // (vx, vy, x0, y0) in the fitting domain
-  const cv::Mat K = camera_ ? (cv::Mat_<double>(3, 3) << camera_->fx, camera_->skew, camera_->cx, 0,
-                               camera_->fy, camera_->cy, 0, 0, 1)
-                            : cv::Mat();
-  cv::Mat D;
-  if (camera_) {
-    D = cv::Mat(1, 5, CV_64F);
-    for (int k = 0; k < 5; ++k) D.at<double>(k) = camera_->dist[k];
-  }
   for (int k = 0; k < 4; ++k) {
     const cv::Point2d a = c[k], b = c[(k + 1) % 4];
     const cv::Point2d dir = (b - a) / std::max(1e-9, cv::norm(b - a));
@@ -291,7 +300,14 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
     }
     if (pts.size() < 4) return;  // keep the polygon corners of this marker
     std::vector<cv::Point2d> fit = pts;
-    if (camera_) cv::undistortPoints(pts, fit, K, D);
+    if (camera_) {
+      // The model's exact Newton inverse (camera_model.h), point by point: cheaper than a
+      // cv::undistortPoints call per side and not limited to its 5 fixed-point iterations.
+      for (cv::Point2d& q : fit) {
+        const Eigen::Vector2d n = camera_->Undistort(Eigen::Vector2d(q.x, q.y));
+        q = cv::Point2d(n.x(), n.y());
+      }
+    }
     cv::Vec4d line;
     cv::fitLine(fit, line, cv::DIST_L2, 0, 1e-6, 1e-6);
     lines[k] = line;

@@ -62,8 +62,9 @@ struct DetectorConfig {
   int subpixel_max_iterations = 30;     // [-] 1..200
   double subpixel_min_accuracy = 0.01;  // [px] 1e-4..1
 
-  // Pyramid: downscale the search image so the smallest predicted marker is this big; never
-  // upscale; only with a prediction (Detect's expected_min_side_px > 0).
+  // Pyramid: downscale the search image by the largest integer factor n >= 2 that keeps the
+  // smallest predicted marker at least this big (no pyramid when n < 2); never upscale; only
+  // with a prediction (Detect's expected_min_side_px > 0).
   bool pyramid = true;
   int pyramid_target_side = 32;  // [px] 12..128
 
@@ -94,6 +95,7 @@ struct Detections {
   std::vector<int> unknown_ids;          // decoded ids that are not on the board (ignored)
   bool used_roi = false;                 // the result came from the region of interest
   cv::Rect searched;                     // the region that produced the result [px]
+  double pyramid_scale = 1.0;            // [-] downscale of the search image (1: full resolution)
 };
 
 class MarkerDetector {

@@ -1,5 +1,6 @@
 #include "estimator/estimator.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace quadland::estimator {
@@ -15,6 +16,8 @@ EstimatorConfig ParseEstimatorConfig(config::Map& m) {
     c.noise.z_base = n->Number("z_base", c.noise.z_base, Range::Closed(0, 1));
     c.noise.z_per_m = n->Number("z_per_m", c.noise.z_per_m, Range::Closed(0, 1));
     c.noise.yaw = n->Number("yaw", c.noise.yaw, Range{0.0, 1.0, true, false});
+    c.noise.single_marker_factor =
+        n->Number("single_marker_factor", c.noise.single_marker_factor, Range::Closed(1, 100));
     n->Finish();
   }
   c.track_previous_pose = m.Boolean("track_previous_pose", c.track_previous_pose);
@@ -26,6 +29,10 @@ Vec3 FrameEstimate::BestBodyPosition() const {
   if (vbpea.aided_ok) return vbpea.T_G_B_aided.translation();
   if (vbhea_imu.ok) return vbhea_imu.p_G_B;
   return vbpea.T_G_B.translation();
+}
+
+Pose FrameEstimate::BestBodyPose() const {
+  return vbpea.aided_ok ? vbpea.T_G_B_aided : vbpea.T_G_B;
 }
 
 FrameEstimator::FrameEstimator(Board board, CameraModel camera, CameraMount mount,
@@ -60,7 +67,20 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image, const std::optional<
     return e;
   }
   previous_ = e.vbpea.T_G_C;
-  e.reference = FindReferencePixel(e.detections, board_, camera_);
+  if (e.vbpea.dropped_ids.empty()) {
+    e.reference = FindReferencePixel(e.detections, board_, camera_);
+  } else {
+    // The homography must not use the marker VBPEA found inconsistent.
+    Detections used = e.detections;
+    used.markers.erase(std::remove_if(used.markers.begin(), used.markers.end(),
+                                      [&](const MarkerDetection& m) {
+                                        return std::find(e.vbpea.dropped_ids.begin(),
+                                                         e.vbpea.dropped_ids.end(),
+                                                         m.id) != e.vbpea.dropped_ids.end();
+                                      }),
+                       used.markers.end());
+    e.reference = FindReferencePixel(used, board_, camera_);
+  }
   if (!e.reference) return e;
   VbheaInput in;
   in.z_camera = e.vbpea.T_G_C.translation().z();
@@ -79,16 +99,23 @@ VisionMeasurement FrameEstimator::Measurement(const FrameEstimate& e, double t_c
   VisionMeasurement z;
   z.t_capture = t_capture;
   z.p_G_B = e.BestBodyPosition();
-  z.yaw = EulerFromRotation(e.vbpea.T_G_B.linear()).yaw;
+  z.yaw = EulerFromRotation(e.BestBodyPose().linear()).yaw;
   const double h = std::max(0.0, e.vbpea.T_G_C.translation().z());
   const VisionNoiseModel& n = config_.noise;
   double s_xy = n.xy_base + n.xy_per_m * h;
-  if (!e.vbpea.aided_ok && !e.vbhea_imu.ok) s_xy *= 10.0;  // VBPEA alone: the planar ambiguity (thesis 3.3.2)
-  const double s_z = n.z_base + n.z_per_m * h;
+  if (!e.vbpea.aided_ok && !e.vbhea_imu.ok)
+    s_xy *= 10.0;  // VBPEA alone: the planar ambiguity (thesis 3.3.2)
+  double s_z = n.z_base + n.z_per_m * h;
+  double s_yaw = n.yaw;
+  if (e.vbpea.markers_used == 1) {
+    s_xy *= n.single_marker_factor;
+    s_z *= n.single_marker_factor;
+    s_yaw *= n.single_marker_factor;
+  }
   z.covariance.setZero();
   z.covariance(0, 0) = z.covariance(1, 1) = s_xy * s_xy;
   z.covariance(2, 2) = s_z * s_z;
-  z.covariance(3, 3) = n.yaw * n.yaw;
+  z.covariance(3, 3) = s_yaw * s_yaw;
   return z;
 }
 

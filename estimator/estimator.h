@@ -29,6 +29,10 @@ struct VisionNoiseModel {
   double z_base = 0.001;    // [m] [0, 1]
   double z_per_m = 0.004;   // [m/m] [0, 1]
   double yaw = 0.01;        // [rad] [0, 1]
+  // [-] [1, 100] factor on every sigma when the pose rests on one marker: its four corners
+  // nearly determine the six pose parameters, so one misplaced corner (blur at the sheet's
+  // edge) moves the pose by centimetres while the reprojection error stays small.
+  double single_marker_factor = 5.0;
 };
 
 struct EstimatorConfig {
@@ -52,6 +56,11 @@ struct FrameEstimate {
   // The best position of the body in G: the gravity-aided VBPEA pose when an attitude prior was
   // given, else IMU-aided VBHEA, else VBPEA.
   Vec3 BestBodyPosition() const;
+  // The best body pose in G, by the same rule: T_G_B_aided when an attitude prior was given (the
+  // IPPE solution chosen by gravity, refined with the prior), else the VBPEA pose. Straight above
+  // the board the vision-only PnP tilt is noisy at 2-3 m (both IPPE minima lie a few degrees
+  // off); the aided pose is the one to use (issue 4 b).
+  Pose BestBodyPose() const;
 };
 
 class FrameEstimator {
@@ -63,7 +72,8 @@ class FrameEstimator {
   FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude);
   void Reset() { previous_.reset(); }
 
-  // The fusion measurement of a good estimate taken at t_capture [s].
+  // The fusion measurement of a good estimate taken at t_capture [s]: BestBodyPosition() and the
+  // yaw of BestBodyPose().
   VisionMeasurement Measurement(const FrameEstimate& e, double t_capture) const;
 
   const Board& board() const { return board_; }

@@ -1,13 +1,20 @@
 #include "estimator/fusion.h"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace quadland::estimator {
 
 FusionConfig ParseFusionConfig(config::Map& m) {
   using config::Range;
   FusionConfig c;
+  if (m.Has("gate_chi2")) {
+    m.Fail("gate_chi2",
+           "replaced by gate_chi2_position (3 dof) and gate_chi2_yaw (1 dof): position and yaw "
+           "are gated separately");
+  }
   c.gravity = m.Number("gravity", c.gravity, Range{0.0, 20.0, true, false});
   c.accel_noise_density =
       m.Number("accel_noise_density", c.accel_noise_density, Range::Closed(0, 10));
@@ -17,11 +24,16 @@ FusionConfig ParseFusionConfig(config::Map& m) {
   c.gyro_noise_density = m.Number("gyro_noise_density", c.gyro_noise_density, Range::Closed(0, 10));
   c.accel_bias_random_walk =
       m.Number("accel_bias_random_walk", c.accel_bias_random_walk, Range::Closed(0, 10));
+  c.gyro_bias_random_walk =
+      m.Number("gyro_bias_random_walk", c.gyro_bias_random_walk, Range::Closed(0, 1));
   c.initial_velocity_sigma =
       m.Number("initial_velocity_sigma", c.initial_velocity_sigma, Range::Positive(100));
   c.initial_accel_bias_sigma =
       m.Number("initial_accel_bias_sigma", c.initial_accel_bias_sigma, Range::Positive(100));
-  c.gate_chi2 = m.Number("gate_chi2", c.gate_chi2, Range::Positive(1e6));
+  c.initial_gyro_bias_sigma =
+      m.Number("initial_gyro_bias_sigma", c.initial_gyro_bias_sigma, Range::Positive(10));
+  c.gate_chi2_position = m.Number("gate_chi2_position", c.gate_chi2_position, Range::Positive(1e6));
+  c.gate_chi2_yaw = m.Number("gate_chi2_yaw", c.gate_chi2_yaw, Range::Positive(1e6));
   c.reset_after_rejections =
       m.Integer("reset_after_rejections", c.reset_after_rejections, Range::Closed(1, 1000));
   c.history = m.Number("history", c.history, Range{0.0, 10.0, true, false});
@@ -51,29 +63,38 @@ double FusionState::PositionSigma() const {
   return std::sqrt(covariance.block<3, 3>(0, 0).trace());
 }
 
+double FusionState::YawSigma() const { return std::sqrt(covariance(6, 6)); }
+
 PoseFusion::PoseFusion(const FusionConfig& config) : config_(config) { Publish(); }
 
-void PoseFusion::Propagate(Vec10* xp, Mat10* Pp, double dt, const ImuSample& imu) const {
-  Vec10& x = *xp;
-  Mat10& P = *Pp;
+int PoseFusion::consecutive_rejections() const {
+  return std::max(rejections_p_.count, rejections_yaw_.count);
+}
+
+void PoseFusion::Propagate(VecN* xp, MatN* Pp, double dt, const ImuSample& imu) const {
+  VecN& x = *xp;
+  MatN& P = *Pp;
   const double psi = x(6);
   const Mat3 R = RotationFromEuler({imu.roll, imu.pitch, psi});
   const Vec3 f = imu.accel_B - x.segment<3>(7);
   const Vec3 Rf = R * f;
   const Vec3 a = Rf - Vec3(0, 0, config_.gravity);
   const double c_th = std::cos(imu.pitch);
+  const double r = imu.gyro_B.z() - x(10);  // bias-corrected body z rate
+  // d psi_dot / d b_gz; near gimbal lock the kinematics degenerate to psi_dot = r.
+  const bool regular = std::abs(c_th) > 1e-3;
+  const double dpsidot_dbg = regular ? -std::cos(imu.roll) / c_th : -1.0;
   const double yaw_rate =
-      std::abs(c_th) > 1e-3
-          ? (imu.gyro_B.y() * std::sin(imu.roll) + imu.gyro_B.z() * std::cos(imu.roll)) / c_th
-          : imu.gyro_B.z();
+      regular ? (imu.gyro_B.y() * std::sin(imu.roll) + r * std::cos(imu.roll)) / c_th : r;
   // Jacobian F = d x+ / d x.
-  Mat10 F = Mat10::Identity();
+  MatN F = MatN::Identity();
   const Vec3 dRf_dpsi = Vec3::UnitZ().cross(Rf);  // dR/dpsi = [e_z]x R
   F.block<3, 3>(0, 3) = Mat3::Identity() * dt;
   F.block<3, 1>(0, 6) = 0.5 * dt * dt * dRf_dpsi;
   F.block<3, 3>(0, 7) = -0.5 * dt * dt * R;
   F.block<3, 1>(3, 6) = dt * dRf_dpsi;
   F.block<3, 3>(3, 7) = -dt * R;
+  F(6, 10) = dt * dpsidot_dbg;
 
   x.segment<3>(0) += x.segment<3>(3) * dt + 0.5 * a * dt * dt;
   x.segment<3>(3) += a * dt;
@@ -86,7 +107,7 @@ void PoseFusion::Propagate(Vec10* xp, Mat10* Pp, double dt, const ImuSample& imu
   const double q_acc_h = config_.accel_noise_density * config_.accel_noise_density +
                          2.0 * s_tilt * s_tilt * config_.tilt_correlation_time;
   const double q_acc_v = config_.accel_noise_density * config_.accel_noise_density;
-  Mat10 Q = Mat10::Zero();
+  MatN Q = MatN::Zero();
   const Vec3 qv(q_acc_h * dt, q_acc_h * dt, q_acc_v * dt);
   for (int i = 0; i < 3; ++i) {
     Q(3 + i, 3 + i) = qv(i);
@@ -95,11 +116,12 @@ void PoseFusion::Propagate(Vec10* xp, Mat10* Pp, double dt, const ImuSample& imu
     Q(7 + i, 7 + i) = config_.accel_bias_random_walk * config_.accel_bias_random_walk * dt;
   }
   Q(6, 6) = config_.gyro_noise_density * config_.gyro_noise_density * dt;
+  Q(10, 10) = config_.gyro_bias_random_walk * config_.gyro_bias_random_walk * dt;
   P = F * P * F.transpose() + Q;
   P = 0.5 * (P + P.transpose());
 }
 
-void PoseFusion::Initialise(Vec10* x, Mat10* P, const VisionMeasurement& z) const {
+void PoseFusion::Initialise(VecN* x, MatN* P, const VisionMeasurement& z) const {
   x->setZero();
   x->segment<3>(0) = z.p_G_B;
   (*x)(6) = WrapAngle(z.yaw);
@@ -110,35 +132,102 @@ void PoseFusion::Initialise(Vec10* x, Mat10* P, const VisionMeasurement& z) cons
       Mat3::Identity() * config_.initial_velocity_sigma * config_.initial_velocity_sigma;
   P->block<3, 3>(7, 7) =
       Mat3::Identity() * config_.initial_accel_bias_sigma * config_.initial_accel_bias_sigma;
+  (*P)(10, 10) = config_.initial_gyro_bias_sigma * config_.initial_gyro_bias_sigma;
 }
 
-UpdateStatus PoseFusion::Correct(Vec10* x, Mat10* P, bool* initialized, const VisionMeasurement& z,
-                                 bool force_reset) {
-  if (!*initialized || force_reset) {
-    Initialise(x, P, z);
-    *initialized = true;
-    return force_reset ? UpdateStatus::kReset : UpdateStatus::kInitialized;
+namespace {
+
+// Drops the cross-covariances of the states [i, i + n) with all others.
+template <typename Mat>
+void Decorrelate(Mat* P, int i, int n) {
+  const Mat keep = P->block(i, i, n, n);
+  P->block(i, 0, n, P->cols()).setZero();
+  P->block(0, i, P->rows(), n).setZero();
+  P->block(i, i, n, n) = keep;
+}
+
+}  // namespace
+
+void PoseFusion::KeepCredibleBiases(VecN* x, MatN* P) const {
+  // A bias outside 3 initial sigmas is not a bias the IMU can have: the filter learnt
+  // something wrong while it was losing track. Restart that component.
+  for (int i = 0; i < 4; ++i) {
+    const int k = 7 + i;
+    const double s0 = i < 3 ? config_.initial_accel_bias_sigma : config_.initial_gyro_bias_sigma;
+    if (std::isfinite((*x)(k)) && std::isfinite((*P)(k, k)) && std::abs((*x)(k)) <= 3.0 * s0) {
+      continue;
+    }
+    (*x)(k) = 0.0;
+    Decorrelate(P, k, 1);
+    (*P)(k, k) = s0 * s0;
   }
-  Eigen::Matrix<double, 4, 10> H = Eigen::Matrix<double, 4, 10>::Zero();
+}
+
+void PoseFusion::ResetPosition(VecN* x, MatN* P, const VisionMeasurement& z, double window) const {
+  const Vec3 y = z.p_G_B - x->segment<3>(0);
+  x->segment<3>(0) = z.p_G_B;
+  Decorrelate(P, 0, 3);
+  P->block<3, 3>(0, 0) = z.covariance.block<3, 3>(0, 0);
+  // The velocity keeps its value: its error is at most what explains the jump over the window.
+  P->block<3, 3>(3, 3) += y * y.transpose() / (window * window);
+  if (!x->segment<3>(3).allFinite()) {
+    x->segment<3>(3).setZero();
+    Decorrelate(P, 3, 3);
+    P->block<3, 3>(3, 3) =
+        Mat3::Identity() * config_.initial_velocity_sigma * config_.initial_velocity_sigma;
+  }
+  KeepCredibleBiases(x, P);
+}
+
+void PoseFusion::ResetYaw(VecN* x, MatN* P, const VisionMeasurement& z, double window) const {
+  const double y = WrapAngle(z.yaw - (*x)(6));
+  (*x)(6) = WrapAngle(z.yaw);
+  Decorrelate(P, 6, 1);
+  (*P)(6, 6) = z.covariance(3, 3);
+  (*P)(10, 10) += (y / window) * (y / window);
+  KeepCredibleBiases(x, P);
+}
+
+bool PoseFusion::Correct(VecN* x, MatN* P, const VisionMeasurement& z, bool* reject_p,
+                         bool* reject_yaw) const {
+  Eigen::Matrix<double, 4, N> H = Eigen::Matrix<double, 4, N>::Zero();
   H.block<3, 3>(0, 0) = Mat3::Identity();
   H(3, 6) = 1.0;
   Eigen::Vector4d y;
   y.head<3>() = z.p_G_B - x->segment<3>(0);
   y(3) = WrapAngle(z.yaw - (*x)(6));
   const Eigen::Matrix4d S = H * (*P) * H.transpose() + z.covariance;
-  const Eigen::LDLT<Eigen::Matrix4d> ldlt(S);
-  if (ldlt.info() != Eigen::Success) return UpdateStatus::kInvalid;
-  const double d2 = y.dot(ldlt.solve(y));
-  if (!std::isfinite(d2) || d2 > config_.gate_chi2) return UpdateStatus::kRejected;
-  const Eigen::Matrix<double, 10, 4> K =
-      (*P) * H.transpose() * ldlt.solve(Eigen::Matrix4d::Identity());
-  *x += K * y;
+  // Separate gates: each part's marginal innovation covariance.
+  const Eigen::Matrix3d S_p = S.topLeftCorner<3, 3>();
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt_p(S_p);
+  if (ldlt_p.info() != Eigen::Success || !(S(3, 3) > 0.0)) return false;
+  const double d2_p = y.head<3>().dot(ldlt_p.solve(y.head<3>()));
+  const double d2_yaw = y(3) * y(3) / S(3, 3);
+  *reject_p = !std::isfinite(d2_p) || d2_p > config_.gate_chi2_position;
+  *reject_yaw = !std::isfinite(d2_yaw) || d2_yaw > config_.gate_chi2_yaw;
+  std::vector<int> rows;
+  if (!*reject_p) rows.insert(rows.end(), {0, 1, 2});
+  if (!*reject_yaw) rows.push_back(3);
+  if (rows.empty()) return true;
+  const int m = static_cast<int>(rows.size());
+  Eigen::MatrixXd Hs(m, N), Rs(m, m);
+  Eigen::VectorXd ys(m);
+  for (int i = 0; i < m; ++i) {
+    Hs.row(i) = H.row(rows[i]);
+    ys(i) = y(rows[i]);
+    for (int j = 0; j < m; ++j) Rs(i, j) = z.covariance(rows[i], rows[j]);
+  }
+  const Eigen::MatrixXd Ss = Hs * (*P) * Hs.transpose() + Rs;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(Ss);
+  if (ldlt.info() != Eigen::Success) return false;
+  const Eigen::MatrixXd K = (*P) * Hs.transpose() * ldlt.solve(Eigen::MatrixXd::Identity(m, m));
+  *x += K * ys;
   (*x)(6) = WrapAngle((*x)(6));
   // Joseph form keeps P symmetric positive definite.
-  const Mat10 IKH = Mat10::Identity() - K * H;
-  *P = IKH * (*P) * IKH.transpose() + K * z.covariance * K.transpose();
+  const MatN IKH = MatN::Identity() - K * Hs;
+  *P = IKH * (*P) * IKH.transpose() + K * Rs * K.transpose();
   *P = 0.5 * (*P + P->transpose());
-  return UpdateStatus::kAccepted;
+  return true;
 }
 
 void PoseFusion::Predict(double t, double dt, const ImuSample& imu) {
@@ -155,9 +244,13 @@ void PoseFusion::Predict(double t, double dt, const ImuSample& imu) {
 UpdateStatus PoseFusion::UpdateVision(const VisionMeasurement& z) {
   if (!z.p_G_B.allFinite() || !std::isfinite(z.yaw) || !z.covariance.allFinite() ||
       !std::isfinite(z.t_capture)) {
+    last_parts_ = {UpdateStatus::kInvalid, UpdateStatus::kInvalid};
     return UpdateStatus::kInvalid;
   }
-  if (has_time_ && z.t_capture < now_ - config_.history) return UpdateStatus::kTooOld;
+  if (has_time_ && z.t_capture < now_ - config_.history) {
+    last_parts_ = {UpdateStatus::kTooOld, UpdateStatus::kTooOld};
+    return UpdateStatus::kTooOld;
+  }
 
   // The stored step whose start is nearest the capture time (or "now" when none is later).
   std::size_t k = history_.size();  // index of the step to restart from; size() = now
@@ -170,18 +263,54 @@ UpdateStatus PoseFusion::UpdateVision(const VisionMeasurement& z) {
     }
     if (history_[i].t < z.t_capture) break;
   }
-  Vec10 x = k < history_.size() ? history_[k].x : x_;
-  Mat10 P = k < history_.size() ? history_[k].P : P_;
+  VecN x = k < history_.size() ? history_[k].x : x_;
+  MatN P = k < history_.size() ? history_[k].P : P_;
   bool init = k < history_.size() ? history_[k].initialized : initialized_;
 
-  UpdateStatus st = Correct(&x, &P, &init, z, false);
-  if (st == UpdateStatus::kRejected) {
-    ++rejections_;
-    if (rejections_ < config_.reset_after_rejections) return st;
-    st = Correct(&x, &P, &init, z, true);
+  UpdateParts parts;
+  if (!init) {
+    Initialise(&x, &P, z);
+    init = true;
+    parts = {UpdateStatus::kInitialized, UpdateStatus::kInitialized};
+    rejections_p_ = rejections_yaw_ = Rejections{};
+  } else {
+    bool reject_p = false, reject_yaw = false;
+    if (!Correct(&x, &P, z, &reject_p, &reject_yaw)) {
+      last_parts_ = {UpdateStatus::kInvalid, UpdateStatus::kInvalid};
+      return UpdateStatus::kInvalid;
+    }
+    // Per part: count the run of rejections; at the limit re-initialise that part alone.
+    const auto account = [&](bool rejected, Rejections* run, bool is_position) {
+      if (!rejected) {
+        *run = Rejections{};
+        return UpdateStatus::kAccepted;
+      }
+      if (run->count == 0) run->first_t = z.t_capture;
+      if (++run->count < config_.reset_after_rejections) return UpdateStatus::kRejected;
+      constexpr double kMinWindow = 0.05;  // [s]
+      const double window = std::max(kMinWindow, z.t_capture - run->first_t);
+      if (is_position) {
+        ResetPosition(&x, &P, z, window);
+      } else {
+        ResetYaw(&x, &P, z, window);
+      }
+      *run = Rejections{};
+      return UpdateStatus::kReset;
+    };
+    parts.position = account(reject_p, &rejections_p_, true);
+    parts.yaw = account(reject_yaw, &rejections_yaw_, false);
   }
-  if (st == UpdateStatus::kInvalid) return st;
-  rejections_ = 0;
+  last_parts_ = parts;
+  UpdateStatus st = parts.position;
+  if (parts.position == UpdateStatus::kInitialized) {
+    st = UpdateStatus::kInitialized;
+  } else if (parts.position == UpdateStatus::kReset || parts.yaw == UpdateStatus::kReset) {
+    st = UpdateStatus::kReset;
+  }
+  // Nothing used: the state is unchanged.
+  if (parts.position == UpdateStatus::kRejected && parts.yaw == UpdateStatus::kRejected) {
+    return st;
+  }
   // Re-apply the IMU steps after the measurement, rewriting their stored states.
   for (std::size_t i = k; i < history_.size(); ++i) {
     history_[i].x = x;
@@ -203,6 +332,7 @@ void PoseFusion::Publish() {
   state_.v_G = x_.segment<3>(3);
   state_.yaw = x_(6);
   state_.accel_bias_B = x_.segment<3>(7);
+  state_.gyro_bias_z = x_(10);
   state_.covariance = P_;
   state_.roll = last_imu_.roll;
   state_.pitch = last_imu_.pitch;

@@ -1,8 +1,10 @@
 // Pose fusion (the thesis' `pose_fusion` node, SPEC §5): the pose the controller uses, in the
 // simulator and on the vehicle alike.
 //
-// An error-state-free (small, direct) extended Kalman filter over
-//   x = [p_G_B (3) [m], v_G (3) [m/s], yaw psi [rad], b_a (3) [m/s^2] accelerometer bias in B]
+// A small, direct extended Kalman filter over
+//   x = [p_G_B (3) [m], v_G (3) [m/s], yaw psi [rad], b_a (3) [m/s^2] accelerometer bias in B,
+//        b_gz [rad/s] gyro z (yaw-rate) bias in B]                       (indices 0-2, 3-5, 6,
+//                                                                         7-9, 10)
 // driven by IMU samples at their rate and corrected by vision (VBPEA/VBHEA) at camera rate.
 // Roll and pitch are not states: they come with each IMU sample from the autopilot's attitude
 // estimate (the thesis' Paparazzi autopilot reports them; SPEC §4 IMU/autopilot), and they
@@ -11,21 +13,42 @@
 // Process model (Predict, one IMU sample held over [t, t + dt]):
 //   R_G_B = Rz(psi) Ry(theta) Rx(phi),  a_G = R_G_B (f_B - b_a) + (0, 0, -g)
 //   p += v dt + a_G dt^2 / 2,  v += a_G dt
-//   psi += dt (q sin(phi) + r cos(phi)) / cos(theta)     (Z-Y-X Euler kinematics, gyro (p,q,r))
-//   b_a: random walk.
+//   psi += dt (q sin(phi) + (r - b_gz) cos(phi)) / cos(theta)   (Z-Y-X Euler kinematics, gyro
+//                                                                 (p,q,r))
+//   b_a, b_gz: random walks.
+// The gyro-z bias is a state because a MEMS gyro's turn-on bias (sim/imu.h: sigma 8.7e-3
+// rad/s) is ~25 times its white noise over one camera period: without it the yaw follows the
+// bias between frames and the filter, believing its yaw to the gyro's white noise, stops
+// trusting vision yaw. The x/y gyro biases enter yaw only through sin(phi), tan(theta) (small
+// near hover) and are not modelled; gyro_bias_random_walk absorbs them.
 // Process noise: accelerometer white noise (density, plus the attitude error of the roll/pitch
 // input, which acts as a horizontal acceleration error g * sigma_tilt), gyro white noise on
-// psi, bias random walk.
+// psi, bias random walks.
 // Measurement (UpdateVision): z = [p_G_B; psi] with the caller's covariance, taken at the image
 // capture time t_capture <= now. Latency is handled by a short history: every IMU step is
 // stored with the state before it; a late measurement is applied at the stored step nearest
 // its capture time and the IMU steps after it are re-applied (so the result equals a filter
 // that had the measurement on time, up to the IMU period in timing). Dropped frames need
-// nothing. Outliers: Mahalanobis gating of the innovation (chi-square, 4 dof); after
-// `reset_after_rejections` consecutive rejections the filter re-initialises on the
-// measurement (it has lost track rather than seeing outliers).
+// nothing.
+// Outliers: the position (3 dof) and the yaw (1 dof) innovations are gated separately
+// (Mahalanobis, chi-square, each on the prior); the parts that pass are applied together, the
+// others dropped, so a yaw outlier (e.g. a wrongly resolved marker orientation) does not cost
+// the position update and a position outlier does not cost the yaw update.
+// Resets: after `reset_after_rejections` consecutive rejections of one part, that part has
+// lost track (rather than seeing outliers) and is re-initialised on the measurement alone:
+//   position reset: p := z.p with the measurement's covariance; v keeps its value, its
+//     covariance grows by y_p y_p^T / T^2 (y_p the position innovation, T the time since the
+//     first of the rejected measurements, at least 50 ms: the unexplained
+//     displacement bounds the velocity error that could have caused it); b_a, b_gz, yaw keep
+//     their values and covariances.
+//   yaw reset: psi := z.yaw with the measurement's variance; b_gz keeps its value, its
+//     variance grows by (y_psi / T)^2 likewise; p, v, b_a unchanged.
+// The cross-covariances of a reset state with all others are dropped. A kept bias must still
+// be credible: finite and within 3 initial sigmas (initial_*_bias_sigma) per component;
+// otherwise it restarts at 0 with its initial sigma. (The previous filter reset everything
+// with v = 0 and b_a = 0, which threw away seconds of learnt bias at each reset.)
 // Before the first vision measurement the filter only records IMU steps; the first measurement
-// initialises p and psi (v = 0, b_a = 0, initial covariance from the config).
+// initialises p and psi (v = 0, b_a = 0, b_gz = 0, initial covariance from the config).
 // Pure: no clock, no files; time enters only as the arguments.
 #pragma once
 
@@ -39,17 +62,24 @@
 namespace quadland::estimator {
 
 struct FusionConfig {
-  double gravity = 9.81;                  // [m/s^2] (0, 20]
-  double accel_noise_density = 4e-3;      // [m/s^2/sqrt(Hz)] [0, 10] (RotorS default)
-  double tilt_sigma = 0.005;              // [rad] error of the roll/pitch input [0, 0.5]
-  double tilt_correlation_time = 1.0;     // [s] (0, 100] time over which that error changes
-  double gyro_noise_density = 3.39e-4;    // [rad/s/sqrt(Hz)] [0, 10] (RotorS default)
-  double accel_bias_random_walk = 6e-3;   // [m/s^3/sqrt(Hz)] [0, 10] (RotorS default)
-  double initial_velocity_sigma = 1.0;    // [m/s] (0, 100]
-  double initial_accel_bias_sigma = 0.2;  // [m/s^2] (0, 100]
-  double gate_chi2 = 18.47;               // [-] (0, 1e6], 4 dof, p = 0.999
-  int reset_after_rejections = 8;         // [-] 1..1000
-  double history = 0.5;                   // [s] (0, 10] longest latency accepted
+  double gravity = 9.81;                 // [m/s^2] (0, 20]
+  double accel_noise_density = 4e-3;     // [m/s^2/sqrt(Hz)] [0, 10] (RotorS default)
+  double tilt_sigma = 0.005;             // [rad] error of the roll/pitch input [0, 0.5]
+  double tilt_correlation_time = 1.0;    // [s] (0, 100] time over which that error changes
+  double gyro_noise_density = 3.39e-4;   // [rad/s/sqrt(Hz)] [0, 10] (RotorS default)
+  double accel_bias_random_walk = 6e-3;  // [m/s^3/sqrt(Hz)] [0, 10] (RotorS default)
+  // Gyro z bias random walk; 2.5x the RotorS ADIS16448 figure (3.88e-5) to absorb the
+  // unmodelled x/y gyro biases that reach yaw through roll/pitch.
+  double gyro_bias_random_walk = 1e-4;     // [rad/s^2/sqrt(Hz)] [0, 1]
+  double initial_velocity_sigma = 1.0;     // [m/s] (0, 100]
+  double initial_accel_bias_sigma = 0.2;   // [m/s^2] (0, 100]
+  double initial_gyro_bias_sigma = 0.015;  // [rad/s] (0, 10] (> the IMU's turn-on sigma)
+  // Gates (p = 0.999). The former joint 4-dof `gate_chi2` key is replaced by these two and is
+  // rejected by the parser with that message.
+  double gate_chi2_position = 16.27;  // [-] (0, 1e6], 3 dof
+  double gate_chi2_yaw = 10.83;       // [-] (0, 1e6], 1 dof
+  int reset_after_rejections = 8;     // [-] 1..1000, consecutive, per part (position, yaw)
+  double history = 0.5;               // [s] (0, 10] longest latency accepted
 };
 
 // Reads the fusion section (keys as the fields above); rejects unknown keys.
@@ -69,20 +99,33 @@ struct VisionMeasurement {
   Eigen::Matrix4d covariance = Eigen::Matrix4d::Identity() * 1e-4;  // of (p [m^2], yaw [rad^2])
 };
 
+// What UpdateVision did. The returned value summarises the two parts: kInitialized on the
+// first measurement; kReset if either part was re-initialised; otherwise the position part's
+// outcome (kAccepted or kRejected), since position is what the controller needs. The parts
+// are in PoseFusion::last_update().
 enum class UpdateStatus { kAccepted, kInitialized, kRejected, kReset, kTooOld, kInvalid };
 const char* ToString(UpdateStatus s);
 
+struct UpdateParts {
+  UpdateStatus position = UpdateStatus::kInvalid;  // kAccepted/kRejected/kReset/kInitialized...
+  UpdateStatus yaw = UpdateStatus::kInvalid;
+};
+
 struct FusionState {
+  static constexpr int kDim = 11;
   bool initialized = false;
   double t = 0.0;                    // [s] time the state refers to
   Vec3 p_G_B = Vec3::Zero();         // [m]
   Vec3 v_G = Vec3::Zero();           // [m/s]
   double yaw = 0.0;                  // [rad]
   Vec3 accel_bias_B = Vec3::Zero();  // [m/s^2]
-  Eigen::Matrix<double, 10, 10> covariance = Eigen::Matrix<double, 10, 10>::Identity();
+  double gyro_bias_z = 0.0;          // [rad/s] yaw-rate (body z) gyro bias
+  // Of the state in the order of the header comment (p, v, psi, b_a, b_gz).
+  Eigen::Matrix<double, kDim, kDim> covariance = Eigen::Matrix<double, kDim, kDim>::Identity();
   double roll = 0.0, pitch = 0.0;  // [rad] the last IMU attitude input
   Mat3 R_G_B() const { return RotationFromEuler({roll, pitch, yaw}); }
   double PositionSigma() const;  // [m] sqrt(trace of the position covariance)
+  double YawSigma() const;       // [rad]
 };
 
 class PoseFusion {
@@ -97,33 +140,49 @@ class PoseFusion {
 
   const FusionState& state() const { return state_; }
   double time() const { return now_; }
-  int consecutive_rejections() const { return rejections_; }
+  // The larger of the two per-part counts below.
+  int consecutive_rejections() const;
+  int consecutive_position_rejections() const { return rejections_p_.count; }
+  int consecutive_yaw_rejections() const { return rejections_yaw_.count; }
+  // The parts of the last UpdateVision call (kTooOld/kInvalid for both if it was refused).
+  const UpdateParts& last_update() const { return last_parts_; }
 
  private:
-  using Vec10 = Eigen::Matrix<double, 10, 1>;
-  using Mat10 = Eigen::Matrix<double, 10, 10>;
+  static constexpr int N = FusionState::kDim;
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
   struct Step {
     double t, dt;
     ImuSample imu;
     bool initialized;
-    Vec10 x;  // state before the step
-    Mat10 P;
+    VecN x;  // state before the step
+    MatN P;
   };
-  void Propagate(Vec10* x, Mat10* P, double dt, const ImuSample& imu) const;
-  UpdateStatus Correct(Vec10* x, Mat10* P, bool* initialized, const VisionMeasurement& z,
-                       bool force_reset);
-  void Initialise(Vec10* x, Mat10* P, const VisionMeasurement& z) const;
+  struct Rejections {
+    int count = 0;
+    double first_t = 0.0;  // [s] capture time of the first of the run
+  };
+  void Propagate(VecN* x, MatN* P, double dt, const ImuSample& imu) const;
+  // Gates both parts on the prior and applies those that pass; the flags say which failed.
+  // Returns false if the innovation covariance is unusable.
+  bool Correct(VecN* x, MatN* P, const VisionMeasurement& z, bool* reject_p,
+               bool* reject_yaw) const;
+  void Initialise(VecN* x, MatN* P, const VisionMeasurement& z) const;
+  void ResetPosition(VecN* x, MatN* P, const VisionMeasurement& z, double window) const;
+  void ResetYaw(VecN* x, MatN* P, const VisionMeasurement& z, double window) const;
+  void KeepCredibleBiases(VecN* x, MatN* P) const;
   void Publish();
 
   FusionConfig config_;
   std::deque<Step> history_;
-  Vec10 x_ = Vec10::Zero();
-  Mat10 P_ = Mat10::Identity();
+  VecN x_ = VecN::Zero();
+  MatN P_ = MatN::Identity();
   bool initialized_ = false;
   double now_ = 0.0;
   bool has_time_ = false;
   ImuSample last_imu_;
-  int rejections_ = 0;
+  Rejections rejections_p_, rejections_yaw_;
+  UpdateParts last_parts_;
   FusionState state_;
 };
 

@@ -15,6 +15,7 @@ VbpeaConfig ParseVbpeaConfig(config::Map& m) {
   c.refine = m.Boolean("refine", c.refine);
   c.gravity_gate = m.Number("gravity_gate", c.gravity_gate, Range{0.0, M_PI, true, false});
   c.gravity_sigma = m.Number("gravity_sigma", c.gravity_sigma, Range{0.0, 1.0, true, false});
+  c.drop_outlier_marker = m.Boolean("drop_outlier_marker", c.drop_outlier_marker);
   m.Finish();
   return c;
 }
@@ -144,7 +145,9 @@ bool RefineWithGravity(const std::vector<cv::Point3d>& obj, const std::vector<cv
       rv.at<double>(c) += d(c);
       tv.at<double>(c) += d(3 + c);
     }
-    if (d.norm() < 1e-9) break;
+    // From the vision-only LM optimum Gauss-Newton converges in 2-3 steps; 1e-8 (rad, m) is
+    // far below the noise.
+    if (d.norm() < 1e-8) break;
   }
   *rvec = rv;
   *tvec = tv;
@@ -153,19 +156,16 @@ bool RefineWithGravity(const std::vector<cv::Point3d>& obj, const std::vector<cv
 
 }  // namespace
 
-VbpeaResult EstimatePose(const Detections& detections, const Board& board,
-                         const CameraModel& camera, const CameraMount& mount,
-                         const VbpeaConfig& config, const VbpeaPrior& prior) {
+namespace {
+
+// VBPEA on given correspondences (4 per marker, in ids' order); see EstimatePose.
+VbpeaResult Solve(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+                  const std::vector<int>& ids, const CameraModel& camera, const CameraMount& mount,
+                  const VbpeaConfig& config, const VbpeaPrior& prior) {
   VbpeaResult r;
-  std::vector<cv::Point3d> obj;
-  std::vector<cv::Point2d> img;
-  BoardCorrespondences(detections, board, &obj, &img, &r.ids);
+  r.ids = ids;
   r.markers_used = static_cast<int>(r.ids.size());
   r.corners_used = static_cast<int>(img.size());
-  if (r.markers_used < config.min_markers || r.corners_used < 4) {
-    r.reason = "too few positioned markers (" + std::to_string(r.markers_used) + ")";
-    return r;
-  }
   const cv::Mat K = CameraMatrix(camera);
   const cv::Mat D = DistortionVector(camera);
 
@@ -293,6 +293,57 @@ VbpeaResult EstimatePose(const Detections& detections, const Board& board,
     }
   }
   return r;
+}
+
+}  // namespace
+
+VbpeaResult EstimatePose(const Detections& detections, const Board& board,
+                         const CameraModel& camera, const CameraMount& mount,
+                         const VbpeaConfig& config, const VbpeaPrior& prior) {
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  std::vector<int> ids;
+  BoardCorrespondences(detections, board, &obj, &img, &ids);
+  const int n = static_cast<int>(ids.size());
+  if (n < config.min_markers || img.size() < 4) {
+    VbpeaResult r;
+    r.ids = ids;
+    r.markers_used = n;
+    r.corners_used = static_cast<int>(img.size());
+    r.reason = "too few positioned markers (" + std::to_string(n) + ")";
+    return r;
+  }
+  VbpeaResult r = Solve(obj, img, ids, camera, mount, config, prior);
+  const bool reprojection_failed = !r.ok && r.rms_px > config.max_reprojection_error;
+  if (!reprojection_failed || !config.drop_outlier_marker || n < 2 || n - 1 < config.min_markers) {
+    return r;
+  }
+  // Why: the usual cause of a high reprojection error is one marker with a wrong corner (in the
+  // envelope study: a marker cut by the image border whose contour follows the border, ~7 px
+  // off), not a bad pose. Leave each marker out in turn and keep the best consistent fit.
+  VbpeaResult best;
+  int best_dropped = -1;
+  for (int j = 0; j < n; ++j) {
+    std::vector<cv::Point3d> o;
+    std::vector<cv::Point2d> p;
+    std::vector<int> k;
+    for (int i = 0; i < n; ++i) {
+      if (i == j) continue;
+      k.push_back(ids[i]);
+      for (int c = 0; c < 4; ++c) {
+        o.push_back(obj[4 * i + c]);
+        p.push_back(img[4 * i + c]);
+      }
+    }
+    VbpeaResult t = Solve(o, p, k, camera, mount, config, prior);
+    if (t.ok && (best_dropped < 0 || t.rms_px < best.rms_px)) {
+      best = std::move(t);
+      best_dropped = ids[j];
+    }
+  }
+  if (best_dropped < 0) return r;
+  best.dropped_ids = {best_dropped};
+  return best;
 }
 
 }  // namespace quadland::estimator

@@ -15,7 +15,8 @@
 // model, then inverted to the camera pose in G (Eq. 3.2: R_G_C = R_C_G^T, p_G_C = -R_C_G^T t)
 // and carried to the body through the mount (T_G_B = T_G_C * T_B_C^-1).
 // Rejected (ok = false, reason set): fewer than min_corners corners, non-finite results, RMS
-// reprojection error above the limit, camera not above the board plane.
+// reprojection error above the limit (after the leave-one-marker-out retry, see
+// VbpeaConfig::drop_outlier_marker), camera not above the board plane.
 #pragma once
 
 #include <optional>
@@ -43,6 +44,10 @@ struct VbpeaConfig {
   // vision-only fit). The PnP tilt is better than the IMU's when the board is large in the
   // image, worse when it is small; this weighs the two. [rad] (0, 1]
   double gravity_sigma = 0.005;
+  // When the fit over all markers fails the reprojection limit, retry leaving out one marker at a
+  // time and keep the best fit that passes (a marker with a wrong corner, e.g. one cut by the
+  // image border, must not cost the whole frame). The dropped id is in VbpeaResult::dropped_ids.
+  bool drop_outlier_marker = true;
 };
 
 // Reads the vbpea section (keys as the fields above); rejects unknown keys.
@@ -74,9 +79,10 @@ struct VbpeaResult {
   int markers_used = 0;
   int corners_used = 0;
   AmbiguityChoice choice = AmbiguityChoice::kSingle;
-  double rms_other_px = -1.0;  // [px] the rejected IPPE solution's RMS (-1: none)
-  double rotation_gap = 0.0;   // [rad] angle between the two IPPE solutions
-  std::vector<int> ids;        // markers used
+  double rms_other_px = -1.0;    // [px] the rejected IPPE solution's RMS (-1: none)
+  double rotation_gap = 0.0;     // [rad] angle between the two IPPE solutions
+  std::vector<int> ids;          // markers used
+  std::vector<int> dropped_ids;  // detected positioned markers left out as outliers
   // IMU-aided pose (only with an attitude prior): the refinement with the gravity prior.
   bool aided_ok = false;
   Pose T_G_C_aided = Pose::Identity();

@@ -44,13 +44,22 @@ void FlightLoop::OnMavlink(double t, const mavlink::Frame& frame) {
   if (frame.system_id != params_.target_system) return;
   if (auto att = mavlink::DecodeAttitude(frame)) {
     const Euler e{att->roll, att->pitch, att->yaw};
+    const Vec3 rates_frd(att->rollspeed, att->pitchspeed, att->yawspeed);
     if (std::isfinite(e.roll) && std::isfinite(e.pitch) && std::isfinite(e.yaw)) {
       ap_attitude_ned_ = e;
       ap_attitude_t_ = t;
       ++stats_.attitude_messages;
+      InertialSample s;
+      const Euler q = SwapNedNwu(e);
+      s.has_attitude = true;
+      s.roll = q.roll;
+      s.pitch = q.pitch;
+      if (rates_frd.allFinite()) s.gyro_B = FrdToFlu(rates_frd);
+      Forward(t, s);
     }
   } else if (auto imu = mavlink::DecodeHighresImu(frame)) {
     const Vec3 f(imu->xacc, imu->yacc, imu->zacc);
+    const Vec3 w(imu->xgyro, imu->ygyro, imu->zgyro);
     // Bits 0..2 of fields_updated: xacc, yacc, zacc are new. A specific force far from 1 g
     // means the vehicle accelerates and the tilt formula does not hold.
     if ((imu->fields_updated & 0x7) == 0x7 && f.allFinite() &&
@@ -59,12 +68,31 @@ void FlightLoop::OnMavlink(double t, const mavlink::Frame& frame) {
       ap_tilt_t_ = t;
       ++stats_.attitude_messages;
     }
+    // Bits 0..5: accelerometer and gyro are new; a prediction needs both.
+    if ((imu->fields_updated & 0x3F) == 0x3F && f.allFinite() && w.allFinite() &&
+        f.norm() < 16.0 * params_.gravity) {
+      InertialSample s;
+      s.has_imu = true;
+      s.accel_B = FrdToFlu(f);
+      s.gyro_B = FrdToFlu(w);
+      if (const auto prior = AttitudePrior(t)) {
+        s.has_attitude = true;
+        s.roll = prior->roll;
+        s.pitch = prior->pitch;
+      }
+      Forward(t, s);
+    }
   } else if (auto ack = mavlink::DecodeCommandAck(frame)) {
     if (ack->command == mavlink::kMavCmdComponentArmDisarm && cut_ &&
         ack->result == mavlink::kMavResultAccepted) {
       disarm_acked_ = true;
     }
   }
+}
+
+void FlightLoop::Forward(double t, const InertialSample& s) {
+  ++stats_.inertial_samples;
+  if (auto e = estimator_->OnInertial(t, s)) estimate_ = *e;
 }
 
 std::optional<Euler> FlightLoop::AttitudePrior(double t) const {
@@ -147,7 +175,9 @@ std::vector<std::vector<std::uint8_t>> FlightLoop::Tick(double t) {
 
   const OnboardEstimate& est = estimate_;
   const double age = t - est.pose.t;
-  if (!est.pose.valid || !(age <= params_.stale_after) || age < -1e-6) {
+  const double vision_age = t - est.t_vision;
+  if (!est.pose.valid || !(age <= params_.stale_after) || age < -1e-6 ||
+      !(vision_age <= params_.stale_after) || vision_age < -1e-6) {
     ++stats_.stale_ticks;
     last_step_t_.reset();  // the controller restarts its derivatives after a gap
     return out;

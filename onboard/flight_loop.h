@@ -5,12 +5,18 @@
 // does the I/O. Per call:
 //  - OnMavlink(t, frame): ATTITUDE (preferred) or HIGHRES_IMU (tilt from the accelerometer)
 //    becomes the attitude prior for the estimator, converted to quadland's convention
-//    (onboard/frames.h); a COMMAND_ACK for the disarm stops its repetition.
+//    (onboard/frames.h); a COMMAND_ACK for the disarm stops its repetition. ATTITUDE and
+//    HIGHRES_IMU also go to the pose source as prediction input (PoseSource::OnInertial, the
+//    fusion's IMU samples): ATTITUDE as roll/pitch with the body rates; HIGHRES_IMU (gyro and
+//    accelerometer fields updated) as gyro and specific force, FRD -> FLU (x, -y, -z), with
+//    the roll/pitch of AttitudePrior(t) when there is one.
 //  - OnFrame(t_frame, image): runs the estimator on the frame with the prior when it is fresh
 //    (younger than attitude_stale_after) and keeps the estimate.
 //  - Tick(t): the MAVLink frames to send now:
 //      HEARTBEAT every heartbeat_period (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID);
-//      SET_ATTITUDE_TARGET when the latest estimate is valid and t - estimate.t <= stale_after:
+//      SET_ATTITUDE_TARGET when the latest estimate is valid, t - estimate.pose.t <= stale_after
+//        and t - estimate.t_vision <= stale_after (a fused pose that only coasts on inertial
+//        input since its last camera measurement is stale data too):
 //        the controller's trpy (controller/types.h) converted to MAVLink: attitude quaternion
 //        from (roll, -pitch, yaw_NED) where yaw_NED is the autopilot's own latest yaw (the
 //        controller commands a yaw *rate*, so the quaternion's yaw is the current heading and
@@ -38,16 +44,32 @@
 
 namespace quadland::onboard {
 
-// One frame's estimate as the loop and the controller see it.
+// The pose estimate as the loop and the controller see it.
 struct OnboardEstimate {
-  controller::PoseEstimate pose;  // pose.t = the frame's capture time; pose.valid false: none
+  // pose.t = the time of the newest input in it (a frame's capture time, or an inertial
+  // sample's arrival); pose.valid false: none.
+  controller::PoseEstimate pose;
+  // [s] capture time of the newest camera measurement the pose contains.
+  double t_vision = -std::numeric_limits<double>::infinity();
+  bool fused = false;  // the fusion's pose (else a single frame's)
   double t_detection = -std::numeric_limits<double>::infinity();  // [s] last board detection
   bool has_ref_pixel = false;
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();  // [px] reference point in the frame
   int markers = 0;                                      // board markers detected
 };
 
-// What the loop needs from the estimator: one camera frame in, the pose estimate out.
+// One prediction input from the autopilot's messages, in quadland's convention (B = FLU,
+// Euler angles of B in G, SPEC §2).
+struct InertialSample {
+  bool has_imu = false;         // gyro_B and accel_B measured (HIGHRES_IMU)
+  Vec3 gyro_B = Vec3::Zero();   // [rad/s] body rates (HIGHRES_IMU gyro or ATTITUDE rates)
+  Vec3 accel_B = Vec3::Zero();  // [m/s^2] specific force, hover (0, 0, +g); has_imu only
+  bool has_attitude = false;    // roll and pitch valid
+  double roll = 0, pitch = 0;   // [rad] the autopilot's attitude estimate
+};
+
+// What the loop needs from the estimator: camera frames (and inertial samples) in, the pose
+// estimate out.
 class PoseSource {
  public:
   virtual ~PoseSource() = default;
@@ -55,6 +77,11 @@ class PoseSource {
   // yaw unused) when the autopilot's attitude is fresh.
   virtual OnboardEstimate Update(double t, const cv::Mat& image,
                                  const std::optional<Euler>& attitude_prior) = 0;
+  // An inertial sample that arrived at t [s]. Returns the updated estimate when the sample
+  // changed it (a fusion's prediction), nullopt otherwise (the default: frames only).
+  virtual std::optional<OnboardEstimate> OnInertial(double t, const InertialSample& sample) {
+    return std::nullopt;
+  }
 };
 
 struct ControlOutput {
@@ -98,6 +125,7 @@ class FlightLoop {
     std::uint64_t heartbeats = 0;
     std::uint64_t disarm_commands = 0;
     std::uint64_t attitude_messages = 0;  // ATTITUDE / HIGHRES_IMU taken
+    std::uint64_t inertial_samples = 0;   // handed to the pose source (OnInertial)
   };
 
   // The estimator, commander and encoder must outlive the loop.
@@ -118,6 +146,7 @@ class FlightLoop {
 
  private:
   std::uint32_t BootMs(double t) const;
+  void Forward(double t, const InertialSample& s);
   void CutTick(double t, bool first, std::vector<std::vector<std::uint8_t>>* out);
   std::vector<std::uint8_t> AttitudeTarget(double t, double roll_ned, double pitch_ned,
                                            double yaw_rate_frd, double thrust_norm);

@@ -21,6 +21,9 @@ namespace quadland::onboard {
 // own inverse.
 inline Euler SwapNedNwu(const Euler& e) { return Euler{e.roll, -e.pitch, -e.yaw}; }
 
+// A vector in body FRD as body FLU (and back): (x, -y, -z).
+inline Vec3 FrdToFlu(const Vec3& v) { return Vec3(v.x(), -v.y(), -v.z()); }
+
 // Quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll), angles in MAVLink's convention:
 // SET_ATTITUDE_TARGET.q, the rotation from local NED to body FRD as MAVLink words it (the
 // body's attitude in NED).

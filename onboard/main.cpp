@@ -3,7 +3,19 @@
 // MAVLink 2 attitude commands out to the autopilot (UDP or serial), or no link for a replay.
 //
 //   quadland-onboard --camera SRC --board FILE --calibration FILE [--link SPEC] [--rate HZ]
-//                    [--log FILE] [--controller FILE] [--mode land|hover] ...
+//                    [--log FILE] [--controller FILE] [--mode land|hover]
+//                    [--estimator FILE] [--fusion FILE] [--pose fused|frame]
+//                    [--attitude-log FILE] ...
+//
+// The pose the controller gets is the fusion's (onboard/pipeline.h FusedPoseSource: the
+// trial runner's estimator::PoseFusion, predicted with the autopilot's ATTITUDE/HIGHRES_IMU),
+// or with --pose frame each frame's own.
+// Replay (issue 6, build item 4): --camera file:frames.mkv --attitude-log frames.csv --link off
+// runs a recording of `quadland land --video` (sim/replay_recording.h; its onboard_args.txt
+// holds the options): frame i gets row i's capture time, an ATTITUDE message with row i's
+// roll/pitch arrives at that time (the vehicle's path for the attitude prior), and the loop
+// processes the frame at row i's delivery time. --log then holds the estimator's per-frame
+// result beside the fused pose.
 //
 // Exit status: 0 when the source ended (file, sequence) or the run was stopped (SIGINT/SIGTERM),
 // 1 when a run fails (the link cannot be opened, a device stops delivering frames), 2 for bad
@@ -15,6 +27,7 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
@@ -31,9 +44,11 @@
 #include "estimator/estimator.h"
 #include "onboard/camera_input.h"
 #include "onboard/flight_loop.h"
+#include "onboard/frames.h"
 #include "onboard/link.h"
 #include "onboard/mavlink.h"
 #include "onboard/pipeline.h"
+#include "onboard/replay_log.h"
 
 namespace {
 
@@ -52,6 +67,10 @@ struct Options {
   std::string log;
   std::string controller;
   std::string mode;
+  std::string estimator;
+  std::string fusion;
+  std::string pose = "fused";
+  std::string attitude_log;
   std::vector<double> camera_offset = {0.0, 0.0, -0.05};  // [m] p_B_C
   double fps = 0.0;
   FlightLoopParams loop;
@@ -118,6 +137,28 @@ int Run(const Options& o) {
     config::Map m = config::LoadYamlFile(o.controller);
     cp = controller::ParseControllerParams(m);
   }
+  estimator::EstimatorConfig estimator_config;
+  if (!o.estimator.empty()) {
+    config::Map m = config::LoadYamlFile(o.estimator);
+    estimator_config = estimator::ParseEstimatorConfig(m);
+  }
+  FusedPoseParams fused_params;
+  if (!o.fusion.empty()) {
+    config::Map m = config::LoadYamlFile(o.fusion);
+    fused_params.imu = estimator::ParseFusionConfig(m);
+    const double accel = fused_params.attitude_only.accel_noise_density;
+    fused_params.attitude_only = fused_params.imu;
+    fused_params.attitude_only.accel_noise_density = accel;
+  }
+  std::vector<AttitudeLogRow> attitude_log;
+  if (!o.attitude_log.empty()) {
+    if (camera_spec.kind == CameraSpec::Kind::kDevice) {
+      throw std::invalid_argument(
+          "--attitude-log replays a recording: give a file or images "
+          "camera, not a device");
+    }
+    attitude_log = LoadAttitudeLog(o.attitude_log);
+  }
   if (o.mode == "hover") cp.landing.mode = controller::Mode::kHover;
   if (o.mode == "land") cp.landing.mode = controller::Mode::kLand;
   estimator::CameraMount mount;
@@ -158,19 +199,31 @@ int Run(const Options& o) {
       std::cerr << "quadland-onboard: cannot write the log file " << o.log << "\n";
       return 2;
     }
-    log << "frame,t,valid,x,y,z,roll,pitch,yaw,markers,state,commanded\n";
-    log.precision(9);
+    log << "frame,t,valid,x,y,z,roll,pitch,yaw,markers,state,commanded,fused,t_vision,"
+           "fusion_status,ok,vbpea_x,vbpea_y,vbpea_z,vbpea_roll,vbpea_pitch,vbpea_yaw,best_x,"
+           "best_y,best_z,vbhea_x,vbhea_y,vbhea_z\n";
+    log.precision(12);
   }
 
-  estimator::FrameEstimator frame_estimator(board, camera, mount, estimator::EstimatorConfig{});
+  estimator::FrameEstimator frame_estimator(board, camera, mount, estimator_config);
   controller::LandingController landing(cp.hover, cp.landing);
-  VisionPoseSource pose_source(&frame_estimator);
+  VisionPoseSource frame_source(&frame_estimator);
+  FusedPoseSource fused_source(&frame_estimator, fused_params);
+  const bool fused = o.pose == "fused";
+  PoseSource* pose_source = fused ? static_cast<PoseSource*>(&fused_source) : &frame_source;
+  auto last_frame_estimate = [&]() -> const estimator::FrameEstimate& {
+    return fused ? fused_source.last() : frame_source.last();
+  };
   LandingCommandSource command_source(&landing);
   mavlink::Encoder encoder(static_cast<std::uint8_t>(o.sysid), static_cast<std::uint8_t>(o.compid));
   mavlink::Parser parser;
   const bool device = camera_spec.kind == CameraSpec::Kind::kDevice;
   const double t0 = device ? SteadySeconds() : 0.0;
-  FlightLoop loop(lp, &pose_source, &command_source, &encoder, t0);
+  FlightLoop loop(lp, pose_source, &command_source, &encoder, t0);
+  // The replay's autopilot: ATTITUDE messages from the attitude log, through the parser as on
+  // the vehicle.
+  mavlink::Encoder replay_autopilot(lp.target_system, lp.target_component);
+  mavlink::Parser replay_parser;
   const double period = 1.0 / o.rate;
 
   std::cerr << "quadland-onboard: camera " << cam->Describe() << ", link "
@@ -206,11 +259,25 @@ int Run(const Options& o) {
     if (commanded) latency_ms.push_back((SteadySeconds() - wall_in) * 1e3);
     if (log) {
       const auto& e = loop.estimate();
+      const estimator::FrameEstimate& fe = last_frame_estimate();
+      const bool ok = fe.ok();
+      const Vec3 nan3 = Vec3::Constant(NAN);
+      const Vec3 pv = ok ? Vec3(fe.vbpea.T_G_B.translation()) : nan3;
+      const Euler ev = ok ? EulerFromRotation(fe.vbpea.T_G_B.linear()) : Euler{NAN, NAN, NAN};
+      const Vec3 pb = ok ? fe.BestBodyPosition() : nan3;
+      const Vec3 ph = fe.vbhea_imu.ok ? fe.vbhea_imu.p_G_B : nan3;
+      const char* status = !fused ? "none"
+                           : fused_source.last_frame_fused()
+                               ? estimator::ToString(fused_source.last_status())
+                               : "not_fused";
       log << frame.index << ',' << frame.t << ',' << (e.pose.valid ? 1 : 0) << ','
           << e.pose.p_G_B.x() << ',' << e.pose.p_G_B.y() << ',' << e.pose.p_G_B.z() << ','
           << e.pose.roll << ',' << e.pose.pitch << ',' << e.pose.yaw << ',' << e.markers << ','
-          << controller::ToString(command_source.last().state) << ',' << (commanded ? 1 : 0)
-          << '\n';
+          << controller::ToString(command_source.last().state) << ',' << (commanded ? 1 : 0) << ','
+          << (e.fused ? 1 : 0) << ',' << e.t_vision << ',' << status << ',' << (ok ? 1 : 0) << ','
+          << pv.x() << ',' << pv.y() << ',' << pv.z() << ',' << ev.roll << ',' << ev.pitch << ','
+          << ev.yaw << ',' << pb.x() << ',' << pb.y() << ',' << pb.z() << ',' << ph.x() << ','
+          << ph.y() << ',' << ph.z() << '\n';
     }
   };
 
@@ -221,18 +288,48 @@ int Run(const Options& o) {
     double next_tick = 0.0;
     long n = 0;
     while (!g_stop && cam->Read(&frame)) {
-      for (; next_tick < frame.t - 1e-9; next_tick += period) {
+      double t_now = frame.t;  // when the loop gets the frame
+      const AttitudeLogRow* row = nullptr;
+      if (!attitude_log.empty()) {
+        if (frame.index >= static_cast<std::int64_t>(attitude_log.size())) {
+          std::cerr << "quadland-onboard: " << o.camera << " has more frames than the "
+                    << attitude_log.size() << " rows of the attitude log " << o.attitude_log
+                    << "\n";
+          status = 2;
+          break;
+        }
+        row = &attitude_log[frame.index];
+        frame.t = row->t_capture;
+        t_now = row->t_deliver;
+      }
+      for (; next_tick < t_now - 1e-9; next_tick += period) {
         poll_link(next_tick);
         send_all(loop.Tick(next_tick));
       }
+      if (row != nullptr) {
+        mavlink::Attitude a;
+        a.time_boot_ms = static_cast<std::uint32_t>(std::max(0.0, row->t_capture * 1e3));
+        const Euler ned = SwapNedNwu(Euler{row->roll, row->pitch, 0.0});
+        a.roll = static_cast<float>(ned.roll);
+        a.pitch = static_cast<float>(ned.pitch);
+        for (const auto& f : replay_parser.Push(replay_autopilot.Encode(a))) {
+          loop.OnMavlink(row->t_capture, f);
+        }
+      }
       const double wall_in = SteadySeconds();
-      on_frame(frame, frame.t, wall_in);
-      next_tick = frame.t + period;
+      on_frame(frame, t_now, wall_in);
+      next_tick = t_now + period;
       if (o.max_frames > 0 && ++n >= o.max_frames) break;
     }
     if (cam->ended()) {
       std::cerr << "quadland-onboard: " << o.camera << " ended after " << cam->frames_read()
                 << " frames\n";
+      if (!attitude_log.empty() &&
+          cam->frames_read() != static_cast<std::int64_t>(attitude_log.size())) {
+        std::cerr << "quadland-onboard: the attitude log " << o.attitude_log << " has "
+                  << attitude_log.size() << " rows for " << cam->frames_read() << " frames\n";
+        status = 2;
+      }
     }
   } else {
     FrameMailbox mailbox;
@@ -273,13 +370,15 @@ int Run(const Options& o) {
   std::fprintf(stderr,
                "quadland-onboard: %llu frames, %llu valid estimates, %llu ticks, %llu attitude "
                "targets, %llu ticks without command (stale/invalid estimate), %llu heartbeats, "
-               "%llu disarm commands, %llu autopilot attitude messages, %llu send failures; "
+               "%llu disarm commands, %llu autopilot attitude messages, %llu send failures, "
+               "%d fusion resets; "
                "parser: %llu frames, %llu bad checksums, %llu unknown ids\n",
                (unsigned long long)s.frames, (unsigned long long)s.valid_estimates,
                (unsigned long long)s.ticks, (unsigned long long)s.attitude_targets,
                (unsigned long long)s.stale_ticks, (unsigned long long)s.heartbeats,
                (unsigned long long)s.disarm_commands, (unsigned long long)s.attitude_messages,
-               (unsigned long long)send_failures, (unsigned long long)parser.stats().frames,
+               (unsigned long long)send_failures, fused_source.resets(),
+               (unsigned long long)parser.stats().frames,
                (unsigned long long)parser.stats().bad_checksum,
                (unsigned long long)parser.stats().unknown_message);
   if (!latency_ms.empty()) {
@@ -312,6 +411,17 @@ int main(int argc, char** argv) {
                  "controller YAML: {hover: {...}, landing: {...}} (controller/params.h)");
   app.add_option("--mode", o.mode, "land or hover (overrides the controller file)")
       ->check(CLI::IsMember({"land", "hover"}));
+  app.add_option("--estimator", o.estimator,
+                 "estimator YAML: {detector, vbpea, noise, track_previous_pose} (estimator.h)");
+  app.add_option("--fusion", o.fusion, "fusion YAML: the keys of estimator/fusion.h");
+  app.add_option("--pose", o.pose,
+                 "the controller's pose: fused (PoseFusion with the autopilot's ATTITUDE/"
+                 "HIGHRES_IMU) or frame (each frame's own)")
+      ->check(CLI::IsMember({"fused", "frame"}))
+      ->capture_default_str();
+  app.add_option("--attitude-log", o.attitude_log,
+                 "replay: per-frame CSV (frames.csv of quadland land --video): capture and "
+                 "delivery times, attitude prior");
   app.add_option("--camera-offset", o.camera_offset, "camera centre p_B_C in B [m]: x y z")
       ->expected(3)
       ->capture_default_str();

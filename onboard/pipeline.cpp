@@ -1,32 +1,162 @@
 // Adapters from the flight library to the onboard loop (see pipeline.h).
 #include "onboard/pipeline.h"
 
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace quadland::onboard {
+namespace {
 
-OnboardEstimate VisionPoseSource::Update(double t, const cv::Mat& image,
-                                         const std::optional<Euler>& attitude_prior) {
+// The frame's own pose (VisionPoseSource, and FusedPoseSource without inertial input).
+OnboardEstimate FramePose(double t, const estimator::FrameEstimate& e,
+                          const std::optional<Euler>& attitude_prior, double t_detection) {
   OnboardEstimate out;
   out.pose.t = t;
-  last_ = estimator_->Process(image, attitude_prior);
-  out.markers = static_cast<int>(last_.detections.markers.size());
-  if (out.markers > 0) t_detection_ = t;
-  out.t_detection = t_detection_;
-  if (last_.reference) {
+  out.markers = static_cast<int>(e.detections.markers.size());
+  out.t_detection = t_detection;
+  if (e.reference) {
     out.has_ref_pixel = true;
-    out.ref_pixel = last_.reference->pixel;
+    out.ref_pixel = e.reference->pixel;
   }
-  if (!last_.ok()) return out;  // pose.valid stays false
-  const Euler vision = EulerFromRotation(last_.vbpea.T_G_B.linear());
-  const Vec3 p = last_.BestBodyPosition();
+  if (!e.ok()) return out;  // pose.valid stays false
+  const Euler vision = EulerFromRotation(e.vbpea.T_G_B.linear());
+  const Vec3 p = e.BestBodyPosition();
   if (!p.allFinite() || !std::isfinite(vision.yaw)) return out;
   out.pose.valid = true;
+  out.t_vision = t;
   out.pose.p_G_B = p;
   out.pose.yaw = vision.yaw;
   out.pose.roll = attitude_prior ? attitude_prior->roll : vision.roll;
   out.pose.pitch = attitude_prior ? attitude_prior->pitch : vision.pitch;
   return out;
+}
+
+bool Took(estimator::UpdateStatus s) {
+  return s == estimator::UpdateStatus::kAccepted || s == estimator::UpdateStatus::kInitialized ||
+         s == estimator::UpdateStatus::kReset;
+}
+
+}  // namespace
+
+OnboardEstimate VisionPoseSource::Update(double t, const cv::Mat& image,
+                                         const std::optional<Euler>& attitude_prior) {
+  last_ = estimator_->Process(image, attitude_prior);
+  if (!last_.detections.markers.empty()) t_detection_ = t;
+  return FramePose(t, last_, attitude_prior, t_detection_);
+}
+
+FusedPoseSource::FusedPoseSource(estimator::FrameEstimator* estimator,
+                                 const FusedPoseParams& params)
+    : estimator_(estimator), params_(params), fusion_(params.imu) {
+  if (estimator_ == nullptr) throw std::invalid_argument("fused pose: estimator is required");
+  if (!(params.imu_timeout > 0 && params.imu_timeout <= 5)) {
+    throw std::invalid_argument("fused pose: imu_timeout must be in (0, 5] s");
+  }
+  if (!(params.max_gap > 0 && params.max_gap <= 5)) {
+    throw std::invalid_argument("fused pose: max_gap must be in (0, 5] s");
+  }
+}
+
+void FusedPoseSource::Reset(Mode mode) {
+  if (mode_ != Mode::kNone || fusion_.state().initialized) ++resets_;
+  mode_ = mode;
+  fusion_ =
+      estimator::PoseFusion(mode == Mode::kAttitudeOnly ? params_.attitude_only : params_.imu);
+  last_input_t_.reset();
+  t_vision_ = -std::numeric_limits<double>::infinity();
+}
+
+OnboardEstimate FusedPoseSource::FusedEstimate(double t) const {
+  OnboardEstimate out;
+  const estimator::FusionState& fs = fusion_.state();
+  out.fused = true;
+  out.pose.t = t;
+  out.pose.valid = fs.initialized && std::isfinite(t_vision_) && fs.p_G_B.allFinite() &&
+                   fs.v_G.allFinite() && std::isfinite(fs.yaw);
+  out.pose.p_G_B = fs.p_G_B;
+  out.pose.has_velocity = out.pose.valid;
+  out.pose.v_G_B = fs.v_G;
+  out.pose.roll = fs.roll;
+  out.pose.pitch = fs.pitch;
+  out.pose.yaw = fs.yaw;
+  out.t_vision = t_vision_;
+  out.t_detection = t_detection_;
+  out.markers = static_cast<int>(last_.detections.markers.size());
+  if (params_.use_reference_pixel && last_.reference) {
+    out.has_ref_pixel = true;
+    out.ref_pixel = last_.reference->pixel;
+  }
+  return out;
+}
+
+OnboardEstimate FusedPoseSource::Update(double t, const cv::Mat& image,
+                                        const std::optional<Euler>& attitude_prior) {
+  last_ = estimator_->Process(image, attitude_prior);
+  if (!last_.detections.markers.empty()) t_detection_ = t;
+  last_status_ = estimator::UpdateStatus::kInvalid;
+  last_frame_fused_ = false;
+  const bool inertial =
+      mode_ != Mode::kNone && last_input_t_ && std::abs(t - *last_input_t_) <= params_.max_gap;
+  if (!inertial) {
+    // Nothing to fuse with: the frame's own pose (see pipeline.h).
+    if (mode_ != Mode::kNone) Reset(Mode::kNone);
+    return FramePose(t, last_, attitude_prior, t_detection_);
+  }
+  if (last_.ok()) {
+    // As the trial runner: the frame's measurement at its capture time (fusion.h handles a
+    // capture time before the last inertial sample through its history).
+    last_status_ = fusion_.UpdateVision(estimator_->Measurement(last_, t));
+    last_frame_fused_ = true;
+    if (Took(last_status_)) t_vision_ = t;
+  }
+  return FusedEstimate(std::max(t, *last_input_t_));
+}
+
+std::optional<OnboardEstimate> FusedPoseSource::OnInertial(double t, const InertialSample& s) {
+  if (!std::isfinite(t) || !s.has_attitude) return std::nullopt;
+  // Physically impossible samples (a corrupt message that passed the CRC) are ignored: beyond
+  // a gyro's range (2000 deg/s), an accelerometer's (16 g), or a tilt past 90 deg.
+  if (!s.gyro_B.allFinite() || s.gyro_B.norm() > 35.0 || !s.accel_B.allFinite() ||
+      s.accel_B.norm() > 16.0 * params_.imu.gravity || !(std::abs(s.roll) <= M_PI / 2) ||
+      !(std::abs(s.pitch) <= M_PI / 2)) {
+    return std::nullopt;
+  }
+  Mode mode;
+  if (s.has_imu) {
+    mode = Mode::kImu;
+    last_imu_t_ = t;
+  } else {
+    // ATTITUDE while HIGHRES_IMU flows: its roll/pitch reach the IMU samples through the
+    // flight loop's attitude prior; it is no prediction input of its own.
+    if (t - last_imu_t_ <= params_.imu_timeout) return std::nullopt;
+    mode = Mode::kAttitudeOnly;
+  }
+  if (mode != mode_) Reset(mode);
+  if (last_input_t_ && (t < *last_input_t_ || t - *last_input_t_ > params_.max_gap)) {
+    Reset(mode);  // the inertial input was lost (or the clock jumped): start again
+  }
+  estimator::ImuSample in;
+  in.gyro_B = s.gyro_B;
+  in.roll = s.roll;
+  in.pitch = s.pitch;
+  if (s.has_imu) {
+    in.accel_B = s.accel_B;
+  } else {
+    // Unaccelerated flight: f_B = R_G_B^T (0, 0, g).
+    const Mat3 R_G_B = RotationFromEuler(Euler{s.roll, s.pitch, 0.0});
+    in.accel_B = R_G_B.transpose() * Vec3(0.0, 0.0, params_.attitude_only.gravity);
+  }
+  // The trial runner's convention: the sample taken at t, held for the interval since the
+  // previous one. The first sample of a run only starts the clock.
+  if (last_input_t_ && t > *last_input_t_) fusion_.Predict(t, t - *last_input_t_, in);
+  last_input_t_ = t;
+  const estimator::FusionState& fs = fusion_.state();
+  if (!fs.p_G_B.allFinite() || !fs.v_G.allFinite() || !fs.covariance.allFinite()) {
+    Reset(mode);  // never keep a diverged filter: re-initialise on the next measurement
+    last_input_t_ = t;
+  }
+  return FusedEstimate(t);
 }
 
 ControlOutput LandingCommandSource::Step(double t, double dt, const OnboardEstimate& est) {

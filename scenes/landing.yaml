@@ -26,3 +26,9 @@ wind:
   min_advection_speed: 1.0   # [m/s] floor of the speed carrying the turbulence past the vehicle, (0, 50]
 
 duration: 60.0               # [s] trial length, (0, 36000]
+
+# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+# on the fused estimate being IMU-propagated to the present (no latency left).
+controller:
+  hover:
+    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]

@@ -35,3 +35,9 @@ randomize:
   wind.mean[0]: {uniform: [-0.5, 0.5]}            # [m/s] light wind
   wind.mean[1]: {uniform: [-0.5, 0.5]}            # [m/s]
   camera_sim.gain: {uniform: [0.8, 1.2]}          # [-] exposure error
+
+# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+# on the fused estimate being IMU-propagated to the present (no latency left).
+controller:
+  hover:
+    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]

@@ -51,3 +51,9 @@ randomize:
   trial.calib_focal_error: {normal: [0.0, 0.01], clip: [-0.03, 0.03]}  # [-] 1 % sigma
   trial.calib_cx_error: {normal: [0.0, 2.0], clip: [-6, 6]}            # [px]
   trial.calib_cy_error: {normal: [0.0, 2.0], clip: [-6, 6]}            # [px]
+
+# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+# on the fused estimate being IMU-propagated to the present (no latency left).
+controller:
+  hover:
+    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]

@@ -1,7 +1,11 @@
 #include "sim/camera_sim.h"
 
 #include <cmath>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "common/rng.h"
 
@@ -10,11 +14,109 @@ namespace {
 
 using config::Range;
 
-constexpr std::size_t kNormalTable = std::size_t{1} << 21;
+// Irwin–Hall scale: the sum of four uniform bytes has variance 4 (256^2 - 1) / 12 = 147.80^2.
+constexpr float kByteSumScale = 1.0f / 147.80f;
 
 // Per-frame stream seed: the trial seed mixed with the frame index.
 std::uint64_t FrameSeed(std::uint64_t seed, std::int64_t k) {
   return TrialSeed(seed, static_cast<std::uint64_t>(k));
+}
+
+// lowbias32 (C. Wellons, "hash prospector"): a 32-bit integer hash with low bias.
+inline std::uint32_t Hash32(std::uint32_t x) {
+  x ^= x >> 16;
+  x *= 0x7feb352dU;
+  x ^= x >> 15;
+  x *= 0x846ca68bU;
+  x ^= x >> 16;
+  return x;
+}
+
+// The sum of the four bytes of h minus their mean (510): an integer in [-510, 510].
+inline int CentredByteSum(std::uint32_t h) {
+  const std::uint32_t y = (h & 0x00ff00ffU) + ((h >> 8) & 0x00ff00ffU);
+  return static_cast<int>((y & 0xffffU) + (y >> 16)) - 510;
+}
+
+struct Exposure {
+  float gain = 1.0f;                // [-] used when gain_map is null
+  const float* gain_map = nullptr;  // [-] per pixel of the row (vignetting), or null
+  float black = 0.0f;               // [DN]
+  bool noise = false;
+  float read_var = 0.0f;    // [DN^2]
+  float shot = 0.0f;        // [DN] variance per DN of signal
+  std::uint32_t first = 0;  // hash counter of the row's first pixel (key + index)
+};
+
+// One pixel, scalar. The SSE2 path below does the same IEEE operations in the same order (no
+// fused multiply-add), so both give identical bytes.
+inline std::uint8_t ExposePixel(std::uint8_t in, float g, const Exposure& e, std::uint32_t ctr) {
+  float s = static_cast<float>(in) * g + e.black;
+  if (e.noise) {
+    const float z = static_cast<float>(CentredByteSum(Hash32(ctr))) * kByteSumScale;
+    const float var = e.read_var + e.shot * std::max(s, 0.0f);
+    s = s + z * std::sqrt(var);
+  }
+  s = std::min(std::max(s, 0.0f), 255.0f) + 0.5f;
+  return static_cast<std::uint8_t>(static_cast<int>(s));
+}
+
+#if defined(__SSE2__)
+// Low 32 bits of the lane-wise product (SSE2 has no pmulld).
+inline __m128i Mul32(__m128i a, __m128i b) {
+  const __m128i even = _mm_mul_epu32(a, b);
+  const __m128i odd = _mm_mul_epu32(_mm_srli_epi64(a, 32), _mm_srli_epi64(b, 32));
+  return _mm_unpacklo_epi32(_mm_shuffle_epi32(even, _MM_SHUFFLE(0, 0, 2, 0)),
+                            _mm_shuffle_epi32(odd, _MM_SHUFFLE(0, 0, 2, 0)));
+}
+#endif
+
+void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure& e) {
+  int u = 0;
+#if defined(__SSE2__)
+  const __m128i zero = _mm_setzero_si128();
+  const __m128 zero_ps = _mm_setzero_ps(), full = _mm_set1_ps(255.0f), half = _mm_set1_ps(0.5f);
+  const __m128 gain = _mm_set1_ps(e.gain), black = _mm_set1_ps(e.black);
+  const __m128 read_var = _mm_set1_ps(e.read_var), shot = _mm_set1_ps(e.shot);
+  const __m128 scale = _mm_set1_ps(kByteSumScale);
+  const __m128i lanes = _mm_set_epi32(3, 2, 1, 0);
+  const __m128i c1 = _mm_set1_epi32(0x7feb352d), c2 = _mm_set1_epi32(static_cast<int>(0x846ca68bU));
+  const __m128i m8 = _mm_set1_epi32(0x00ff00ff), m16 = _mm_set1_epi32(0xffff);
+  const __m128i mean = _mm_set1_epi32(510);
+  for (; u + 4 <= n; u += 4) {
+    std::int32_t four;
+    std::memcpy(&four, src + u, 4);
+    __m128i px = _mm_unpacklo_epi8(_mm_cvtsi32_si128(four), zero);
+    px = _mm_unpacklo_epi16(px, zero);
+    const __m128 g = e.gain_map ? _mm_loadu_ps(e.gain_map + u) : gain;
+    __m128 s = _mm_add_ps(_mm_mul_ps(_mm_cvtepi32_ps(px), g), black);
+    if (e.noise) {
+      __m128i x = _mm_add_epi32(_mm_set1_epi32(static_cast<int>(e.first + u)), lanes);
+      x = _mm_xor_si128(x, _mm_srli_epi32(x, 16));
+      x = Mul32(x, c1);
+      x = _mm_xor_si128(x, _mm_srli_epi32(x, 15));
+      x = Mul32(x, c2);
+      x = _mm_xor_si128(x, _mm_srli_epi32(x, 16));
+      const __m128i y =
+          _mm_add_epi32(_mm_and_si128(x, m8), _mm_and_si128(_mm_srli_epi32(x, 8), m8));
+      const __m128i sum =
+          _mm_sub_epi32(_mm_add_epi32(_mm_and_si128(y, m16), _mm_srli_epi32(y, 16)), mean);
+      const __m128 z = _mm_mul_ps(_mm_cvtepi32_ps(sum), scale);
+      const __m128 var = _mm_add_ps(read_var, _mm_mul_ps(shot, _mm_max_ps(s, zero_ps)));
+      s = _mm_add_ps(s, _mm_mul_ps(z, _mm_sqrt_ps(var)));
+    }
+    s = _mm_add_ps(_mm_min_ps(_mm_max_ps(s, zero_ps), full), half);
+    __m128i q = _mm_cvttps_epi32(s);
+    q = _mm_packs_epi32(q, q);
+    q = _mm_packus_epi16(q, q);
+    four = _mm_cvtsi128_si32(q);
+    std::memcpy(dst + u, &four, 4);
+  }
+#endif
+  for (; u < n; ++u) {
+    dst[u] = ExposePixel(src[u], e.gain_map ? e.gain_map[u] : e.gain, e,
+                         e.first + static_cast<std::uint32_t>(u));
+  }
 }
 
 }  // namespace
@@ -62,16 +164,25 @@ CameraSim::CameraSim(const CameraSimParams& params, const estimator::CameraModel
     : p_(params),
       seed_(seed),
       renderer_(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion) {
-  if (p_.read_noise > 0.0 || p_.shot_noise > 0.0) {
-    Rng rng(seed, Stream::kCamera);
-    normals_.resize(kNormalTable);
-    for (float& v : normals_) v = static_cast<float>(rng.Normal());
-  }
-  sigma_lut_.resize(256);
-  for (int s = 0; s < 256; ++s) {
-    sigma_lut_[s] =
-        static_cast<float>(std::sqrt(p_.read_noise * p_.read_noise + p_.shot_noise * s));
-  }
+  MakeGainMap(camera);
+}
+
+void CameraSim::Reset(const CameraSimParams& params, const estimator::CameraModel& camera,
+                      const estimator::Board& board, const DockParams& dock, std::uint64_t seed) {
+  const bool same_map =
+      params.vignetting == p_.vignetting && params.gain == p_.gain &&
+      camera.width == renderer_.camera().width && camera.height == renderer_.camera().height &&
+      camera.fx == renderer_.camera().fx && camera.fy == renderer_.camera().fy &&
+      camera.cx == renderer_.camera().cx && camera.cy == renderer_.camera().cy &&
+      camera.skew == renderer_.camera().skew && camera.dist == renderer_.camera().dist;
+  p_ = params;
+  seed_ = seed;
+  renderer_.Reset(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion);
+  if (!same_map) MakeGainMap(camera);
+}
+
+void CameraSim::MakeGainMap(const estimator::CameraModel& camera) {
+  gain_map_.release();
   if (p_.vignetting > 0.0) {
     gain_map_.create(camera.height, camera.width, CV_32F);
     for (int v = 0; v < camera.height; ++v) {
@@ -157,32 +268,27 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
 
 void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {
   out->create(in.rows, in.cols, CV_8UC1);
-  const bool noise = !normals_.empty();
+  const bool noise = p_.read_noise > 0.0 || p_.shot_noise > 0.0;
   const bool vignette = !gain_map_.empty();
   if (!noise && !vignette && p_.gain == 1.0 && p_.offset == 0.0) {
     in.copyTo(*out);
     return;
   }
-  const std::size_t npix = static_cast<std::size_t>(in.rows) * in.cols;
-  std::size_t offset = 0;
+  Exposure e;
+  e.gain = static_cast<float>(p_.gain);
+  e.black = static_cast<float>(p_.offset);
+  e.noise = noise;
+  e.read_var = static_cast<float>(p_.read_noise * p_.read_noise);
+  e.shot = static_cast<float>(p_.shot_noise);
+  std::uint32_t key = 0;
   if (noise) {
     Rng rng(FrameSeed(seed_, k), Stream::kCamera);
-    offset = static_cast<std::size_t>(rng.Uniform() * static_cast<double>(kNormalTable - npix));
+    key = static_cast<std::uint32_t>(rng.Next() >> 32);
   }
-  const float gain = static_cast<float>(p_.gain), black = static_cast<float>(p_.offset);
-  const float* table = noise ? normals_.data() + offset : nullptr;
-  const float* lut = sigma_lut_.data();
-  // The images are continuous (created here and by the renderer), so one flat loop.
-  const std::uint8_t* src = in.ptr<std::uint8_t>();
-  std::uint8_t* dst = out->ptr<std::uint8_t>();
-  const float* gmap = vignette ? gain_map_.ptr<float>() : nullptr;
-  for (std::size_t i = 0; i < npix; ++i) {
-    float s = src[i] * (gmap ? gmap[i] : gain) + black;
-    if (table) {
-      const int level = std::clamp(static_cast<int>(s), 0, 255);
-      s += table[i] * lut[level];
-    }
-    dst[i] = cv::saturate_cast<std::uint8_t>(s);
+  for (int v = 0; v < in.rows; ++v) {
+    e.gain_map = vignette ? gain_map_.ptr<float>(v) : nullptr;
+    e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(in.cols);
+    ExposeRow(in.ptr<std::uint8_t>(v), out->ptr<std::uint8_t>(v), in.cols, e);
   }
 }
 

@@ -14,14 +14,16 @@
 //     V = (1 - vignetting) + vignetting * cos^4(theta), theta the angle of the pixel's ray off the
 //     optical axis (the natural cos^4 fall-off, blended by `vignetting`). The webcam's
 //     auto-exposure is assumed: the exposure time sets the blur, `gain` the brightness error.
-//  4. noise: s + N(0, 1) * sqrt(read_noise^2 + shot_noise * max(s, 0)) (Gaussian read noise and
-//     the Gaussian approximation of shot noise: variance proportional to the signal, shot_noise
+//  4. noise: s + z * sqrt(read_noise^2 + shot_noise * max(s, 0)) (Gaussian read noise and the
+//     Gaussian approximation of shot noise: variance proportional to the signal, shot_noise
 //     = DN per photo-electron), rounded and clipped to 0..255.
-// Randomness: the noise deviates come from a table of 2^21 standard normals drawn once from
-// Rng(seed, Stream::kCamera); frame k reads it at an offset drawn from a per-frame stream
-// (seed mixed with k, Stream::kCamera), and its drop decision from (seed mixed with k,
+// Randomness: z, the standard deviate of pixel i of frame k, is a pure function of (seed, k, i):
+// a counter-based hash (lowbias32, C. Wellons' "hash prospector") of i plus a per-frame key
+// drawn from Rng(seed mixed with k, Stream::kCamera); z is the Irwin–Hall sum of the hash's four
+// bytes, (b0 + b1 + b2 + b3 - 510) / 147.80: mean 0, variance 1, near Gaussian (excess kurtosis
+// -0.3, |z| <= 3.45). The drop decision of frame k comes from (seed mixed with k,
 // Stream::kFrameDrop). So frame k's image depends only on (seed, k, poses), not on which other
-// frames were rendered or in what order.
+// frames were rendered or in what order, and no table of deviates is drawn per seed.
 #pragma once
 
 #include <cstdint>
@@ -64,6 +66,12 @@ class CameraSim {
   CameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
             const estimator::Board& board, const DockParams& dock, std::uint64_t seed);
 
+  // Re-targets this camera to another trial: afterwards it behaves exactly like a CameraSim
+  // constructed with these arguments (same images), but keeps the renderer's OSMesa context,
+  // compiled shaders, textures and distortion tables (Renderer::Reset).
+  void Reset(const CameraSimParams& params, const estimator::CameraModel& camera,
+             const estimator::Board& board, const DockParams& dock, std::uint64_t seed);
+
   double ExposureStart(std::int64_t k) const { return static_cast<double>(k) / p_.rate; }  // [s]
   double ExposureEnd(std::int64_t k) const { return ExposureStart(k) + p_.exposure; }      // [s]
   double DeliveryTime(std::int64_t k) const { return ExposureEnd(k) + p_.latency; }        // [s]
@@ -84,13 +92,12 @@ class CameraSim {
 
  private:
   void PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out);
+  void MakeGainMap(const estimator::CameraModel& camera);
 
   CameraSimParams p_;
   std::uint64_t seed_;
   Renderer renderer_;
-  std::vector<float> normals_;     // standard normal table (empty when noise is off)
   cv::Mat gain_map_;               // CV_32F gain * vignetting (empty when vignetting is off)
-  std::vector<float> sigma_lut_;   // noise sigma by signal level 0..255 [DN]
   cv::Mat acc_, sub_, distorted_;  // per-frame work buffers, reused
 };
 

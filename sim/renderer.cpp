@@ -5,9 +5,11 @@
 #include <GL/glext.h>
 #include <GL/osmesa.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <vector>
@@ -27,8 +29,12 @@ constexpr double kGroundHalf = 200.0;  // [m] half side of the ground plane
 constexpr int kDotSize = 64;           // [texels] reference dot texture
 constexpr double kNear = 0.005;        // [m]
 constexpr double kFar = 1000.0;        // [m]
+// OSMesa's own colour buffer: never drawn into (the scene goes to the R8 framebuffer object),
+// so it is kept tiny.
+constexpr int kDummySize = 4;  // [px]
 
-void Upload(GLuint tex, const std::vector<cv::Mat>& levels, bool repeat) {
+void Upload(GLuint tex, const std::vector<cv::Mat>& levels, GLint min_filter, GLint mag_filter,
+            bool repeat) {
   glBindTexture(GL_TEXTURE_2D, tex);
   for (std::size_t l = 0; l < levels.size(); ++l) {
     const cv::Mat& m = levels[l];
@@ -37,8 +43,8 @@ void Upload(GLuint tex, const std::vector<cv::Mat>& levels, bool repeat) {
   }
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_BASE_LEVEL, 0);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAX_LEVEL, static_cast<GLint>(levels.size() - 1));
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, min_filter);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, mag_filter);
   const GLint wrap = repeat ? GL_REPEAT : GL_CLAMP_TO_EDGE;
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, wrap);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, wrap);
@@ -49,6 +55,15 @@ std::vector<cv::Mat> FullChain(const cv::Mat& m) {
   int levels = 1;
   for (int s = std::min(m.cols, m.rows); s > 1; s /= 2) ++levels;
   return MipChain(m, levels);
+}
+
+bool SameCamera(const estimator::CameraModel& a, const estimator::CameraModel& b) {
+  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy &&
+         a.cx == b.cx && a.cy == b.cy && a.skew == b.skew && a.dist == b.dist;
+}
+
+bool SamePrint(const PrintAlbedo& a, const PrintAlbedo& b) {
+  return a.paper == b.paper && a.ink == b.ink;
 }
 
 }  // namespace
@@ -62,83 +77,49 @@ Pose CameraPoseInG(const Pose& T_G_B, const Vec3& p_B_C) {
 
 struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
-  std::vector<std::uint8_t> rgba;  // OSMesa colour buffer, canvas_w x canvas_h x 4, top row first
+  std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
+  GLuint fbo = 0, colour = 0;       // the R8 framebuffer object and its renderbuffer
+  int fbo_w = 0, fbo_h = 0;         // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
-  std::vector<GLuint> marker_tex;  // one per positioned marker, in board order
+  // Marker textures by id (kept across Reset while the print albedo is unchanged).
+  std::map<int, GLuint> marker_tex;
+  std::vector<GLuint> drawn_tex;  // per positioned marker of the board, in board order
+  bool have_print = false;
+  PrintAlbedo print;  // albedo of the dot and marker textures
   float anisotropy = 1.0f;
 };
 
 Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board& board,
                    const DockParams& dock, const LightingParams& lighting,
-                   const SceneAlbedo& albedo, bool distortion)
-    : camera_(camera), board_(board), dock_(dock), lighting_(lighting), albedo_(albedo) {
-  distort_ = distortion &&
-             std::any_of(camera.dist.begin(), camera.dist.end(), [](double d) { return d != 0.0; });
-  // Margin: how far outside the image the undistorted sources of the border pixels reach.
-  cv::Mat mapx, mapy;
-  if (distort_) {
-    mapx.create(camera.height, camera.width, CV_32F);
-    mapy.create(camera.height, camera.width, CV_32F);
-    double reach = 0.0;
-    for (int v = 0; v < camera.height; ++v) {
-      for (int u = 0; u < camera.width; ++u) {
-        const Eigen::Vector2d xn = camera.Undistort(Eigen::Vector2d(u, v));
-        const double su = camera.fx * xn.x() + camera.skew * xn.y() + camera.cx;
-        const double sv = camera.fy * xn.y() + camera.cy;
-        mapx.at<float>(v, u) = static_cast<float>(su);
-        mapy.at<float>(v, u) = static_cast<float>(sv);
-        reach = std::max({reach, -su, -sv, su - (camera.width - 1), sv - (camera.height - 1)});
-      }
-    }
-    margin_ = static_cast<int>(std::ceil(reach)) + 2;  // +2: the bilinear neighbours
-    mapx += margin_;
-    mapy += margin_;
-    cv::convertMaps(mapx, mapy, map1_, map2_, CV_16SC2);
-  }
-  canvas_w_ = camera.width + 2 * margin_;
-  canvas_h_ = camera.height + 2 * margin_;
-  canvas_.create(canvas_h_, canvas_w_, CV_8UC1);
-
+                   const SceneAlbedo& albedo, bool distortion) {
   // llvmpipe reads LP_NUM_THREADS when the first context is made: one thread unless told.
   setenv("LP_NUM_THREADS", "1", 0);
   gl_ = std::make_unique<Gl>();
   gl_->ctx = OSMesaCreateContextExt(OSMESA_RGBA, 0, 0, 0, nullptr);
   if (!gl_->ctx) throw std::runtime_error("OSMesa: cannot create a context");
-  gl_->rgba.assign(static_cast<std::size_t>(canvas_w_) * canvas_h_ * 4, 0);
-  if (!OSMesaMakeCurrent(gl_->ctx, gl_->rgba.data(), GL_UNSIGNED_BYTE, canvas_w_, canvas_h_)) {
+  gl_->dummy.assign(static_cast<std::size_t>(kDummySize) * kDummySize * 4, 0);
+  if (!OSMesaMakeCurrent(gl_->ctx, gl_->dummy.data(), GL_UNSIGNED_BYTE, kDummySize, kDummySize)) {
     OSMesaDestroyContext(gl_->ctx);
     throw std::runtime_error("OSMesa: cannot make the context current");
   }
-  OSMesaPixelStore(OSMESA_Y_UP, 0);  // buffer row 0 = top image row
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
   const char* ext = reinterpret_cast<const char*>(glGetString(GL_EXTENSIONS));
   // Anisotropic filtering costs llvmpipe several times the fill rate; at tilts up to ~20 deg
-  // trilinear filtering suffices, so it is only enabled when QL_ANISOTROPY is set.
+  // mipmapping suffices, so it is only enabled when QL_ANISOTROPY is set.
   if (ext && std::getenv("QL_ANISOTROPY") &&
       std::strstr(ext, "GL_EXT_texture_filter_anisotropic")) {
     glGetFloatv(GL_MAX_TEXTURE_MAX_ANISOTROPY_EXT, &gl_->anisotropy);
     gl_->anisotropy = std::min(gl_->anisotropy, 8.0f);
   }
 
-  // Textures, made once.
+  glGenFramebuffers(1, &gl_->fbo);
+  glGenRenderbuffers(1, &gl_->colour);
+
+  // The ground texture is the same for every scene: made once per context. Its content is
+  // smooth over several texels, so nearest sampling without mipmaps suffices (header).
   glGenTextures(1, &gl_->ground_tex);
-  Upload(gl_->ground_tex, FullChain(GroundTexture(kGroundSize)), true);
-  glGenTextures(1, &gl_->dot_tex);
-  Upload(gl_->dot_tex, FullChain(ReferenceDotTexture(kDotSize, albedo_.print)), false);
-  for (const auto& m : board_.markers) {
-    if (!m.p_G) continue;
-    GLuint t = 0;
-    glGenTextures(1, &t);
-    Upload(
-        t,
-        MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print), kMarkerLevels),
-        false);
-    if (gl_->anisotropy > 1.0f) {
-      glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
-    }
-    gl_->marker_tex.push_back(t);
-  }
-  glBindTexture(GL_TEXTURE_2D, gl_->ground_tex);
+  Upload(gl_->ground_tex, {GroundTexture(kGroundSize)}, GL_NEAREST, GL_NEAREST, true);
   if (gl_->anisotropy > 1.0f) {
     glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
   }
@@ -147,44 +128,157 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
   glDisable(GL_LIGHTING);
   glDisable(GL_CULL_FACE);  // faces are culled on the CPU
   glDisable(GL_DITHER);
+  glDisable(GL_BLEND);
   glTexEnvi(GL_TEXTURE_ENV, GL_TEXTURE_ENV_MODE, GL_MODULATE);
   glShadeModel(GL_FLAT);
-  glViewport(0, 0, canvas_w_, canvas_h_);
+  glClearColor(0.f, 0.f, 0.f, 1.f);
 
-  // Projection from K (OpenCV pixel centres). Clip coordinates of a point (X, Y, Z) in C:
-  //   x_c = (2 fx / W) X + (2 s / W) Y + (2 (cx + 0.5) / W - 1) Z
-  //   y_c = -(2 fy / H) Y + (1 - 2 (cy + 0.5) / H) Z,   w_c = Z,
-  // so window x = u + 0.5 and window y (up) = H - (v + 0.5): GL samples pixel i at window
-  // i + 0.5, i.e. exactly at OpenCV's pixel centre u = i, and the viewport edge is u = -0.5.
-  const double W = canvas_w_, H = canvas_h_;
-  const double cx = camera.cx + margin_, cy = camera.cy + margin_;
-  double P[16] = {0};  // column-major
-  P[0] = 2.0 * camera.fx / W;
-  P[4] = 2.0 * camera.skew / W;
-  P[8] = 2.0 * (cx + 0.5) / W - 1.0;
-  P[5] = -2.0 * camera.fy / H;
-  P[9] = 1.0 - 2.0 * (cy + 0.5) / H;
-  P[10] = (kFar + kNear) / (kFar - kNear);
-  P[14] = -2.0 * kFar * kNear / (kFar - kNear);
-  P[11] = 1.0;
-  glMatrixMode(GL_PROJECTION);
-  glLoadMatrixd(P);
-  glMatrixMode(GL_MODELVIEW);
+  Reset(camera, board, dock, lighting, albedo, distortion);
+}
+
+void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Board& board,
+                     const DockParams& dock, const LightingParams& lighting,
+                     const SceneAlbedo& albedo, bool distortion) {
+  const bool want_distort = distortion && std::any_of(camera.dist.begin(), camera.dist.end(),
+                                                      [](double d) { return d != 0.0; });
+  const bool same_geometry =
+      !src_offset_.empty() == want_distort && canvas_w_ > 0 && SameCamera(camera, camera_);
+  camera_ = camera;
+  board_ = board;
+  dock_ = dock;
+  lighting_ = lighting;
+  albedo_ = albedo;
+  distort_ = want_distort;
+  MakeCurrent();
+
+  if (!same_geometry) {
+    // Distortion remap and margin: how far outside the image the undistorted sources of the
+    // border pixels reach.
+    margin_ = 0;
+    src_offset_.clear();
+    src_frac_.clear();
+    std::vector<double> sx, sy;
+    if (distort_) {
+      const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
+      sx.resize(n);
+      sy.resize(n);
+      double reach = 0.0;
+      for (int v = 0; v < camera.height; ++v) {
+        for (int u = 0; u < camera.width; ++u) {
+          const Eigen::Vector2d xn = camera.Undistort(Eigen::Vector2d(u, v));
+          const double su = camera.fx * xn.x() + camera.skew * xn.y() + camera.cx;
+          const double sv = camera.fy * xn.y() + camera.cy;
+          const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
+          sx[i] = su;
+          sy[i] = sv;
+          reach = std::max({reach, -su, -sv, su - (camera.width - 1), sv - (camera.height - 1)});
+        }
+      }
+      margin_ = static_cast<int>(std::ceil(reach)) + 2;  // +2: the bilinear neighbours
+    }
+    canvas_w_ = camera.width + 2 * margin_;
+    canvas_h_ = camera.height + 2 * margin_;
+    canvas_.create(canvas_h_, canvas_w_, CV_8UC1);
+    if (distort_) {
+      // Fixed point: the source position to 1/256 px, then the top-left pixel and the
+      // fractions (a fraction that rounds to 256 moves to the next pixel).
+      src_offset_.resize(sx.size());
+      src_frac_.resize(sx.size());
+      for (std::size_t i = 0; i < sx.size(); ++i) {
+        const long fx = std::lround((sx[i] + margin_) * 256.0);
+        const long fy = std::lround((sy[i] + margin_) * 256.0);
+        const long ix = std::clamp<long>(fx >> 8, 0, canvas_w_ - 2);
+        const long iy = std::clamp<long>(fy >> 8, 0, canvas_h_ - 2);
+        src_offset_[i] = static_cast<std::int32_t>(iy * canvas_w_ + ix);
+        src_frac_[i] = static_cast<std::uint16_t>((fx & 255) | ((fy & 255) << 8));
+      }
+    }
+    if (gl_->fbo_w != canvas_w_ || gl_->fbo_h != canvas_h_) {
+      glBindRenderbuffer(GL_RENDERBUFFER, gl_->colour);
+      glRenderbufferStorage(GL_RENDERBUFFER, GL_R8, canvas_w_, canvas_h_);
+      glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
+      glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, gl_->colour);
+      if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+        throw std::runtime_error("OSMesa: the GL_R8 framebuffer object is incomplete");
+      }
+      gl_->fbo_w = canvas_w_;
+      gl_->fbo_h = canvas_h_;
+    }
+    glViewport(0, 0, canvas_w_, canvas_h_);
+
+    // Projection from K (OpenCV pixel centres). Clip coordinates of a point (X, Y, Z) in C:
+    //   x_c = (2 fx / W) X + (2 s / W) Y + (2 (cx + 0.5) / W - 1) Z
+    //   y_c = (2 fy / H) Y + (2 (cy + 0.5) / H - 1) Z,   w_c = Z,
+    // so window x = u + 0.5 and window y = v + 0.5: GL samples pixel i at window i + 0.5, i.e.
+    // exactly at OpenCV's pixel centre u = i, and the viewport edge is u = -0.5. Window row 0
+    // is image row 0, which is the first row glReadPixels returns (no flip on read-back).
+    const double W = canvas_w_, H = canvas_h_;
+    const double cx = camera.cx + margin_, cy = camera.cy + margin_;
+    double P[16] = {0};  // column-major
+    P[0] = 2.0 * camera.fx / W;
+    P[4] = 2.0 * camera.skew / W;
+    P[8] = 2.0 * (cx + 0.5) / W - 1.0;
+    P[5] = 2.0 * camera.fy / H;
+    P[9] = 2.0 * (cy + 0.5) / H - 1.0;
+    P[10] = (kFar + kNear) / (kFar - kNear);
+    P[14] = -2.0 * kFar * kNear / (kFar - kNear);
+    P[11] = 1.0;
+    glMatrixMode(GL_PROJECTION);
+    glLoadMatrixd(P);
+    glMatrixMode(GL_MODELVIEW);
+  }
+
+  // Dot and marker textures (dictionary cells, sim/board_texture.h), cached by id.
+  if (!gl_->have_print || !SamePrint(gl_->print, albedo_.print)) {
+    if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
+    for (auto& [id, t] : gl_->marker_tex) glDeleteTextures(1, &t);
+    gl_->marker_tex.clear();
+    glGenTextures(1, &gl_->dot_tex);
+    Upload(gl_->dot_tex, FullChain(ReferenceDotTexture(kDotSize, albedo_.print)),
+           GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
+    gl_->print = albedo_.print;
+    gl_->have_print = true;
+  }
+  gl_->drawn_tex.clear();
+  for (const auto& m : board_.markers) {
+    if (!m.p_G) continue;
+    auto it = gl_->marker_tex.find(m.id);
+    if (it == gl_->marker_tex.end()) {
+      GLuint t = 0;
+      glGenTextures(1, &t);
+      Upload(t,
+             MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print),
+                      kMarkerLevels),
+             GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
+      if (gl_->anisotropy > 1.0f) {
+        glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
+      }
+      it = gl_->marker_tex.emplace(m.id, t).first;
+    }
+    gl_->drawn_tex.push_back(it->second);
+  }
   glFinish();
 }
 
 Renderer::~Renderer() {
   if (gl_ && gl_->ctx) {
-    if (OSMesaGetCurrentContext() != gl_->ctx) {
-      OSMesaMakeCurrent(gl_->ctx, gl_->rgba.data(), GL_UNSIGNED_BYTE, canvas_w_, canvas_h_);
-    }
+    MakeCurrent();
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glDeleteFramebuffers(1, &gl_->fbo);
+    glDeleteRenderbuffers(1, &gl_->colour);
     glDeleteTextures(1, &gl_->ground_tex);
-    glDeleteTextures(1, &gl_->dot_tex);
-    if (!gl_->marker_tex.empty()) {
-      glDeleteTextures(static_cast<GLsizei>(gl_->marker_tex.size()), gl_->marker_tex.data());
-    }
+    if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
+    for (auto& [id, t] : gl_->marker_tex) glDeleteTextures(1, &t);
     OSMesaDestroyContext(gl_->ctx);
   }
+}
+
+void Renderer::MakeCurrent() {
+  if (OSMesaGetCurrentContext() == gl_->ctx) return;
+  OSMesaMakeCurrent(gl_->ctx, gl_->dummy.data(), GL_UNSIGNED_BYTE, kDummySize, kDummySize);
+  // Making current may rebind the window-system buffer: draw and read the FBO again.
+  if (gl_->fbo_w > 0) glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
+  glViewport(0, 0, canvas_w_, canvas_h_);
 }
 
 void Renderer::DrawScene(const Pose& T_G_C) {
@@ -202,32 +296,40 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     glColor3f(g, g, g);
   };
   const double zg = -dock_.height;
+  const double x0 = dock_.centre_x - 0.5 * dock_.size_x, x1 = dock_.centre_x + 0.5 * dock_.size_x;
+  const double y0 = dock_.centre_y - 0.5 * dock_.size_y, y1 = dock_.centre_y + 0.5 * dock_.size_y;
 
-  glClearColor(0.f, 0.f, 0.f, 1.f);
+  // Cheap for llvmpipe (tiles an opaque quad covers entirely are never cleared), and it makes
+  // the sky black when the camera tilts above the horizon.
   glClear(GL_COLOR_BUFFER_BIT);
 
-  // Ground (visible from above only).
+  // Ground (visible from above only), as four quads around the dock's footprint: the box, which
+  // stands on it, hides the footprint from every point outside the box.
   glEnable(GL_TEXTURE_2D);
   if (cam.z() > zg) {
     glBindTexture(GL_TEXTURE_2D, gl_->ground_tex);
     shade(Vec3::UnitZ(), albedo_.ground);
-    const double g = kGroundHalf, s = kGroundHalf / kGroundTile;
+    const double g = kGroundHalf, s = 1.0 / kGroundTile;  // texture coordinate per metre
+    auto quad = [&](double ax, double ay, double bx, double by) {
+      glTexCoord2d(ax * s, ay * s);
+      glVertex3d(ax, ay, zg);
+      glTexCoord2d(bx * s, ay * s);
+      glVertex3d(bx, ay, zg);
+      glTexCoord2d(bx * s, by * s);
+      glVertex3d(bx, by, zg);
+      glTexCoord2d(ax * s, by * s);
+      glVertex3d(ax, by, zg);
+    };
     glBegin(GL_QUADS);
-    glTexCoord2d(-s, -s);
-    glVertex3d(-g, -g, zg);
-    glTexCoord2d(s, -s);
-    glVertex3d(g, -g, zg);
-    glTexCoord2d(s, s);
-    glVertex3d(g, g, zg);
-    glTexCoord2d(-s, s);
-    glVertex3d(-g, g, zg);
+    quad(-g, -g, g, y0);
+    quad(-g, y1, g, g);
+    quad(-g, y0, x0, y1);
+    quad(x1, y0, g, y1);
     glEnd();
   }
 
   // Dock box: the faces whose outer side the camera is on (convex: they never overlap).
   glDisable(GL_TEXTURE_2D);
-  const double x0 = dock_.centre_x - 0.5 * dock_.size_x, x1 = dock_.centre_x + 0.5 * dock_.size_x;
-  const double y0 = dock_.centre_y - 0.5 * dock_.size_y, y1 = dock_.centre_y + 0.5 * dock_.size_y;
   glBegin(GL_QUADS);
   if (cam.x() > x1) {
     shade(Vec3::UnitX(), albedo_.dock);
@@ -284,21 +386,27 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   std::size_t k = 0;
   for (const auto& m : board_.markers) {
     if (!m.p_G) continue;
-    glBindTexture(GL_TEXTURE_2D, gl_->marker_tex[k++]);
+    glBindTexture(GL_TEXTURE_2D, gl_->drawn_tex[k++]);
     const double cell = m.size / estimator::kMarkerCells;
     square(*m.p_G, 0.5 * m.size + cell * kMarginTexels / kTexelsPerCell);
   }
 }
 
-const cv::Mat& Renderer::RenderPinhole(const Pose& T_G_C) {
-  if (OSMesaGetCurrentContext() != gl_->ctx) {
-    OSMesaMakeCurrent(gl_->ctx, gl_->rgba.data(), GL_UNSIGNED_BYTE, canvas_w_, canvas_h_);
-    OSMesaPixelStore(OSMESA_Y_UP, 0);
+void Renderer::ReadPixels(cv::Mat* dst) {
+  // glReadPixels waits for the render (no glFinish needed) and, R8 into GL_RED bytes, is a
+  // plain copy of the rows.
+  if (dst->isContinuous()) {
+    glReadPixels(0, 0, canvas_w_, canvas_h_, GL_RED, GL_UNSIGNED_BYTE, dst->data);
+  } else {
+    glReadPixels(0, 0, canvas_w_, canvas_h_, GL_RED, GL_UNSIGNED_BYTE, canvas_.data);
+    if (dst->data != canvas_.data) canvas_.copyTo(*dst);
   }
+}
+
+const cv::Mat& Renderer::RenderPinhole(const Pose& T_G_C) {
+  MakeCurrent();
   DrawScene(T_G_C);
-  glFinish();
-  const cv::Mat rgba(canvas_h_, canvas_w_, CV_8UC4, gl_->rgba.data());
-  cv::extractChannel(rgba, canvas_, 0);  // grey scene: R = G = B
+  ReadPixels(&canvas_);
   return canvas_;
 }
 
@@ -307,11 +415,38 @@ void Renderer::Distort(const cv::Mat& canvas, cv::Mat* out) const {
     canvas.copyTo(*out);
     return;
   }
+  CV_Assert(canvas.type() == CV_8UC1 && canvas.cols == canvas_w_ && canvas.rows == canvas_h_);
+  cv::Mat src = canvas.isContinuous() ? canvas : canvas.clone();
   out->create(camera_.height, camera_.width, CV_8UC1);
-  cv::remap(canvas, *out, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  // Bilinear interpolation in fixed point (exact integers, so the same on every platform):
+  // top/bottom row blends in 1/256, then the vertical blend, rounded.
+  const std::uint8_t* s = src.ptr<std::uint8_t>();
+  const int stride = canvas_w_;
+  const std::int32_t* off = src_offset_.data();
+  const std::uint16_t* frac = src_frac_.data();
+  for (int v = 0; v < camera_.height; ++v) {
+    std::uint8_t* d = out->ptr<std::uint8_t>(v);
+    const std::size_t row = static_cast<std::size_t>(v) * camera_.width;
+    for (int u = 0; u < camera_.width; ++u) {
+      const std::uint8_t* p = s + off[row + u];
+      const int ax = frac[row + u] & 255, ay = frac[row + u] >> 8;
+      const int top = p[0] * 256 + (p[1] - p[0]) * ax;
+      const int bottom = p[stride] * 256 + (p[stride + 1] - p[stride]) * ax;
+      d[u] = static_cast<std::uint8_t>((top * 256 + (bottom - top) * ay + 32768) >> 16);
+    }
+  }
 }
 
-void Renderer::Render(const Pose& T_G_C, cv::Mat* out) { Distort(RenderPinhole(T_G_C), out); }
+void Renderer::Render(const Pose& T_G_C, cv::Mat* out) {
+  if (distort_) {
+    Distort(RenderPinhole(T_G_C), out);
+    return;
+  }
+  out->create(camera_.height, camera_.width, CV_8UC1);
+  MakeCurrent();
+  DrawScene(T_G_C);
+  ReadPixels(out);
+}
 
 cv::Mat Renderer::Render(const Pose& T_G_C) {
   cv::Mat out;

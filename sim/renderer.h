@@ -12,16 +12,31 @@
 // is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
 // image is rendered on a canvas grown by margin() pixels on every side (principal point moved by
 // the margin) so that the distortion remap (Eq. 2.32) has every source pixel it needs:
-// output pixel p takes the canvas at K * Undistort(p) + margin (bilinear), the map precomputed
-// once. With all distortion coefficients zero there is no remap and no margin.
+// output pixel p takes the canvas at K * Undistort(p) + margin (bilinear, 1/256 px weights), the
+// source offsets and weights precomputed once. With all distortion coefficients zero there is no
+// remap and no margin.
+//
+// Speed (issue 3 d): the scene is drawn into a one-channel GL_R8 framebuffer object (the image
+// is grey: R = G = B) and glReadPixels copies it straight into the caller's buffer, rows top
+// first (the projection is flipped vertically for that), with no RGBA conversion. Painter's
+// order, no depth buffer. Marker and reference-dot textures are mipmapped with
+// GL_LINEAR_MIPMAP_NEAREST (cell edges lie on texel edges at every level, so the edge position
+// is the same at every level; only its blur differs); the ground, smooth at the scale of a few
+// texels, is sampled GL_NEAREST (its texel, ~4 mm, is at or below one pixel's footprint at the
+// heights flown, so this is within ~1 DN of bilinear) and not drawn under the dock, which
+// always hides that part.
 //
 // Threading: one OSMesa context per Renderer, created once, reused for every frame and made
 // current on the calling thread when needed; a Renderer is used by one thread at a time.
 // LP_NUM_THREADS is set to 1 unless the environment sets it (deterministic, one core).
+// Reset() re-targets the renderer to another scene and keeps the context, its compiled shaders
+// and every texture that stays valid (a new Renderer costs tens of ms, see the issue note).
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "common/geometry.h"
 #include "estimator/board.h"
@@ -59,18 +74,26 @@ class Renderer {
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
+  // Makes this renderer draw another scene: afterwards it renders exactly what a Renderer
+  // constructed with these arguments would (same pixels), without making a new OSMesa context.
+  void Reset(const estimator::CameraModel& camera, const estimator::Board& board,
+             const DockParams& dock, const LightingParams& lighting = {},
+             const SceneAlbedo& albedo = {}, bool distortion = true);
+
   // Ideal pinhole image (no distortion) for the camera at T_G_C: CV_8UC1 of canvas_size(), a
   // view of the internal buffer valid until the next render. Pixel (u, v) of the camera image
   // is canvas pixel (u + margin(), v + margin()) before distortion.
   const cv::Mat& RenderPinhole(const Pose& T_G_C);
 
   // The camera image for T_G_C: width x height CV_8UC1, distorted per the calibration. `out`
-  // is (re)allocated only if its size or type differ.
+  // is (re)allocated only if its size or type differ; without distortion the render is read
+  // straight into it.
   void Render(const Pose& T_G_C, cv::Mat* out);
   cv::Mat Render(const Pose& T_G_C);
 
   // The distortion step alone: canvas-sized CV_8UC1 -> width x height (used by CameraSim after
-  // averaging motion-blur sub-frames). Without distortion it copies.
+  // averaging motion-blur sub-frames). Without distortion it copies. `out` must not share
+  // memory with `canvas`.
   void Distort(const cv::Mat& canvas, cv::Mat* out) const;
 
   int margin() const { return margin_; }
@@ -81,7 +104,9 @@ class Renderer {
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
+  void MakeCurrent();
   void DrawScene(const Pose& T_G_C);
+  void ReadPixels(cv::Mat* dst);  // the framebuffer -> dst (canvas-sized CV_8UC1)
 
   estimator::CameraModel camera_;
   estimator::Board board_;
@@ -91,8 +116,11 @@ class Renderer {
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
-  cv::Mat canvas_;       // CV_8UC1 canvas (pinhole image)
-  cv::Mat map1_, map2_;  // fixed-point distortion remap (cv::convertMaps)
+  cv::Mat canvas_;  // CV_8UC1 canvas (pinhole image)
+  // Distortion remap, per output pixel (row-major): canvas offset of the top-left source pixel
+  // and the bilinear weights (x fraction | y fraction << 8, in 1/256 px).
+  std::vector<std::int32_t> src_offset_;
+  std::vector<std::uint16_t> src_frac_;
   std::unique_ptr<Gl> gl_;
 };
 

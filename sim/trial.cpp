@@ -5,6 +5,7 @@
 #include <deque>
 #include <fstream>
 #include <iomanip>
+#include <memory>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -19,6 +20,7 @@
 #include "sim/dynamics.h"
 #include "sim/imu.h"
 #include "sim/renderer.h"
+#include "sim/replay_recording.h"
 #include "sim/wind.h"
 
 namespace quadland::sim {
@@ -70,7 +72,8 @@ class TraceWriter {
     out_ << "t,x,y,z,roll,pitch,yaw,vx,vy,vz,est_valid,est_x,est_y,est_z,est_yaw,est_sigma,"
             "vbpea_x,vbpea_y,vbpea_z,vbhea_x,vbhea_y,vbhea_z,cmd_thrust,cmd_roll,cmd_pitch,"
             "cmd_yaw_rate,ap_roll_est,ap_pitch_est,state,z_d,stable,centered,image_slow,"
-            "height_ok,yaw_ok,motors_on,frames_used,in_contact,ref_u,ref_v,image_speed\n";
+            "height_ok,yaw_ok,motors_on,frames_used,in_contact,ref_u,ref_v,image_speed,est_vx,est_"
+            "vy,est_vz\n";
   }
   bool enabled() const { return out_.is_open(); }
   std::ofstream& out() { return out_; }
@@ -111,7 +114,17 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   Imu imu(scene.vehicle.imu, seed);
   Wind wind(scene.wind, seed);
   CameraSimParams cam_params = scene.camera_sim.value_or(CameraSimParams{});
-  CameraSim camera_sim(cam_params, camera, drawn_board, scene.dock, seed);
+  // One camera simulation per thread, reset for each trial: a sweep worker runs its trials in
+  // sequence, and a new OSMesa renderer costs ~54 ms and ~280 KiB that a reset does not
+  // (sim/renderer.h Reset: images identical to a new renderer's).
+  thread_local std::unique_ptr<CameraSim> cached_camera_sim;
+  if (cached_camera_sim) {
+    cached_camera_sim->Reset(cam_params, camera, drawn_board, scene.dock, seed);
+  } else {
+    cached_camera_sim =
+        std::make_unique<CameraSim>(cam_params, camera, drawn_board, scene.dock, seed);
+  }
+  CameraSim& camera_sim = *cached_camera_sim;
 
   estimator::CameraMount mount;
   mount.p_B_C = scene.vehicle.p_B_C;
@@ -127,6 +140,11 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     video.open(options.video_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), cam_params.rate,
                cv::Size(camera.width, camera.height), true);
     if (!video.isOpened()) throw std::runtime_error("cannot write video " + options.video_path);
+  }
+  std::optional<ReplayRecorder> replay;
+  if (!options.replay_dir.empty()) {
+    replay.emplace(options.replay_dir, believed, scene.vehicle.p_B_C, scene.board_path,
+                   cam_params.rate);
   }
 
   std::deque<PendingFrame> pending;
@@ -226,6 +244,9 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
                     cv::Scalar(0, 255, 255), 1);
         video.write(bgr);
       }
+      if (replay) {
+        replay->Write(f.image, f.t_capture, f.t_deliver, prior, last_estimate, fusion.state());
+      }
     }
 
     // IMU into the fusion's prediction.
@@ -257,12 +278,11 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       in.pose.pitch = fs.pitch;
       in.pose.yaw = fs.yaw;
       in.t_detection = t_detection;
-      // Conditions (b) and (c) use the reference point projected through the fused pose
-      // (thesis 3.4.3: "we project the 3D reference point to the image, using Equation (2.31)").
-      // The estimator's per-frame homography pixel (ref_pixel, logged in the trace) is not
-      // passed: in this build it alternates between two values from frame to frame under
-      // region-of-interest tracking (issue 4 note), which would hold condition (c) false.
-      in.has_ref_pixel = false;
+      // Conditions (b) and (c) use the reference point's pixel in the latest detection (Eq. 3.11
+      // over consecutive detections); a frame without it falls back to the projection of the
+      // reference point through the fused pose (Eq. 2.31), inside the controller.
+      in.has_ref_pixel = ref_pixel.has_value();
+      if (ref_pixel) in.ref_pixel = *ref_pixel;
       // The gear's contact switch: a land detector the real vehicle would have too.
       in.touchdown_detected = contact_time >= 0.05;
       ctl_out = controller.Step(t, control_period, in);
@@ -292,7 +312,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
           << ctl_out.conditions.height_ok << ',' << ctl_out.conditions.yaw_ok << ',' << motors_on
           << ',' << frames_used << ',' << st.in_contact << ',' << (ref_pixel ? ref_pixel->x() : NAN)
           << ',' << (ref_pixel ? ref_pixel->y() : NAN) << ',' << ctl_out.conditions.image_speed
-          << '\n';
+          << ',' << fs.v_G.x() << ',' << fs.v_G.y() << ',' << fs.v_G.z() << '\n';
       }
     }
 

@@ -36,6 +36,9 @@ TrialResult RunLandingTrial(const std::string& scene_path, std::uint64_t seed);
 struct TrialOptions {
   std::string trace_csv;   // per control step: truth, estimates, commands, state; "" = none
   std::string video_path;  // camera.mp4 with detections and controller state drawn; "" = none
+  // Lossless frames + per-frame sidecar for a quadland-onboard replay (sim/replay_recording.h)
+  // into this directory; "" = none.
+  std::string replay_dir;
 };
 
 // Wall time spent per part of the loop [s] (for throughput figures; never affects results).

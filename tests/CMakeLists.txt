@@ -33,8 +33,18 @@ if(QUADLAND_BUILD_SIM)
                           quadland_common)
     target_compile_definitions(test_app PRIVATE QL_SOURCE_DIR="${QL_SOURCE_DIR}"
                                QL_QUADLAND="$<TARGET_FILE:quadland>")
-    add_dependencies(test_app quadland)
+    add_dependencies(test_app quadland quadland-onboard)  # onboard_replay_test runs both
     gtest_discover_tests(test_app WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
                          PROPERTIES TIMEOUT 600)
   endif()
+  # Plot scripts (Debian's python3-matplotlib) on a tiny land + sweep run.
+  add_test(NAME plot_scripts COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regression/plot-scripts-test
+           $<TARGET_FILE:quadland> ${CMAKE_BINARY_DIR}/plot_scripts_test)
+  set_tests_properties(plot_scripts PROPERTIES TIMEOUT 600 ENVIRONMENT LP_NUM_THREADS=1)
+  # CI regression: fixed-seed sweep against tests/regression/baseline.json (scripts/rebaseline).
+  add_test(NAME regression_landing
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/regression/regression.py check
+                   --quadland $<TARGET_FILE:quadland> --out ${CMAKE_BINARY_DIR}/regression --jobs 2)
+  set_tests_properties(regression_landing PROPERTIES LABELS regression TIMEOUT 900 PROCESSORS 2
+                       ENVIRONMENT LP_NUM_THREADS=1)
 endif()

@@ -5,9 +5,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -141,3 +143,60 @@ TEST(SweepCli, MergeJoinsShards) {
 }
 
 }  // namespace
+
+// Issue 5 must-show e on real closed-loop trials (Bullet, OSMesa, estimator, controller), not
+// the engine's machinery trials: --jobs 1 and --jobs 2 record the same trials and the same
+// summary, and a sweep killed with SIGKILL after its first recorded trial, then rerun, ends
+// with every trial exactly once and that same summary.
+TEST(SweepCli, RealTrialsAgreeAcrossJobsAndAfterSigkill) {
+  const std::string scene = std::string(QL_SOURCE_DIR) + "/scenes/sweep_nominal.yaml";
+  const std::string j1 = TempPath("real_j1"), j2 = TempPath("real_j2"), k = TempPath("real_kill");
+  for (const auto& d : {j1, j2, k}) fs::remove_all(d);
+  const std::string args = scene + " --trials 4 --seed 7";
+  Result r1 = Sweep(args + " --jobs 1 --out " + j1);
+  ASSERT_EQ(r1.status, 0) << r1.err;
+  Result r2 = Sweep(args + " --jobs 2 --out " + j2);
+  ASSERT_EQ(r2.status, 0) << r2.err;
+  const std::string s1 = ReadText(j1 + "/summary.json");
+  EXPECT_EQ(s1, ReadText(j2 + "/summary.json"));
+  EXPECT_EQ(nlohmann::json::parse(s1)["trials"], 4);
+
+  // Kill the whole process group (parent and its forked workers) once one trial is on disk.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::setpgid(0, 0);
+    const std::string cmd =
+        std::string(QL_QUADLAND) + " sweep " + args + " --jobs 2 --out " + k + " >/dev/null 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::setpgid(child, child);
+  const std::string jsonl = k + "/trials.jsonl";
+  bool killed = false;
+  for (int i = 0; i < 6000 && !killed; ++i) {  // at most 600 s
+    std::ifstream in(jsonl);
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) ++n;
+    if (n >= 1 && n < 4) {
+      ::kill(-child, SIGKILL);
+      killed = true;
+    } else if (n >= 4) {
+      break;
+    }
+    ::usleep(100000);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(killed) << "the sweep finished before it could be killed halfway";
+  Result r3 = Sweep(args + " --jobs 2 --out " + k);
+  ASSERT_EQ(r3.status, 0) << r3.err;
+  std::ifstream in(jsonl);
+  std::string line;
+  std::map<std::uint64_t, int> seen;
+  while (std::getline(in, line)) ++seen[nlohmann::json::parse(line)["index"].get<std::uint64_t>()];
+  ASSERT_EQ(seen.size(), 4u);
+  for (const auto& [i, count] : seen) EXPECT_EQ(count, 1) << "trial " << i;
+  EXPECT_EQ(ReadText(k + "/summary.json"), s1);
+}

@@ -222,6 +222,37 @@ TEST(Hover, BlindHoldsTheLearntTrimAndBrakesTheLastVelocity) {
   EXPECT_NEAR(up.thrust - c.thrust, 1.0 / (std::cos(c.roll) * std::cos(c.pitch)), 1e-9);
 }
 
+// Blind flight on a propagated vertical velocity: a_z = trim + gain (v_z_d - v_z), capped.
+TEST(Hover, BlindVerticalClosesAVelocityLoopOnTheTrim) {
+  HoverController h;
+  for (int k = 0; k < 500; ++k) {
+    h.Step(k * 0.02, 0.02, TargetAt(Vec3(0, 0, 1)), At(Vec3(0, 0, 1), 0.0, k * 0.02));
+  }
+  const double trim_z = h.trim().z();
+  const double gain = h.params().blind_velocity_gain;
+  const auto a_z_of = [](const Trpy& c) {
+    return c.thrust * std::cos(c.roll) * std::cos(c.pitch) / 1.0 - 9.81;
+  };
+  // At the demanded speed: the trim; climbing faster than demanded: less thrust, and vice versa.
+  Trpy c = h.BlindVertical(10.0, 0.0, 0.0);
+  EXPECT_NEAR(a_z_of(c), trim_z, 1e-9);
+  c = h.BlindVertical(10.02, 0.2, 0.0);
+  EXPECT_NEAR(a_z_of(c), trim_z - gain * 0.2, 1e-9);
+  c = h.BlindVertical(10.04, -0.3, 0.0);
+  EXPECT_NEAR(a_z_of(c), trim_z + gain * 0.3, 1e-9);
+  // Feed-forward adds; the cap bounds it; the descent limit still holds.
+  c = h.BlindVertical(10.06, 0.0, 0.0, 0.5);
+  EXPECT_NEAR(a_z_of(c), trim_z + 0.5, 1e-9);
+  c = h.BlindVertical(10.08, -0.5, 0.0, 0.0, trim_z - 0.2);
+  EXPECT_NEAR(a_z_of(c), trim_z - 0.2, 1e-9);
+  c = h.BlindVertical(10.1, 10.0, 0.0);
+  EXPECT_NEAR(a_z_of(c), -h.params().max_descent_accel, 1e-9);
+  // No velocity: the open-loop Blind().
+  const Trpy open = h.Blind(10.12, 0.3);
+  c = h.BlindVertical(10.14, std::nan(""), 0.0, 0.3);
+  EXPECT_NEAR(c.thrust, open.thrust, 1e-9);
+}
+
 TEST(Hover, InvalidEstimateFliesBlind) {
   HoverController h;
   PoseEstimate e;

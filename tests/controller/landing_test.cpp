@@ -139,22 +139,32 @@ TEST(Landing, BoardNeverSeenGoesToTheLastResortAtAcquireTimeout) {
 }
 
 TEST(Landing, AcquireClimbsBlindToWidenTheView) {
+  // Defaults: acquire_climb 1.5 m, search_climb_accel 0.5 m/s^2, climb_speed 0.5 m/s: a
+  // trapezoid of +a for 1 s, coast at 0.5 m/s for 2 s, -a for 1 s (0.25 + 1.0 + 0.25 m).
   Driver d;
-  const double a = 0.5;                 // search_climb_accel
-  const double T = std::sqrt(0.8 / a);  // acquire_climb = a T^2
-  double up = 0, down = 0;
-  int n_up = 0, n_down = 0;
-  while (d.t < 2 * T - 1e-9) {
-    const bool first_half = d.t < T - 1e-9;
-    const LandingOutputs o = d.NoPose();
-    (first_half ? up : down) += o.trpy.thrust;
-    (first_half ? n_up : n_down)++;
+  const double a = 0.5;
+  double sum[3] = {0, 0, 0};
+  int n[3] = {0, 0, 0};
+  while (d.t < 4.0 - 1e-9) {
+    const int phase = d.t < 1.0 - 1e-9 ? 0 : (d.t < 3.0 - 1e-9 ? 1 : 2);
+    sum[phase] += d.NoPose().trpy.thrust;
+    ++n[phase];
   }
-  EXPECT_NEAR(up / n_up, 9.81 + a, 0.02);
-  EXPECT_NEAR(down / n_down, 9.81 - a, 0.02);
+  EXPECT_NEAR(sum[0] / n[0], 9.81 + a, 0.02) << "accelerate";
+  EXPECT_NEAR(sum[1] / n[1], 9.81, 0.02) << "coast at climb_speed";
+  EXPECT_NEAR(sum[2] / n[2], 9.81 - a, 0.02) << "brake";
   d.NoPose();
   EXPECT_NEAR(d.NoPose().trpy.thrust, 9.81, 1e-9) << "then hover thrust";
   EXPECT_EQ(d.out.state, LandingState::kAcquire);
+}
+
+TEST(Landing, AcquireClimbStopsWhenTheBoardIsSeen) {
+  Driver d;
+  while (d.t < 2.0 - 1e-9) d.NoPose();  // mid-climb, coasting up at climb_speed
+  const LandingOutputs o = d.Seen(kAbove);
+  EXPECT_EQ(o.state, LandingState::kAlign);
+  EXPECT_NEAR(o.state_entry_t, 2.0, 0.03);
+  EXPECT_STREQ(o.reason, "board acquired");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -365,6 +375,30 @@ TEST(Landing, FinalDescentRampsAndCutsRotorsAtCutHeight) {
   EXPECT_TRUE(o.final);
 }
 
+TEST(Landing, CutWaitsForTheHorizontalGuardAtMostFinalCutWait) {
+  Driver d;
+  ToFinal(d);
+  const double gear = d.ctl.params().gear_below_cm();
+  // Below cut_height but 2 cm off centre (> final_max_xy_error): the rotors stay on, Z_d holds.
+  const LandingOutputs o1 = d.Seen(Vec3(0.02, 0, gear + 0.045));
+  EXPECT_EQ(o1.state, LandingState::kFinalDescent);
+  const double z_hold = o1.target.p_G_d.z();
+  EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0.02, 0, gear + 0.045)); }));
+  EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z_hold);
+  // Back on centre (and still): the cut follows.
+  EXPECT_TRUE(
+      d.Until(LandingState::kMotorsOff, 0.5, [&] { return d.Seen(Vec3(0.002, 0, gear + 0.045)); }));
+  // Persistently off centre: cut after final_cut_wait (3 s) below cut_height.
+  Driver d2;
+  ToFinal(d2);
+  d2.Seen(Vec3(0.02, 0, gear + 0.045));
+  const double t0 = d2.t - d2.dt;
+  ASSERT_TRUE(d2.Until(LandingState::kMotorsOff, 3.5,
+                       [&] { return d2.Seen(Vec3(0.02, 0, gear + 0.045)); }));
+  EXPECT_NEAR(d2.out.state_entry_t - t0, 3.0, 0.03);
+  EXPECT_STREQ(d2.out.reason, "rotors cut at cut_height");
+}
+
 TEST(Landing, CutRuleUsesGearHeightFromTheCameraMount) {
   // Camera 10 cm below the CM and gear 8 cm below the camera: cut when Z_CM <= 0.18 + 0.05.
   LandingParams p;
@@ -380,13 +414,17 @@ TEST(Landing, FinalDescentPausesWhileOffCentre) {
   ToFinal(d);
   const double gear = d.ctl.params().gear_below_cm();
   const double z0 = d.out.target.p_G_d.z();
-  // 2 cm horizontal error > final_max_xy_error (1.5 cm): Z_d holds.
+  // 2 cm horizontal error > final_max_xy_error (1 cm): Z_d holds.
   EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0.02, 0, gear + 0.14)); }));
   EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z0);
-  // 1 cm: the ramp continues.
-  d.Seen(Vec3(0.01, 0, gear + 0.14));
+  EXPECT_EQ(d.out.target.v_G_d.z(), 0.0) << "no descent fed forward while the ramp pauses";
+  // 5 mm: the ramp continues.
+  d.Seen(Vec3(0.005, 0, gear + 0.14));
   EXPECT_LT(d.out.target.p_G_d.z(), z0);
-  // Centred but moving sideways at 6 cm/s > final_max_xy_speed: Z_d holds again.
+  EXPECT_NEAR(d.out.target.v_G_d.z(), -0.1, 1e-9) << "the ramp's own rate, unfiltered";
+  d.Seen(Vec3(0.02, 0, gear + 0.14));
+  EXPECT_EQ(d.out.target.v_G_d.z(), 0.0) << "the feed-forward stops with the ramp";
+  // Centred but moving sideways at 6 cm/s > final_max_xy_speed (3 cm/s): Z_d holds again.
   const double z1 = d.out.target.p_G_d.z();
   EXPECT_TRUE(d.Stays(1.0, [&] {
     d.in.pose.v_G_B = Vec3(0, 0.06, 0);
@@ -548,6 +586,42 @@ TEST(Landing, BlindLandInPlaceCoastsDownUntilTouchdown) {
   d.in.touchdown_detected = true;
   EXPECT_EQ(d.NoPose().state, LandingState::kMotorsOff);
   EXPECT_STREQ(d.out.reason, "touchdown detected");
+}
+
+// Blind (dead reckoning expired) but the fusion still propagates a velocity: the blind states
+// close a vertical-velocity loop on it, and kLandInPlace keeps the thrust below the learnt
+// hover thrust until the vehicle descends at land_speed (a biased trim cannot hold it up).
+TEST(Landing, BlindFlightUsesThePropagatedVerticalVelocity) {
+  LandingParams p;
+  p.max_retries = 0;
+  p.hold_timeout = 4.0;  // the hold outlasts max_dead_reckoning (3 s): blind part on v_z
+  Driver d(p);
+  ToAlign(d);
+  ASSERT_TRUE(d.Stays(2.0, [&] { return d.Seen(kAbove); }));
+  const double hover_thrust = 9.81 * (1.0 + d.ctl.hover().trim().z() / 9.81);
+  const double t_seen = d.in.t_detection;
+  const auto coast = [&](double v_z) {
+    d.in.pose.t = d.t;  // fresh propagated estimate
+    d.in.pose.v_G_B = Vec3(0, 0, v_z);
+    return d.StepNow();
+  };
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return coast(0.0); }));
+  while (d.t < t_seen + p.max_dead_reckoning + 0.6) coast(0.0);  // blind now, brake over
+  // kHoldLost blind: climbing at 0.2 m/s => less than hover thrust; sinking => more.
+  EXPECT_LT(coast(0.2).trpy.thrust, hover_thrust - 0.3);
+  EXPECT_GT(coast(-0.2).trpy.thrust, hover_thrust + 0.3);
+  ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.0, [&] { return coast(0.0); }));
+  // kLandInPlace blind: at rest or slower than land_speed down, the thrust is below hover by
+  // blind_land_margin at least (the velocity loop alone would give ~hover thrust near
+  // land_speed); the cap goes once the estimate says land_speed down, and the loop brakes a
+  // faster descent.
+  const double cap = hover_thrust - p.blind_land_margin;
+  EXPECT_LE(coast(0.0).trpy.thrust, cap + 1e-9);
+  EXPECT_LE(coast(-0.29).trpy.thrust, cap + 1e-9);
+  EXPECT_GT(coast(-0.6).trpy.thrust, hover_thrust + 0.3);
+  ASSERT_TRUE(d.Stays(30.0, [&] { return coast(-0.3); }));  // no timer: descends until contact
+  d.in.touchdown_detected = true;
+  EXPECT_EQ(coast(0.0).state, LandingState::kMotorsOff);
 }
 
 TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {

@@ -54,13 +54,15 @@ struct FlightRun {
   double sigma_before = 0.0, sigma_end_blackout = 0.0;  // [m]
   double err_end_blackout = 0.0;                        // [m]
   bool sigma_monotonic = true;
-  int accepted = 0, rejected = 0;
+  int accepted = 0, rejected = 0, yaw_rejected = 0, resets = 0;
   Vec3 final_bias = Vec3::Zero();
+  double final_gyro_bias_z = 0.0;  // [rad/s]
+  double max_yaw_err = 0.0;        // [rad] after the first 5 s
 };
 
 FlightRun Fly(double duration, double drop_rate, double latency, double blackout_start,
               double blackout_len, std::uint64_t seed, bool outliers = false,
-              bool stamp_at_arrival = false) {
+              bool stamp_at_arrival = false, double gyro_bias_z = 0.0) {
   FusionConfig cfg;
   PoseFusion f(cfg);
   Rng imu_rng(seed, Stream::kImu), cam_rng(seed, Stream::kCamera),
@@ -105,6 +107,8 @@ FlightRun Fly(double duration, double drop_rate, double latency, double blackout
         const UpdateStatus st = f.UpdateVision(it->z);
         if (st == UpdateStatus::kAccepted) ++r.accepted;
         if (st == UpdateStatus::kRejected) ++r.rejected;
+        if (st == UpdateStatus::kReset) ++r.resets;
+        if (f.last_update().yaw == UpdateStatus::kRejected) ++r.yaw_rejected;
         it = pending.erase(it);
       } else {
         ++it;
@@ -119,6 +123,7 @@ FlightRun Fly(double duration, double drop_rate, double latency, double blackout
     ImuSample imu;
     imu.gyro_B = Vec3(W(2, 1), W(0, 2), W(1, 0));
     imu.accel_B = R.transpose() * (s.a + Vec3(0, 0, kG)) + bias;
+    imu.gyro_B.z() += gyro_bias_z;
     for (int i = 0; i < 3; ++i) {
       imu.gyro_B(i) += imu_rng.Normal(0, cfg.gyro_noise_density / std::sqrt(dt));
       imu.accel_B(i) += imu_rng.Normal(0, cfg.accel_noise_density / std::sqrt(dt));
@@ -137,6 +142,9 @@ FlightRun Fly(double duration, double drop_rate, double latency, double blackout
     const double err = (st.p_G_B - TruthAt(t + dt).p).norm();
     EXPECT_TRUE(std::isfinite(err));
     const double tn = t + dt;
+    if (tn > 5.0) {
+      r.max_yaw_err = std::max(r.max_yaw_err, std::abs(WrapAngle(st.yaw - TruthAt(tn).yaw)));
+    }
     if (tn > 2.0) {
       sum2 += err * err;
       ++n;
@@ -155,6 +163,7 @@ FlightRun Fly(double duration, double drop_rate, double latency, double blackout
   }
   r.rms = std::sqrt(sum2 / std::max(1, n));
   r.final_bias = f.state().accel_bias_B;
+  r.final_gyro_bias_z = f.state().gyro_bias_z;
   return r;
 }
 
@@ -203,6 +212,141 @@ TEST(Fusion, Deterministic) {
   EXPECT_EQ(a.final_bias, b.final_bias);
 }
 
+TEST(Fusion, LearnsGyroZBiasAndKeepsYawOnVision) {
+  // A constant 3.5 mrad/s gyro z bias (well inside the IMU's turn-on sigma of 8.7 mrad/s),
+  // vision at 15 fps with 20 % dropped and 60 ms latency. The filter without a gyro bias state
+  // let its yaw drift with the bias until ~0.04 rad, then rejected whole measurements and reset.
+  const double b_gz = 3.5e-3;  // [rad/s]
+  const FlightRun r = Fly(30.0, 0.2, 0.060, 1e9, 0.0, 13, false, false, b_gz);
+  EXPECT_NEAR(r.final_gyro_bias_z, b_gz, 0.5e-3) << "learnt gyro z bias [rad/s]";
+  EXPECT_LE(r.max_yaw_err, 0.01) << "yaw error after 5 s [rad]";
+  EXPECT_EQ(r.rejected, 0);
+  EXPECT_LE(r.yaw_rejected, 2);  // a p = 0.999 gate over ~360 frames: noise alone, < 1 expected
+  EXPECT_EQ(r.resets, 0);
+  EXPECT_LE(r.rms, 0.015);
+  std::printf("gyro z bias %.2e rad/s: learnt %.2e, max yaw error %.4f rad, RMS %.4f m\n", b_gz,
+              r.final_gyro_bias_z, r.max_yaw_err, r.rms);
+}
+
+// A vehicle at rest at (0, 0, 1) m, yaw 0, with a constant accelerometer and gyro z bias,
+// measured by vision at 15 fps without latency; for the gating and reset tests.
+class RestRig {
+ public:
+  static constexpr double kDt = 0.005, kFrame = 1.0 / 15.0;
+  const Vec3 accel_bias{0.05, -0.03, 0.02};  // [m/s^2]
+  const double gyro_bias_z = 3.5e-3;         // [rad/s]
+
+  // Runs for `duration` [s] with exact measurements (plus 1 mm / 0.005 rad noise).
+  void Run(double duration) {
+    const int steps = static_cast<int>(std::lround(duration / kDt));
+    for (int i = 0; i < steps; ++i) {
+      if (t_ + 1e-9 >= next_frame_) {
+        next_frame_ += kFrame;
+        VisionMeasurement z = Measurement(Vec3(0, 0, 1), 0.0);
+        z.p_G_B += Vec3(rng_.Normal(0, 0.001), rng_.Normal(0, 0.001), rng_.Normal(0, 0.001));
+        z.yaw += rng_.Normal(0, 0.005);
+        EXPECT_NE(f.UpdateVision(z), UpdateStatus::kRejected) << "t " << t_;
+      }
+      Step();
+    }
+  }
+  void Step() {
+    ImuSample imu;
+    imu.accel_B = Vec3(0, 0, kG) + accel_bias;
+    imu.gyro_B = Vec3(0, 0, gyro_bias_z);
+    f.Predict(t_, kDt, imu);
+    t_ += kDt;
+  }
+  VisionMeasurement Measurement(const Vec3& p, double yaw) const {
+    VisionMeasurement z;
+    z.t_capture = t_;
+    z.p_G_B = p;
+    z.yaw = yaw;
+    z.covariance = Eigen::Vector4d(1e-6, 1e-6, 1e-6, 2.5e-5).asDiagonal();
+    return z;
+  }
+  double t() const { return t_; }
+
+  PoseFusion f;
+
+ private:
+  double t_ = 0.0, next_frame_ = 0.0;
+  Rng rng_{21, Stream::kCamera};
+};
+
+TEST(Fusion, YawOutlierDoesNotDiscardThePositionUpdate) {
+  RestRig rig;
+  rig.Run(10.0);
+  const FusionState before = rig.f.state();
+  // Position 5 mm off (a normal innovation), yaw 0.5 rad off (an outlier).
+  const VisionMeasurement z = rig.Measurement(Vec3(0.005, 0, 1), 0.5);
+  EXPECT_EQ(rig.f.UpdateVision(z), UpdateStatus::kAccepted);
+  EXPECT_EQ(rig.f.last_update().position, UpdateStatus::kAccepted);
+  EXPECT_EQ(rig.f.last_update().yaw, UpdateStatus::kRejected);
+  const FusionState& after = rig.f.state();
+  EXPECT_GT(after.p_G_B.x() - before.p_G_B.x(), 0.001) << "position update applied";
+  EXPECT_LT(after.PositionSigma(), before.PositionSigma());
+  EXPECT_NEAR(after.yaw, before.yaw, 1e-3) << "yaw outlier not applied";
+  EXPECT_EQ(rig.f.consecutive_yaw_rejections(), 1);
+  EXPECT_EQ(rig.f.consecutive_position_rejections(), 0);
+}
+
+TEST(Fusion, PositionOutlierDoesNotDiscardTheYawUpdate) {
+  RestRig rig;
+  rig.Run(10.0);
+  const FusionState before = rig.f.state();
+  // Position 0.5 m off (an outlier), yaw 0.01 rad off (a normal innovation: 2 sigma).
+  const VisionMeasurement z = rig.Measurement(Vec3(0.5, 0, 1), before.yaw + 0.01);
+  EXPECT_EQ(rig.f.UpdateVision(z), UpdateStatus::kRejected);
+  EXPECT_EQ(rig.f.last_update().position, UpdateStatus::kRejected);
+  EXPECT_EQ(rig.f.last_update().yaw, UpdateStatus::kAccepted);
+  const FusionState& after = rig.f.state();
+  EXPECT_GT(after.yaw - before.yaw, 1e-4) << "yaw update applied";
+  EXPECT_LT(after.YawSigma(), before.YawSigma());
+  EXPECT_LT((after.p_G_B - before.p_G_B).norm(), 1e-3) << "position outlier not applied";
+}
+
+TEST(Fusion, PositionResetKeepsLearntVelocityAndBiases) {
+  RestRig rig;
+  rig.Run(20.0);
+  const FusionState learnt = rig.f.state();
+  // The filter has learnt the biases (the position and yaw cross-check them).
+  EXPECT_LT((learnt.accel_bias_B.head<2>() - rig.accel_bias.head<2>()).norm(), 0.02);
+  EXPECT_NEAR(learnt.gyro_bias_z, rig.gyro_bias_z, 0.5e-3);
+  // The board's reported position jumps by 0.3 m for good: after reset_after_rejections
+  // frames the position restarts on vision alone; the biases and the yaw are kept.
+  const int n = FusionConfig{}.reset_after_rejections;
+  UpdateStatus last = UpdateStatus::kAccepted;
+  FusionState before_reset;
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < 13; ++k) rig.Step();
+    before_reset = rig.f.state();
+    last = rig.f.UpdateVision(rig.Measurement(Vec3(0.3, 0, 1), 0.0));
+    if (i < n - 1) {
+      EXPECT_EQ(last, UpdateStatus::kRejected) << i;
+    }
+  }
+  EXPECT_EQ(last, UpdateStatus::kReset);
+  EXPECT_EQ(rig.f.last_update().position, UpdateStatus::kReset);
+  EXPECT_EQ(rig.f.last_update().yaw, UpdateStatus::kAccepted);
+  const FusionState& after = rig.f.state();
+  EXPECT_NEAR(after.p_G_B.x(), 0.3, 1e-3);
+  EXPECT_LT((after.accel_bias_B - before_reset.accel_bias_B).norm(), 1e-4);
+  // (The frame's yaw part is applied as usual, which moves b_gz a little.)
+  EXPECT_NEAR(after.gyro_bias_z, before_reset.gyro_bias_z, 2e-5);
+  EXPECT_LT((after.v_G - before_reset.v_G).norm(), 1e-6) << "velocity kept";
+  EXPECT_NEAR(after.yaw, before_reset.yaw, 0.01);
+  // ... and the velocity's uncertainty grew by what the jump could imply.
+  const double var_v_after = after.covariance.block<3, 3>(3, 3).trace();
+  const double var_v_before = before_reset.covariance.block<3, 3>(3, 3).trace();
+  EXPECT_GT(var_v_after, var_v_before);
+  // The track continues at the new position without further rejections.
+  for (int i = 0; i < 15; ++i) {
+    for (int k = 0; k < 13; ++k) rig.Step();
+    EXPECT_EQ(rig.f.UpdateVision(rig.Measurement(Vec3(0.3, 0, 1), 0.0)), UpdateStatus::kAccepted);
+  }
+}
+
 TEST(Fusion, RejectsInvalidAndTooOldMeasurements) {
   PoseFusion f;
   ImuSample hover;
@@ -224,6 +368,24 @@ TEST(Fusion, ConfigRejectsUnknownKeys) {
   YAML::Node n = YAML::Load("gate_chi2: 10\nhistroy: 0.5\n");
   config::Map m(n, "fusion.yaml", "fusion");
   EXPECT_THROW(ParseFusionConfig(m), config::ConfigError);
+}
+
+TEST(Fusion, ConfigReadsGyroBiasAndGates) {
+  YAML::Node n = YAML::Load(
+      "gyro_bias_random_walk: 2e-4\ninitial_gyro_bias_sigma: 0.02\n"
+      "gate_chi2_position: 12\ngate_chi2_yaw: 9\n");
+  config::Map m(n, "fusion.yaml", "fusion");
+  const FusionConfig c = ParseFusionConfig(m);
+  EXPECT_EQ(c.gyro_bias_random_walk, 2e-4);
+  EXPECT_EQ(c.initial_gyro_bias_sigma, 0.02);
+  EXPECT_EQ(c.gate_chi2_position, 12);
+  EXPECT_EQ(c.gate_chi2_yaw, 9);
+  for (const char* bad :
+       {"gyro_bias_random_walk: -1\n", "initial_gyro_bias_sigma: 0\n", "gate_chi2: 18\n"}) {
+    YAML::Node b = YAML::Load(bad);
+    config::Map mb(b, "fusion.yaml", "fusion");
+    EXPECT_THROW(ParseFusionConfig(mb), config::ConfigError) << bad;
+  }
 }
 
 }  // namespace

@@ -88,6 +88,37 @@ TEST_F(Vision, RegionOfInterestFindsTheSameMarkers) {
   EXPECT_EQ(fallback.markers.size(), full.markers.size());
 }
 
+// Issue 4 bug: with region-of-interest tracking the pyramid's detections came back in
+// downscaled pixel coordinates, so on a steady view the reference pixel (and the pose) jumped by
+// ~100 px every other frame. A steady view processed frame after frame must give the projected
+// truth every time, through the pyramid path (the small markers are 67-100 px at these heights).
+TEST_F(Vision, TrackingGivesTheSameReferencePixelEveryFrame) {
+  for (double h : {0.3, 0.45}) {  // pyramid factors 3 and 2
+    const Pose T = CameraPoseFromEuler(Vec3(0.01, -0.015, h), {0.02, -0.01, 0.3});
+    const Eigen::Vector2d truth = camera_.Project(T.inverse() * Vec3::Zero());
+    FrameEstimator est(board_, camera_, CameraMount{}, EstimatorConfig{});
+    int pyramid_frames = 0;
+    std::optional<Eigen::Vector2d> previous;
+    for (int f = 0; f < 5; ++f) {
+      SyntheticViewOptions o = opt_;
+      o.seed = 40 + f;
+      const cv::Mat img = RenderSyntheticView(board_, camera_, T, o);
+      const FrameEstimate e = est.Process(img, Euler{0.02, -0.01, 0.0});
+      ASSERT_TRUE(e.ok()) << "h " << h << " frame " << f << ": " << e.vbpea.reason;
+      ASSERT_TRUE(e.reference.has_value()) << "h " << h << " frame " << f;
+      EXPECT_LT((e.reference->pixel - truth).norm(), 1.0) << "h " << h << " frame " << f;
+      if (previous) {
+        EXPECT_LT((e.reference->pixel - *previous).norm(), 1.0) << "frame " << f;
+      }
+      previous = e.reference->pixel;
+      EXPECT_LT(std::abs(e.vbpea.T_G_C.translation().z() - h), 0.01 * h) << "frame " << f;
+      EXPECT_LT(MaxCornerError(e.detections, T), 0.6) << "h " << h << " frame " << f;
+      pyramid_frames += e.detections.used_roi && e.detections.pyramid_scale < 1.0;
+    }
+    EXPECT_GE(pyramid_frames, 4) << "h " << h << ": the tracked frames should use the pyramid";
+  }
+}
+
 TEST_F(Vision, IdsNotOnTheBoardAreIgnored) {
   const Pose T = CameraPoseFromEuler(Vec3(0.0, 0.0, 0.9), {0.0, 0.0, 0.2});
   const cv::Mat img = RenderSyntheticView(board_, camera_, T, opt_);
@@ -140,6 +171,29 @@ TEST_F(Vision, VbpeaRejectsBadCorrespondences) {
   EXPECT_FALSE(r.ok);
   Detections none;
   EXPECT_FALSE(EstimatePose(none, board_, camera_, CameraMount{}, VbpeaConfig{}).ok);
+}
+
+// One marker with a corner 7 px off (as a marker cut by the image border gives): the frame is
+// kept by leaving that marker out, and the reference pixel does not use it either.
+TEST_F(Vision, VbpeaDropsOneOutlierMarker) {
+  const Pose T = CameraPoseFromEuler(Vec3(0.02, 0.03, 1.0), {0.03, 0.0, 0.3});
+  const cv::Mat img = RenderSyntheticView(board_, camera_, T, opt_);
+  MarkerDetector det(board_, DetectorConfig{});
+  Detections d = det.Detect(img);
+  ASSERT_EQ(d.markers.size(), 4u);
+  d.markers[3].corners[1] += cv::Point2f(5.0f, -5.0f);
+  const int bad_id = d.markers[3].id;
+  VbpeaConfig strict;
+  strict.drop_outlier_marker = false;
+  EXPECT_FALSE(EstimatePose(d, board_, camera_, CameraMount{}, strict).ok);
+  const VbpeaResult r = EstimatePose(d, board_, camera_, CameraMount{}, VbpeaConfig{});
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.dropped_ids, std::vector<int>{bad_id});
+  EXPECT_EQ(r.markers_used, 3);
+  // Z to 1 %; XY of vision-only VBPEA straight above the board carries the planar ambiguity's
+  // noise (thesis 3.3.2), so only a loose bound.
+  EXPECT_LT(std::abs(r.T_G_C.translation().z() - T.translation().z()), 0.01);
+  EXPECT_LT((r.T_G_C.translation() - T.translation()).head<2>().norm(), 0.03);
 }
 
 TEST_F(Vision, VbheaThesisExactWhenLevelImuAidedExactWhenTilted) {

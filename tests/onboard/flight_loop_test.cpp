@@ -21,6 +21,7 @@ class ScriptedPose : public PoseSource {
     seen_prior = prior;
     OnboardEstimate e = next;
     e.pose.t = t;
+    e.t_vision = t;
     return e;
   }
 };

@@ -74,6 +74,25 @@ TEST(CameraSim, TimingDropsAndDeterminism) {
   EXPECT_GT(cv::norm(i1, i4, cv::NORM_L1), 0.0);
 }
 
+// Issue 3, reuse: CameraSim::Reset gives the images of a new CameraSim for that trial.
+TEST(CameraSim, ResetBehavesLikeANewCameraSim) {
+  const auto board = estimator::LoadBoard(kBoard);
+  const auto cam = estimator::LoadCameraModel(kCamera);
+  CameraSimParams first = IdealCameraSimParams(), second;
+  second.vignetting = 0.5;
+  second.gain = 1.2;
+  CameraSim reused(first, cam, board, DockParams{}, 1);
+  cv::Mat a, b;
+  reused.Expose(0, Above(0.7), Above(0.7), &a);
+  reused.Reset(second, cam, board, DockParams{}, 42);
+  CameraSim fresh(second, cam, board, DockParams{}, 42);
+  for (int k : {0, 5}) {
+    reused.Expose(k, Above(0.4 + 0.3 * k), Above(0.4 + 0.3 * k), &a);
+    fresh.Expose(k, Above(0.4 + 0.3 * k), Above(0.4 + 0.3 * k), &b);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << "frame " << k;
+  }
+}
+
 TEST(CameraSim, NoiseHasTheConfiguredSigma) {
   const auto board = estimator::LoadBoard(kBoard);
   const auto cam = estimator::LoadCameraModel(kCamera);

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "estimator/fusion.h"
 #include "sim/imu.h"
@@ -36,13 +37,13 @@ Board* EstimatorOnRenders::board_ = nullptr;
 CameraModel* EstimatorOnRenders::cam_ = nullptr;
 sim::Renderer* EstimatorOnRenders::renderer_ = nullptr;
 
-// a: 40 random envelope poses per band; the best estimator (gravity-aided VBPEA) against the issue's
-// targets (p95 from a small sample, so the XY bounds carry a 1.5x allowance; the full 600-pose
-// table in the note meets the targets themselves).
+// a: 40 random envelope poses per band; the best estimator (gravity-aided VBPEA) against the
+// issue's targets (p95 from a small sample, so the XY bounds carry a 1.5x allowance; the full
+// 600-pose table in the note meets the targets themselves).
 TEST_F(EstimatorOnRenders, EnvelopeSmallSample) {
   Rng pose_rng(21, Stream::kScene), noise_rng(21, Stream::kCamera), imu_rng(21, Stream::kImu);
   const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
-  const double det_min[3] = {0.85, 0.97, 0.97};
+  const double det_min[3] = {0.85, 0.99, 0.99};     // issue 4 targets 90 / 99 / 99 %
   const double z_p95[3] = {1.0, 1.0, 2.0};          // [% of height]
   const double xy_p95[3] = {0.0075, 0.0225, 0.06};  // [m]
   for (int b = 0; b < 3; ++b) {
@@ -64,12 +65,13 @@ TEST_F(EstimatorOnRenders, EnvelopeSmallSample) {
 }
 
 // b: straight above the board (tilt 0-3 deg) at 0.5-3 m, 200 frames: with the gravity prior the
-// chosen VBPEA solution never flips (tilt and yaw error <= 2 deg).
+// VBPEA solution the estimator outputs (FrameEstimate::BestBodyPose: the IPPE solution chosen
+// by gravity, refined with the prior) has tilt and yaw error <= 2 deg in every frame.
 TEST_F(EstimatorOnRenders, AmbiguityNeverFlips) {
   Rng rng(33, Stream::kScene), noise_rng(33, Stream::kCamera), imu_rng(33, Stream::kImu);
   const double two_deg = 2.0 * M_PI / 180.0;
   int frames = 0, flips = 0, aided_flips = 0, gravity_chosen = 0, reproj_wrong = 0;
-  double worst_tilt = 0, worst_yaw = 0;
+  double worst_tilt = 0, worst_yaw = 0, worst_tilt_out = 0, worst_yaw_out = 0;
   for (int i = 0; i < 200; ++i) {
     const double h = rng.Uniform(0.5, 3.0);
     const double tilt = rng.Uniform(0.0, 3.0 * M_PI / 180.0), az = rng.Uniform(-M_PI, M_PI);
@@ -95,19 +97,26 @@ TEST_F(EstimatorOnRenders, AmbiguityNeverFlips) {
     const double ye = std::abs(WrapAngle(EulerFromRotation(R).yaw - s.att.yaw));
     worst_tilt = std::max(worst_tilt, te);
     worst_yaw = std::max(worst_yaw, ye);
-    const Mat3 R_aided = e.vbpea.T_G_B_aided.linear();
+    ASSERT_TRUE(e.vbpea.aided_ok) << "frame " << i;
+    const Mat3 R_aided = e.BestBodyPose().linear();
     const double te_aided = std::acos(std::clamp(R_aided.col(2).dot(R_G_B.col(2)), -1.0, 1.0));
     const double ye_aided = std::abs(WrapAngle(EulerFromRotation(R_aided).yaw - s.att.yaw));
     if (te_aided > two_deg || ye_aided > two_deg) ++aided_flips;
+    worst_tilt_out = std::max(worst_tilt_out, te_aided);
+    worst_yaw_out = std::max(worst_yaw_out, ye_aided);
+    EXPECT_LE(te_aided, two_deg) << "frame " << i << " h " << h;
+    EXPECT_LE(ye_aided, two_deg) << "frame " << i << " h " << h;
     if (te > two_deg || ye > two_deg) {
       ++flips;
       const Mat3 Ra = e.vbpea.T_G_B_aided.linear();
-      std::printf("  flip? h %.2f tilt %.2f deg: error tilt %.2f yaw %.2f deg (aided %.2f deg), "
-                  "rms %.2f / other %.2f px, gap %.2f deg, markers %d\n",
-                  h, tilt * 180 / M_PI, te * 180 / M_PI, ye * 180 / M_PI,
-                  std::acos(std::clamp(Ra.col(2).dot(R_G_B.col(2)), -1.0, 1.0)) * 180 / M_PI,
-                  e.vbpea.rms_px, e.vbpea.rms_other_px, e.vbpea.rotation_gap * 180 / M_PI,
-                  e.vbpea.markers_used);
+      if (std::getenv("QL_STUDY_VERBOSE"))
+        std::printf(
+            "  flip? h %.2f tilt %.2f deg: error tilt %.2f yaw %.2f deg (aided %.2f deg), "
+            "rms %.2f / other %.2f px, gap %.2f deg, markers %d\n",
+            h, tilt * 180 / M_PI, te * 180 / M_PI, ye * 180 / M_PI,
+            std::acos(std::clamp(Ra.col(2).dot(R_G_B.col(2)), -1.0, 1.0)) * 180 / M_PI,
+            e.vbpea.rms_px, e.vbpea.rms_other_px, e.vbpea.rotation_gap * 180 / M_PI,
+            e.vbpea.markers_used);
     }
     // For the record: how often the reprojection error alone would have chosen wrongly.
     estimator::FrameEstimator plain(*board_, *cam_, estimator::CameraMount{}, cfg);
@@ -118,13 +127,17 @@ TEST_F(EstimatorOnRenders, AmbiguityNeverFlips) {
       "ambiguity: %d frames, %d flips, worst tilt %.2f deg, yaw %.2f deg; gravity chose "
       "%d; reprojection-only wrong in %d\n",
       frames, flips, worst_tilt * 180 / M_PI, worst_yaw * 180 / M_PI, gravity_chosen, reproj_wrong);
-  std::printf("gravity-aided pose: %d of %d frames beyond 2 deg\n", aided_flips, frames);
-  EXPECT_GE(frames, 195);
+  std::printf(
+      "estimator output (gravity-aided pose): %d of %d frames beyond 2 deg; worst tilt %.2f "
+      "deg, yaw %.2f deg\n",
+      aided_flips, frames, worst_tilt_out * 180 / M_PI, worst_yaw_out * 180 / M_PI);
+  EXPECT_EQ(frames, 200);
+  EXPECT_EQ(gravity_chosen, frames);
   // The estimator's output with an attitude prior is the gravity-aided pose: it must never flip.
   EXPECT_EQ(aided_flips, 0);
-  // The plain IPPE choice is recorded above; with the camera noise of sim/camera_sim it exceeds
-  // 2 deg of tilt in some frames at 2-3 m (tilt noise with 2-4 markers, yaw stays < 0.3 deg), so
-  // it is not asserted here (issue 4 note).
+  // The vision-only pose of the gravity-chosen IPPE branch (VbpeaResult::T_G_B) is recorded
+  // above ("flips"); at 2-3 m both IPPE minima lie a few degrees from the truth (tilt noise with
+  // 2-4 markers; yaw stays < 0.3 deg), so only the output pose is asserted (issue 4 note).
 }
 
 // d: a rendered flight. Truth: the analytic hover of tests/estimator/fusion_test.cpp; IMU: the

@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "common/rng.h"
+#include "estimator/detector.h"
 #include "sim/board_texture.h"
 
 namespace quadland::sim {
@@ -81,6 +82,22 @@ Detection Detect(const cv::Mat& img) {
   }();
   Detection d;
   cv::aruco::detectMarkers(img, dict, d.corners, d.ids, params);
+  return d;
+}
+
+// The flight code's detector (estimator/detector.h, default configuration, whole frame): the
+// board markers it decoded, then every decoded id that is not on the board (no corners).
+Detection DetectLikeTheFlightCode(const estimator::MarkerDetector& detector, const cv::Mat& img) {
+  const estimator::Detections found = detector.Detect(img);
+  Detection d;
+  for (const auto& m : found.markers) {
+    d.ids.push_back(m.id);
+    d.corners.emplace_back(m.corners.begin(), m.corners.end());
+  }
+  for (int id : found.unknown_ids) {
+    d.ids.push_back(id);
+    d.corners.emplace_back();
+  }
   return d;
 }
 
@@ -192,11 +209,15 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
 INSTANTIATE_TEST_SUITE_P(Distortion, RendererGeometry, testing::Values(false, true),
                          [](const auto& info) { return info.param ? "Default" : "Zero"; });
 
-// Must-show b (ctest sample; `quadland`-independent 1000-render figure: see the issue note):
-// every detected id is on the board and at its place; none decoded as another.
+// Must-show b (200 renders in ctest; QL_DICT_RENDERS=1000 for the issue's figure): every id the
+// flight code's detector decodes is on the board and at its place; none decoded as another.
+// (OpenCV's stock parameters once decoded a thin sliver along the sheet's edge as id 0 in 1000
+// renders, a false decode of a non-marker quad; the flight detector's configuration is what the
+// estimator sees, so it is what this asserts.)
 TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
   const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const estimator::MarkerDetector detector(board, estimator::DetectorConfig{}, cam);
   Renderer r(cam, board, DockParams{});
   const int n = std::getenv("QL_DICT_RENDERS") ? std::atoi(std::getenv("QL_DICT_RENDERS")) : 200;
   Rng rng(21, Stream::kScene);
@@ -207,7 +228,7 @@ TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
     const Pose T_G_C = RandomCameraPose(rng, 0.12, 3.5, 25.0 * M_PI / 180.0, 0.3);
     r.Render(T_G_C, &img);
     const Truth truth = Project(board, cam, true, T_G_C);
-    const Detection det = Detect(img);
+    const Detection det = DetectLikeTheFlightCode(detector, img);
     for (std::size_t k = 0; k < det.ids.size(); ++k) {
       ++detections;
       ++seen[det.ids[k]];
@@ -263,6 +284,30 @@ TEST(BoardTexture, MarkerCellsAreTheDictionary) {
     EXPECT_EQ(cv::norm(drawn, tex, cv::NORM_INF), 0.0) << "id " << id;
   }
   EXPECT_THROW(MarkerCells(1024), std::invalid_argument);
+}
+
+// Issue 3, reuse: a renderer re-targeted with Reset draws exactly what a new one draws.
+TEST(Renderer, ResetRendersLikeANewRenderer) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  estimator::Board fewer = board;
+  fewer.markers.erase(fewer.markers.begin());
+  DockParams other;
+  other.size_x = 0.8;
+  other.centre_x = 0.2;
+  Renderer reused(cam, fewer, other, LightingParams{}, SceneAlbedo{}, false);
+  Rng rng(5, Stream::kScene);
+  cv::Mat a, b;
+  reused.Render(RandomCameraPose(rng, 0.3, 2.0, 0.3, 0.05), &a);
+  reused.Reset(cam, board, DockParams{});
+  Renderer fresh(cam, board, DockParams{});
+  EXPECT_EQ(reused.margin(), fresh.margin());
+  for (int i = 0; i < 6; ++i) {
+    const Pose T_G_C = RandomCameraPose(rng, 0.15, 3.0, 0.35, 0.1);
+    reused.Render(T_G_C, &a);
+    fresh.Render(T_G_C, &b);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << "pose " << i;
+  }
 }
 
 TEST(Renderer, CameraPoseThroughTheMount) {
