@@ -11,6 +11,8 @@
 // BM_Rss10000 renders 10,000 frames in one process and reports resident memory before and after.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -137,14 +139,19 @@ void BM_Rss10000(benchmark::State& state) {
     CameraSim sim(CameraSimParams{}, cam, board, DockParams{}, 1);
     cv::Mat img;
     for (int i = 0; i < 100; ++i) sim.Expose(i, HoverPose(i), HoverPose(i), &img);  // warm-up
+    // QL_RSS_FRAMES (default 10000): a longer run tells allocator growth (levels off) from a
+    // leak (grows in proportion); RSS is recorded every 5000 frames.
+    const char* env = std::getenv("QL_RSS_FRAMES");
+    const int frames = env ? std::max(1000, std::atoi(env)) : 10000;
     const long start = RssKiB();
-    long after1000 = 0;
-    for (int i = 0; i < 10000; ++i) {
-      sim.Expose(i, HoverPose(i), HoverPose(i + 1), &img);
-      if (i == 999) after1000 = RssKiB();
-    }
     state.counters["rss_start_KiB"] = static_cast<double>(start);
-    state.counters["rss_after_1000_KiB"] = static_cast<double>(after1000);
+    for (int i = 0; i < frames; ++i) {
+      sim.Expose(i, HoverPose(i), HoverPose(i + 1), &img);
+      if (i == 999 || (i + 1) % 5000 == 0) {
+        state.counters["rss_after_" + std::to_string(i + 1) + "_KiB"] =
+            static_cast<double>(RssKiB());
+      }
+    }
     state.counters["rss_end_KiB"] = static_cast<double>(RssKiB());
     // Renderers made and destroyed: contexts and textures must be freed too.
     const long before_ctx = RssKiB();
