@@ -88,24 +88,27 @@ double Dist3(const std::map<std::string, std::string>& a,
   return std::sqrt(s);
 }
 
+// The default landing scene, cut to `duration` [s], written to `path` with absolute asset paths.
+std::string ShortLandingScene(const std::string& path, const std::string& duration) {
+  std::ifstream in(kRoot + "/scenes/landing.yaml");
+  std::ofstream out(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    for (std::size_t p; (p = line.find("../assets/")) != std::string::npos;) {
+      line.replace(p, 10, kRoot + "/assets/");
+    }
+    if (line.rfind("duration:", 0) == 0) line = "duration: " + duration;
+    out << line << "\n";
+  }
+  return path;
+}
+
 double AngleDiff(double a, double b) { return std::abs(std::remainder(a - b, 2 * M_PI)); }
 
 TEST(OnboardReplay, OnboardEstimatesOnTheRecordedVideoMatchTheSimulators) {
   // A short landing: the default scene (1 m above the board) for its first 4 s.
   const std::string dir = Tmp("run");
-  const std::string scene = dir + "/short_landing.yaml";
-  {
-    std::ifstream in(kRoot + "/scenes/landing.yaml");
-    std::ofstream out(scene);
-    std::string line;
-    while (std::getline(in, line)) {
-      for (std::size_t p; (p = line.find("../assets/")) != std::string::npos;) {
-        line.replace(p, 10, kRoot + "/assets/");
-      }
-      if (line.rfind("duration:", 0) == 0) line = "duration: 4.0";
-      out << line << "\n";
-    }
-  }
+  const std::string scene = ShortLandingScene(dir + "/short_landing.yaml", "4.0");
   std::string out;
   const int land = Shell("env LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " land " + scene +
                              " --seed 5 --video --out " + dir,
@@ -172,19 +175,7 @@ TEST(OnboardReplay, AMismatchedAttitudeLogIsBadInput) {
   std::ofstream(dir + "/broken.csv") << "frame,t_capture,prior_roll\n0,0.0,0.0\n";
   std::ofstream(dir + "/nan.csv") << "t_capture,prior_roll,prior_pitch\n0.0,nan,0.0\n";
   // Any video will do: the annotated camera video of a 0.5 s trial.
-  const std::string scene = dir + "/tiny.yaml";
-  {
-    std::ifstream in(kRoot + "/scenes/landing.yaml");
-    std::ofstream out(scene);
-    std::string line;
-    while (std::getline(in, line)) {
-      for (std::size_t p; (p = line.find("../assets/")) != std::string::npos;) {
-        line.replace(p, 10, kRoot + "/assets/");
-      }
-      if (line.rfind("duration:", 0) == 0) line = "duration: 0.5";
-      out << line << "\n";
-    }
-  }
+  const std::string scene = ShortLandingScene(dir + "/tiny.yaml", "0.5");
   std::string out;
   Shell("env LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " land " + scene + " --video --out " +
             dir,
