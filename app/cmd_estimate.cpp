@@ -47,6 +47,7 @@ int RunEstimate(const EstimateOptions& o) {
   }
   estimator::EstimatorConfig cfg;
   cfg.track_previous_pose = false;  // images are independent
+  cfg.prior_bias.enabled = false;   // --imu is taken as given for every image
   estimator::FrameEstimator est(board, camera, estimator::CameraMount{}, cfg);
 
   bool bad_image = false;

@@ -20,6 +20,17 @@ EstimatorConfig ParseEstimatorConfig(config::Map& m) {
         n->Number("single_marker_factor", c.noise.single_marker_factor, Range::Closed(1, 100));
     n->Finish();
   }
+  if (auto b = m.OptionalSubMap("prior_bias")) {
+    PriorBiasConfig& pb = c.prior_bias;
+    pb.enabled = b->Boolean("enabled", pb.enabled);
+    pb.frames = b->Integer("frames", pb.frames, Range::Closed(1, 100000));
+    pb.initial_frames =
+        b->Integer("initial_frames", pb.initial_frames, Range::Closed(0, pb.frames));
+    pb.gate = b->Number("gate", pb.gate, Range{0.0, 1.0, true, false});
+    pb.min_markers = b->Integer("min_markers", pb.min_markers, Range::Closed(1, 100));
+    pb.max_rms_px = b->Number("max_rms_px", pb.max_rms_px, Range{0.0, 50.0, true, false});
+    b->Finish();
+  }
   c.track_previous_pose = m.Boolean("track_previous_pose", c.track_previous_pose);
   m.Finish();
   return c;
@@ -43,7 +54,17 @@ FrameEstimator::FrameEstimator(Board board, CameraModel camera, CameraMount moun
       config_(config),
       detector_(board_, config_.detector, camera_) {}
 
-FrameEstimate FrameEstimator::Process(const cv::Mat& image, const std::optional<Euler>& attitude) {
+Euler FrameEstimator::CorrectedAttitude(const Euler& prior) const {
+  Euler e = prior;
+  e.roll -= bias_roll_;
+  e.pitch -= bias_pitch_;
+  return e;
+}
+
+FrameEstimate FrameEstimator::Process(const cv::Mat& image,
+                                      const std::optional<Euler>& raw_attitude) {
+  std::optional<Euler> attitude;
+  if (raw_attitude) attitude = CorrectedAttitude(*raw_attitude);
   if (image.empty()) throw std::invalid_argument("empty image");
   if (image.cols != camera_.width || image.rows != camera_.height) {
     throw std::invalid_argument("image is " + std::to_string(image.cols) + "x" +
@@ -67,6 +88,18 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image, const std::optional<
     return e;
   }
   previous_ = e.vbpea.T_G_C;
+  const PriorBiasConfig& pb = config_.prior_bias;
+  if (pb.enabled && raw_attitude && e.vbpea.markers_used >= pb.min_markers &&
+      e.vbpea.rms_px <= pb.max_rms_px) {
+    const Euler vision = EulerFromRotation(e.vbpea.T_G_B.linear());
+    const double d_roll = WrapAngle(raw_attitude->roll - vision.roll) - bias_roll_;
+    const double d_pitch = WrapAngle(raw_attitude->pitch - vision.pitch) - bias_pitch_;
+    if (std::abs(d_roll) <= pb.gate && std::abs(d_pitch) <= pb.gate) {
+      bias_count_ = std::min(std::max(bias_count_, pb.initial_frames) + 1, pb.frames);
+      bias_roll_ += d_roll / bias_count_;
+      bias_pitch_ += d_pitch / bias_count_;
+    }
+  }
   if (e.vbpea.dropped_ids.empty()) {
     e.reference = FindReferencePixel(e.detections, board_, camera_);
   } else {

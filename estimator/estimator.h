@@ -35,14 +35,37 @@ struct VisionNoiseModel {
   double single_marker_factor = 5.0;
 };
 
+// Online estimate of the attitude prior's roll/pitch bias (the autopilot's drifting estimate,
+// thesis 5.7 / Fig. 5.16). The gravity-aided pose trusts the prior to `vbpea.gravity_sigma`, so
+// a prior 30 mrad off moves the horizontal estimate by 30 mm per metre of height. The
+// vision-only VBPEA tilt is unbiased but noisy (the planar ambiguity, thesis 3.3.2); its
+// difference from the prior, averaged over the last `frames` good frames (a running mean that
+// becomes an exponential one of that length), is the bias. The prior is used with it removed:
+//   b_k = b_{k-1} + (d_k - b_{k-1}) / min(k0 + k, frames),   d_k = prior_k - tilt_vision_k,
+// b_0 = 0 (roll and pitch separately): `initial_frames` = k0 pseudo-frames of zero bias keep one
+// noisy first frame from setting the bias alone (the autopilot's initial bias is ~5 mrad, a
+// single frame's vision tilt noise a few mrad). A frame updates b only if its vision-only fit uses
+// at least `min_markers` markers at an RMS of at most `max_rms_px`, and |d_k - b_{k-1}| <= `gate`
+// (the other IPPE minimum, or a bad fit, must not enter the mean).
+struct PriorBiasConfig {
+  bool enabled = true;
+  int frames = 90;          // [frames] averaging length, [1, 100000]
+  int initial_frames = 10;  // [frames] weight of the zero initial bias, [0, frames]
+  double gate = 0.05;       // [rad] largest accepted |d_k - b|, (0, 1]
+  int min_markers = 2;      // [-] markers the vision-only fit must use, [1, 100]
+  double max_rms_px = 1.0;  // [px] its largest RMS reprojection error, (0, 50]
+};
+
 struct EstimatorConfig {
   DetectorConfig detector;
   VbpeaConfig vbpea;
   VisionNoiseModel noise;
+  PriorBiasConfig prior_bias;
   bool track_previous_pose = true;  // ROI + ambiguity from the last good pose
 };
 
-// Reads {detector: {...}, vbpea: {...}, noise: {...}, track_previous_pose} (all optional);
+// Reads {detector: {...}, vbpea: {...}, noise: {...}, prior_bias: {...}, track_previous_pose}
+// (all optional);
 // rejects unknown keys.
 EstimatorConfig ParseEstimatorConfig(config::Map& m);
 
@@ -68,9 +91,21 @@ class FrameEstimator {
   FrameEstimator(Board board, CameraModel camera, CameraMount mount, EstimatorConfig config);
 
   // image: 8-bit grey or BGR, the camera's size (std::invalid_argument otherwise).
-  // attitude: IMU roll/pitch prior [rad] (yaw ignored), or nullopt.
+  // attitude: IMU roll/pitch prior [rad] (yaw ignored), or nullopt. It is used as
+  // CorrectedAttitude(attitude), and the frame updates the prior-bias estimate.
   FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude);
-  void Reset() { previous_.reset(); }
+  // Forgets the last pose and the prior-bias estimate.
+  void Reset() {
+    previous_.reset();
+    bias_roll_ = bias_pitch_ = 0.0;
+    bias_count_ = 0;
+  }
+
+  // The attitude prior with the estimated bias removed (yaw unchanged); the same prior with the
+  // bias estimate off or not yet updated. Feed the fusion's IMU samples this too.
+  Euler CorrectedAttitude(const Euler& prior) const;
+  double prior_bias_roll() const { return bias_roll_; }    // [rad] estimated prior - truth
+  double prior_bias_pitch() const { return bias_pitch_; }  // [rad]
 
   // The fusion measurement of a good estimate taken at t_capture [s]: BestBodyPosition() and the
   // yaw of BestBodyPose().
@@ -88,6 +123,9 @@ class FrameEstimator {
   EstimatorConfig config_;
   MarkerDetector detector_;
   std::optional<Pose> previous_;  // T_G_C of the last good frame
+  double bias_roll_ = 0.0;        // [rad] prior-bias estimate (PriorBiasConfig)
+  double bias_pitch_ = 0.0;       // [rad]
+  int bias_count_ = 0;            // [-] frames averaged so far, capped at prior_bias.frames
 };
 
 }  // namespace quadland::estimator

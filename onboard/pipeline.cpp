@@ -138,13 +138,15 @@ std::optional<OnboardEstimate> FusedPoseSource::OnInertial(double t, const Inert
   }
   estimator::ImuSample in;
   in.gyro_B = s.gyro_B;
-  in.roll = s.roll;
-  in.pitch = s.pitch;
+  // As the trial runner: the attitude with the estimator's prior-bias estimate removed.
+  const Euler attitude = estimator_->CorrectedAttitude(Euler{s.roll, s.pitch, 0.0});
+  in.roll = attitude.roll;
+  in.pitch = attitude.pitch;
   if (s.has_imu) {
     in.accel_B = s.accel_B;
   } else {
     // Unaccelerated flight: f_B = R_G_B^T (0, 0, g).
-    const Mat3 R_G_B = RotationFromEuler(Euler{s.roll, s.pitch, 0.0});
+    const Mat3 R_G_B = RotationFromEuler(Euler{attitude.roll, attitude.pitch, 0.0});
     in.accel_B = R_G_B.transpose() * Vec3(0.0, 0.0, params_.attitude_only.gravity);
   }
   // The trial runner's convention: the sample taken at t, held for the interval since the

@@ -73,7 +73,7 @@ class TraceWriter {
             "vbpea_x,vbpea_y,vbpea_z,vbhea_x,vbhea_y,vbhea_z,cmd_thrust,cmd_roll,cmd_pitch,"
             "cmd_yaw_rate,ap_roll_est,ap_pitch_est,state,z_d,stable,centered,image_slow,"
             "height_ok,yaw_ok,motors_on,frames_used,in_contact,ref_u,ref_v,image_speed,est_vx,est_"
-            "vy,est_vz\n";
+            "vy,est_vz,prior_bias_roll,prior_bias_pitch,ap_pitch_bias\n";
   }
   bool enabled() const { return out_.is_open(); }
   std::ofstream& out() { return out_; }
@@ -255,8 +255,11 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       estimator::ImuSample in;
       in.gyro_B = s->gyro_B;
       in.accel_B = s->accel_B;
-      in.roll = autopilot.output().estimate.roll;
-      in.pitch = autopilot.output().estimate.pitch;
+      // The autopilot's attitude with the estimator's prior-bias estimate removed (the same
+      // correction the vision prior gets, estimator.h PriorBiasConfig).
+      const Euler attitude = frame_estimator.CorrectedAttitude(autopilot.output().estimate);
+      in.roll = attitude.roll;
+      in.pitch = attitude.pitch;
       const double imu_dt = last_imu_t < 0 ? 1.0 / scene.vehicle.imu.rate_hz : s->t - last_imu_t;
       fusion.Predict(s->t, imu_dt, in);
       last_imu_t = s->t;
@@ -312,7 +315,9 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
           << ctl_out.conditions.height_ok << ',' << ctl_out.conditions.yaw_ok << ',' << motors_on
           << ',' << frames_used << ',' << st.in_contact << ',' << (ref_pixel ? ref_pixel->x() : NAN)
           << ',' << (ref_pixel ? ref_pixel->y() : NAN) << ',' << ctl_out.conditions.image_speed
-          << ',' << fs.v_G.x() << ',' << fs.v_G.y() << ',' << fs.v_G.z() << '\n';
+          << ',' << fs.v_G.x() << ',' << fs.v_G.y() << ',' << fs.v_G.z() << ','
+          << frame_estimator.prior_bias_roll() << ',' << frame_estimator.prior_bias_pitch() << ','
+          << autopilot.output().pitch_bias << '\n';
       }
     }
 

@@ -114,8 +114,10 @@ TEST(FusedPose, TheControllerGetsTheTrialRunnersFusion) {
       estimator::ImuSample in;
       in.accel_B = FrdToFlu(Vec3(imu.xacc, imu.yacc, imu.zacc));
       in.gyro_B = FrdToFlu(Vec3(imu.xgyro, imu.ygyro, imu.zgyro));
-      in.roll = prior->roll;
-      in.pitch = prior->pitch;
+      // With the estimator's prior-bias estimate removed, as sim/trial.cpp does.
+      const Euler att = ref_est.CorrectedAttitude(*prior);
+      in.roll = att.roll;
+      in.pitch = att.pitch;
       if (ref_last_imu) ref.Predict(t, t - *ref_last_imu, in);
       ref_last_imu = t;
     }
@@ -141,8 +143,11 @@ TEST(FusedPose, TheControllerGetsTheTrialRunnersFusion) {
       EXPECT_LT((got.pose.p_G_B - want.p_G_B).norm(), 1e-9) << "frame " << frame - 1;
       EXPECT_LT((got.pose.v_G_B - want.v_G).norm(), 1e-9) << "frame " << frame - 1;
       EXPECT_NEAR(got.pose.yaw, want.yaw, 1e-9);
-      EXPECT_NEAR(got.pose.roll, roll, 1e-6);
-      EXPECT_NEAR(got.pose.pitch, pitch, 1e-6);
+      // The autopilot's attitude less the estimator's prior-bias estimate at the last IMU
+      // sample (a few mrad here).
+      EXPECT_NEAR(got.pose.roll, want.roll, 1e-6);
+      EXPECT_NEAR(got.pose.pitch, want.pitch, 1e-6);
+      EXPECT_LT(std::abs(got.pose.roll - roll) + std::abs(got.pose.pitch - pitch), 0.01);
       EXPECT_DOUBLE_EQ(got.t_vision, t);
       // It is the fused pose, not the frame's own.
       if ((got.pose.p_G_B - e.BestBodyPosition()).norm() > 1e-6) ++fused_differs;
