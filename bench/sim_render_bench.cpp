@@ -1,9 +1,12 @@
 // Issue 3 d and f: OSMesa camera render speed and memory.
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true
+//     --benchmark_filter='Baseline|Bare|Distorted|Full|Renderer'   (speed; ~1 min)
+//   LP_NUM_THREADS=1 QL_RSS_FRAMES=30000 build/sim_render_bench --benchmark_filter=Rss  (memory)
 // Bare render = the pinhole render (OSMesa draw into the R8 framebuffer + glReadPixels), 640x480.
 // Full pipeline = CameraSim::Expose with the default camera_sim parameters: distortion remap,
-// gain, read + shot noise; with the vehicle still (1 render) and moving (motion blur sub-frames).
+// gain, read + shot noise, motion blur; with the vehicle still (1 render) and moving, in both
+// blur modes (image: 1 render + image-space blur, the default; subrender: 1 render per sample).
 // Baseline in the same run: cv::warpPerspective of the printable board image into 640x480 (the
 // cost of a plain 2D textured warp of the same view).
 // BM_NewRendererFirstFrame / BM_ResetRendererFirstFrame: the cost per trial of a new Renderer
@@ -84,27 +87,40 @@ void BM_RenderDistorted(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderDistorted)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
 
-// Full pipeline. Arg: camera speed [mm/s] during the 10 ms exposure (0: still).
+// Full pipeline. Args: camera speed [mm/s] along X_G during the 10 ms exposure (0: still),
+// yaw rate [mrad/s], blur mode (0: image, the default; 1: subrender, the reference). Counter
+// "samples": exposure samples per frame (renders in subrender mode).
 void BM_FullPipeline(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
   const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
-  CameraSim sim(CameraSimParams{}, cam, board, DockParams{}, 1);
-  const double speed = state.range(0) * 1e-3;  // [m/s]
+  CameraSimParams params;
+  params.blur_mode = state.range(2) == 0 ? BlurMode::kImage : BlurMode::kSubrender;
+  CameraSim sim(params, cam, board, DockParams{}, 1);
+  const double speed = state.range(0) * 1e-3;     // [m/s]
+  const double yaw_rate = state.range(1) * 1e-3;  // [rad/s]
   cv::Mat img;
-  int i = 0, subframes = 0;
+  int i = 0, samples = 0;
   for (auto _ : state) {
     const Pose a = HoverPose(i);
     Pose b = a;
     b.translation().x() += speed * sim.params().exposure;
-    subframes += sim.Expose(i++, a, b, &img);
+    b.linear() =
+        Eigen::AngleAxisd(yaw_rate * sim.params().exposure, Vec3::UnitZ()).toRotationMatrix() *
+        a.linear();
+    samples += sim.Expose(i++, a, b, &img);
   }
-  state.counters["subframes"] = static_cast<double>(subframes) / std::max(i, 1);
+  state.counters["samples"] = static_cast<double>(samples) / std::max(i, 1);
 }
 BENCHMARK(BM_FullPipeline)
     ->MeasureProcessCPUTime()
-    ->Arg(0)
-    ->Arg(150)
-    ->Arg(300)
+    ->ArgNames({"mm_per_s", "mrad_per_s", "subrender"})
+    ->Args({0, 0, 0})
+    ->Args({150, 0, 0})
+    ->Args({300, 0, 0})
+    ->Args({0, 1000, 0})
+    ->Args({150, 0, 1})
+    ->Args({300, 0, 1})
+    ->Args({0, 1000, 1})
     ->Unit(benchmark::kMillisecond);
 
 void BM_NewRendererFirstFrame(benchmark::State& state) {

@@ -31,6 +31,9 @@ EstimatorConfig ParseEstimatorConfig(config::Map& m) {
     pb.max_rms_px = b->Number("max_rms_px", pb.max_rms_px, Range{0.0, 50.0, true, false});
     b->Finish();
   }
+  if (auto a = m.OptionalSubMap("attitude_filter")) {
+    c.attitude_filter = ParseAttitudeFilterConfig(*a);
+  }
   c.track_previous_pose = m.Boolean("track_previous_pose", c.track_previous_pose);
   m.Finish();
   return c;

@@ -12,6 +12,7 @@
 
 #include "common/config.h"
 #include "common/geometry.h"
+#include "estimator/attitude_filter.h"
 #include "estimator/board.h"
 #include "estimator/camera_model.h"
 #include "estimator/detector.h"
@@ -61,10 +62,12 @@ struct EstimatorConfig {
   VbpeaConfig vbpea;
   VisionNoiseModel noise;
   PriorBiasConfig prior_bias;
-  bool track_previous_pose = true;  // ROI + ambiguity from the last good pose
+  AttitudeFilterConfig attitude_filter;  // used by the glue that feeds the prior (trial, onboard)
+  bool track_previous_pose = true;       // ROI + ambiguity from the last good pose
 };
 
-// Reads {detector: {...}, vbpea: {...}, noise: {...}, prior_bias: {...}, track_previous_pose}
+// Reads {detector: {...}, vbpea: {...}, noise: {...}, prior_bias: {...},
+// attitude_filter: {...}, track_previous_pose}
 // (all optional);
 // rejects unknown keys.
 EstimatorConfig ParseEstimatorConfig(config::Map& m);

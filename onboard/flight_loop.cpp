@@ -197,7 +197,10 @@ std::vector<std::vector<std::uint8_t>> FlightLoop::Tick(double t) {
     ++stats_.stale_ticks;  // a non-finite command is never sent
     return out;
   }
-  const Euler ned = SwapNedNwu(Euler{u.roll, u.pitch, 0.0});
+  // As the trial runner: the autopilot holds its own estimate at the command, so the command
+  // carries that estimate's error as the pose source sees it.
+  const Euler offset = estimator_->CommandOffset();
+  const Euler ned = SwapNedNwu(Euler{u.roll + offset.roll, u.pitch + offset.pitch, 0.0});
   const double thrust_norm = params_.hover_thrust * u.thrust / (params_.mass * params_.gravity);
   out.push_back(AttitudeTarget(t, ned.roll, ned.pitch, -u.yaw_rate, thrust_norm));
   return out;

@@ -82,6 +82,9 @@ class PoseSource {
   virtual std::optional<OnboardEstimate> OnInertial(double t, const InertialSample& sample) {
     return std::nullopt;
   }
+  // Roll/pitch [rad] to add to the attitude commands: the error of the autopilot's own attitude
+  // estimate as the source sees it (estimator/attitude_filter.h); zero by default.
+  virtual Euler CommandOffset() const { return Euler{}; }
 };
 
 struct ControlOutput {

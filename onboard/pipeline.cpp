@@ -50,6 +50,7 @@ FusedPoseSource::FusedPoseSource(estimator::FrameEstimator* estimator,
                                  const FusedPoseParams& params)
     : estimator_(estimator), params_(params), fusion_(params.imu) {
   if (estimator_ == nullptr) throw std::invalid_argument("fused pose: estimator is required");
+  attitude_filter_ = estimator::AttitudeFilter(estimator_->config().attitude_filter);
   if (!(params.imu_timeout > 0 && params.imu_timeout <= 5)) {
     throw std::invalid_argument("fused pose: imu_timeout must be in (0, 5] s");
   }
@@ -64,7 +65,13 @@ void FusedPoseSource::Reset(Mode mode) {
   fusion_ =
       estimator::PoseFusion(mode == Mode::kAttitudeOnly ? params_.attitude_only : params_.imu);
   last_input_t_.reset();
+  attitude_filter_.Reset();
   t_vision_ = -std::numeric_limits<double>::infinity();
+}
+
+Euler FusedPoseSource::CommandOffset() const {
+  if (!estimator_->config().attitude_filter.command_offset || mode_ == Mode::kNone) return {};
+  return attitude_filter_.AutopilotCommandOffset();
 }
 
 OnboardEstimate FusedPoseSource::FusedEstimate(double t) const {
@@ -92,12 +99,15 @@ OnboardEstimate FusedPoseSource::FusedEstimate(double t) const {
 
 OnboardEstimate FusedPoseSource::Update(double t, const cv::Mat& image,
                                         const std::optional<Euler>& attitude_prior) {
-  last_ = estimator_->Process(image, attitude_prior);
+  const bool inertial =
+      mode_ != Mode::kNone && last_input_t_ && std::abs(t - *last_input_t_) <= params_.max_gap;
+  // As the trial runner: the prior is the gyro-filtered attitude while inertial input flows.
+  std::optional<Euler> prior = attitude_prior;
+  if (prior && inertial && attitude_filter_.initialized()) prior = attitude_filter_.attitude();
+  last_ = estimator_->Process(image, prior);
   if (!last_.detections.markers.empty()) t_detection_ = t;
   last_status_ = estimator::UpdateStatus::kInvalid;
   last_frame_fused_ = false;
-  const bool inertial =
-      mode_ != Mode::kNone && last_input_t_ && std::abs(t - *last_input_t_) <= params_.max_gap;
   if (!inertial) {
     // Nothing to fuse with: the frame's own pose (see pipeline.h).
     if (mode_ != Mode::kNone) Reset(Mode::kNone);
@@ -138,8 +148,11 @@ std::optional<OnboardEstimate> FusedPoseSource::OnInertial(double t, const Inert
   }
   estimator::ImuSample in;
   in.gyro_B = s.gyro_B;
-  // As the trial runner: the attitude with the estimator's prior-bias estimate removed.
-  const Euler attitude = estimator_->CorrectedAttitude(Euler{s.roll, s.pitch, 0.0});
+  // As the trial runner: the autopilot's attitude through the gyro filter, less the
+  // estimator's prior-bias estimate.
+  attitude_filter_.Step(last_input_t_ ? t - *last_input_t_ : 0.0, s.gyro_B,
+                        Euler{s.roll, s.pitch, 0.0});
+  const Euler attitude = estimator_->CorrectedAttitude(attitude_filter_.attitude());
   in.roll = attitude.roll;
   in.pitch = attitude.pitch;
   if (s.has_imu) {

@@ -75,6 +75,9 @@ class FusedPoseSource : public PoseSource {
   OnboardEstimate Update(double t, const cv::Mat& image,
                          const std::optional<Euler>& attitude_prior) override;
   std::optional<OnboardEstimate> OnInertial(double t, const InertialSample& sample) override;
+  // The attitude filter's AutopilotCommandOffset() while inertial input flows (and the
+  // estimator's attitude_filter.command_offset is on), else zero.
+  Euler CommandOffset() const override;
 
   const estimator::FrameEstimate& last() const { return last_; }
   // What the fusion did with the last frame (kInvalid also when it was not run).
@@ -91,6 +94,7 @@ class FusedPoseSource : public PoseSource {
   estimator::FrameEstimator* estimator_;
   FusedPoseParams params_;
   estimator::PoseFusion fusion_;
+  estimator::AttitudeFilter attitude_filter_;  // gyro + autopilot roll/pitch, as sim/trial.cpp
   Mode mode_ = Mode::kNone;
   std::optional<double> last_input_t_;  // [s] previous inertial input of the current mode
   double last_imu_t_ = -std::numeric_limits<double>::infinity();  // [s] last HIGHRES_IMU

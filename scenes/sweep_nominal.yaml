@@ -23,7 +23,7 @@ wind:
   mean: [0.0, 0.0, 0.0]      # [m/s] randomised below
   w20: 0.5                   # [m/s] light turbulence
 
-camera_sim: {}               # defaults: 15 fps, 30 ms latency, read + shot noise, motion blur
+camera_sim: {}               # defaults: 15 fps, 30 ms latency, read + shot noise, image-space motion blur
 
 duration: 90.0               # [s]
 

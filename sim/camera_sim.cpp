@@ -6,6 +6,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define QL_AVX2_DISPATCH 1  // AVX2 paths compiled with target("avx2"), chosen at run time
+#endif
 
 #include "common/rng.h"
 
@@ -71,8 +75,55 @@ inline __m128i Mul32(__m128i a, __m128i b) {
 }
 #endif
 
+#if defined(QL_AVX2_DISPATCH)
+// ExposeRow's first pixels, eight at a time; returns how many it did.
+__attribute__((target("avx2"))) int ExposeRowAvx2(const std::uint8_t* src, std::uint8_t* dst, int n,
+                                                  const Exposure& e) {
+  const __m256 zero_ps = _mm256_setzero_ps(), full = _mm256_set1_ps(255.0f);
+  const __m256 half = _mm256_set1_ps(0.5f);
+  const __m256 gain = _mm256_set1_ps(e.gain), black = _mm256_set1_ps(e.black);
+  const __m256 read_var = _mm256_set1_ps(e.read_var), shot = _mm256_set1_ps(e.shot);
+  const __m256 scale = _mm256_set1_ps(kByteSumScale);
+  const __m256i lanes = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
+  const __m256i c1 = _mm256_set1_epi32(0x7feb352d);
+  const __m256i c2 = _mm256_set1_epi32(static_cast<int>(0x846ca68bU));
+  const __m256i m8 = _mm256_set1_epi32(0x00ff00ff), m16 = _mm256_set1_epi32(0xffff);
+  const __m256i mean = _mm256_set1_epi32(510);
+  int u = 0;
+  for (; u + 8 <= n; u += 8) {
+    const __m256i px =
+        _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(src + u)));
+    const __m256 g = e.gain_map ? _mm256_loadu_ps(e.gain_map + u) : gain;
+    __m256 s = _mm256_add_ps(_mm256_mul_ps(_mm256_cvtepi32_ps(px), g), black);
+    if (e.noise) {
+      __m256i x = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(e.first + u)), lanes);
+      x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 16));
+      x = _mm256_mullo_epi32(x, c1);
+      x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 15));
+      x = _mm256_mullo_epi32(x, c2);
+      x = _mm256_xor_si256(x, _mm256_srli_epi32(x, 16));
+      const __m256i y =
+          _mm256_add_epi32(_mm256_and_si256(x, m8), _mm256_and_si256(_mm256_srli_epi32(x, 8), m8));
+      const __m256i sum = _mm256_sub_epi32(
+          _mm256_add_epi32(_mm256_and_si256(y, m16), _mm256_srli_epi32(y, 16)), mean);
+      const __m256 z = _mm256_mul_ps(_mm256_cvtepi32_ps(sum), scale);
+      const __m256 var = _mm256_add_ps(read_var, _mm256_mul_ps(shot, _mm256_max_ps(s, zero_ps)));
+      s = _mm256_add_ps(s, _mm256_mul_ps(z, _mm256_sqrt_ps(var)));
+    }
+    s = _mm256_add_ps(_mm256_min_ps(_mm256_max_ps(s, zero_ps), full), half);
+    const __m256i q = _mm256_cvttps_epi32(s);
+    const __m128i q16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(dst + u), _mm_packus_epi16(q16, q16));
+  }
+  return u;
+}
+#endif
+
 void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure& e) {
   int u = 0;
+#if defined(QL_AVX2_DISPATCH)
+  if (Avx2Enabled()) u = ExposeRowAvx2(src, dst, n, e);
+#endif
 #if defined(__SSE2__)
   const __m128i zero = _mm_setzero_si128();
   const __m128 zero_ps = _mm_setzero_ps(), full = _mm_set1_ps(255.0f), half = _mm_set1_ps(0.5f);
@@ -119,6 +170,191 @@ void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure
   }
 }
 
+// Image-mode motion blur (header, step 1): tiles, fixed point.
+constexpr int kTileW = 32;    // [px] tile width (two 16-pixel SSE2 blocks)
+constexpr int kTileH = 16;    // [px] tile height
+constexpr int kFlowBits = 4;  // sample offsets in 1/16 px
+constexpr int kFlowOne = 1 << kFlowBits;
+constexpr double kMaxFlow = 500.0;  // [px] offsets are clamped to this (int16 at 1/16 px)
+
+// Pose at fraction f of the exposure from a to b (translation linear, rotation slerp).
+Pose Interpolate(const Pose& a, const Pose& b, double f) {
+  const Quat qa(a.linear()), qb(b.linear());
+  return MakePose(qa.slerp(f, qb).toRotationMatrix(),
+                  (1.0 - f) * a.translation() + f * b.translation());
+}
+
+// One bilinear sample at 1/16 px weights, edge repeated; (value * 256) in [0, 65280].
+inline int Sample(const std::uint8_t* src, int w, int h, int x, int y, int ox, int oy, int w00,
+                  int w01, int w10, int w11) {
+  const int xa = std::clamp(x + ox, 0, w - 1), xb = std::clamp(x + ox + 1, 0, w - 1);
+  const int ya = std::clamp(y + oy, 0, h - 1), yb = std::clamp(y + oy + 1, 0, h - 1);
+  const std::uint8_t* ra = src + static_cast<std::ptrdiff_t>(ya) * w;
+  const std::uint8_t* rb = src + static_cast<std::ptrdiff_t>(yb) * w;
+  return ra[xa] * w00 + ra[xb] * w01 + rb[xa] * w10 + rb[xb] * w11;
+}
+
+// One exposure sample of the image-mode blur: integer offset and the 1/16 px bilinear weights.
+struct BlurTap {
+  int ox, oy, w00, w01, w10, w11;
+};
+
+#if defined(QL_AVX2_DISPATCH)
+// A whole kTileW-wide tile whose every read is on the canvas, 32 pixels per row at once: the
+// same integer steps as BlurTiles' SSE2 block (unpack/pack stay within 128-bit lanes, so the
+// pixel order is kept).
+__attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::uint8_t* dst, int w,
+                                                  int x0, int y0, int y1, const BlurTap* taps,
+                                                  int n, int recip) {
+  static_assert(kTileW == 32, "one AVX2 block per tile row");
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i r = _mm256_set1_epi16(static_cast<std::int16_t>(recip));
+  const __m256i round = _mm256_set1_epi16(128);
+  for (int y = y0; y < y1; ++y) {
+    const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x0;
+    __m256i acc_lo = zero, acc_hi = zero;
+    for (int i = 0; i < n; ++i) {
+      const BlurTap& t = taps[i];
+      const std::uint8_t* p = row + t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+      const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+      const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 1));
+      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w));
+      const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w + 1));
+      const __m256i w00 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w00));
+      const __m256i w01 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w01));
+      const __m256i w10 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w10));
+      const __m256i w11 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w11));
+      __m256i lo = _mm256_mullo_epi16(_mm256_unpacklo_epi8(a, zero), w00);
+      lo = _mm256_add_epi16(lo, _mm256_mullo_epi16(_mm256_unpacklo_epi8(b, zero), w01));
+      lo = _mm256_add_epi16(lo, _mm256_mullo_epi16(_mm256_unpacklo_epi8(c, zero), w10));
+      lo = _mm256_add_epi16(lo, _mm256_mullo_epi16(_mm256_unpacklo_epi8(e, zero), w11));
+      __m256i hi = _mm256_mullo_epi16(_mm256_unpackhi_epi8(a, zero), w00);
+      hi = _mm256_add_epi16(hi, _mm256_mullo_epi16(_mm256_unpackhi_epi8(b, zero), w01));
+      hi = _mm256_add_epi16(hi, _mm256_mullo_epi16(_mm256_unpackhi_epi8(c, zero), w10));
+      hi = _mm256_add_epi16(hi, _mm256_mullo_epi16(_mm256_unpackhi_epi8(e, zero), w11));
+      acc_lo = _mm256_add_epi16(acc_lo, _mm256_mulhi_epu16(lo, r));
+      acc_hi = _mm256_add_epi16(acc_hi, _mm256_mulhi_epu16(hi, r));
+    }
+    acc_lo = _mm256_srli_epi16(_mm256_add_epi16(acc_lo, round), 8);
+    acc_hi = _mm256_srli_epi16(_mm256_add_epi16(acc_hi, round), 8);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + static_cast<std::ptrdiff_t>(y) * w + x0),
+                        _mm256_packus_epi16(acc_lo, acc_hi));
+  }
+}
+#endif
+
+// The mean of n bilinear samples per pixel, the offsets constant per tile:
+// flow[(tile * n + i) * 2 + {0, 1}] = (x, y) offset of sample i [1/16 px]. Each sample
+// (value * 256, <= 65280) is scaled by floor(65536 / n) >> 16 and summed in 16 bits (the sum
+// stays <= 65280), then rounded to a byte; the scalar and SSE2 paths do the same integer steps.
+void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, int n,
+               cv::Mat* dst_mat) {
+  CV_Assert(src_mat.type() == CV_8UC1 && src_mat.isContinuous());
+  const int w = src_mat.cols, h = src_mat.rows;
+  const std::uint8_t* src = src_mat.ptr<std::uint8_t>();
+  dst_mat->create(h, w, CV_8UC1);
+  const int tiles_x = (w + kTileW - 1) / kTileW;
+  const int recip = 65536 / n;  // n >= 2
+  using Tap = BlurTap;
+  std::vector<Tap> taps(static_cast<std::size_t>(n));
+  const bool avx2 = Avx2Enabled();
+  (void)avx2;
+#if defined(__SSE2__)
+  struct TapSse {
+    std::ptrdiff_t offset;  // ox + oy * w
+    __m128i w00, w01, w10, w11;
+  };
+  std::vector<TapSse> sse(static_cast<std::size_t>(n));
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i r = _mm_set1_epi16(static_cast<std::int16_t>(recip));
+  const __m128i round = _mm_set1_epi16(128);
+#endif
+  for (int y0 = 0, ty = 0; y0 < h; y0 += kTileH, ++ty) {
+    const int y1 = std::min(h, y0 + kTileH);
+    for (int x0 = 0, tx = 0; x0 < w; x0 += kTileW, ++tx) {
+      const int x1 = std::min(w, x0 + kTileW);
+      const std::int16_t* f = flow.data() + static_cast<std::size_t>(ty * tiles_x + tx) * n * 2;
+      int ox_min = 0, ox_max = 0, oy_min = 0, oy_max = 0;
+      for (int i = 0; i < n; ++i) {
+        Tap& t = taps[static_cast<std::size_t>(i)];
+        const int dx = f[2 * i], dy = f[2 * i + 1];
+        t.ox = dx >> kFlowBits;  // floor (arithmetic shift)
+        t.oy = dy >> kFlowBits;
+        const int fx = dx & (kFlowOne - 1), fy = dy & (kFlowOne - 1);
+        t.w00 = (kFlowOne - fx) * (kFlowOne - fy);
+        t.w01 = fx * (kFlowOne - fy);
+        t.w10 = (kFlowOne - fx) * fy;
+        t.w11 = fx * fy;
+        ox_min = i == 0 ? t.ox : std::min(ox_min, t.ox);
+        ox_max = i == 0 ? t.ox : std::max(ox_max, t.ox);
+        oy_min = i == 0 ? t.oy : std::min(oy_min, t.oy);
+        oy_max = i == 0 ? t.oy : std::max(oy_max, t.oy);
+#if defined(__SSE2__)
+        TapSse& q = sse[static_cast<std::size_t>(i)];
+        q.offset = t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+        q.w00 = _mm_set1_epi16(static_cast<std::int16_t>(t.w00));
+        q.w01 = _mm_set1_epi16(static_cast<std::int16_t>(t.w01));
+        q.w10 = _mm_set1_epi16(static_cast<std::int16_t>(t.w10));
+        q.w11 = _mm_set1_epi16(static_cast<std::int16_t>(t.w11));
+#endif
+      }
+#if defined(QL_AVX2_DISPATCH)
+      if (avx2 && x1 - x0 == kTileW && x0 + ox_min >= 0 && x1 + ox_max < w && y0 + oy_min >= 0 &&
+          y1 + oy_max < h) {
+        BlurTileAvx2(src, dst_mat->ptr<std::uint8_t>(), w, x0, y0, y1, taps.data(), n, recip);
+        continue;
+      }
+#endif
+      for (int y = y0; y < y1; ++y) {
+        std::uint8_t* d = dst_mat->ptr<std::uint8_t>(y);
+        // A 16-pixel block [x, x + 16) reads columns x + ox .. x + 16 + ox and rows y + oy,
+        // y + oy + 1 of every tap: SSE2 where all of them are on the canvas, else the scalar
+        // path with the edge repeated (the same integers where both apply).
+        const bool row_inside = y + oy_min >= 0 && y + oy_max + 1 < h;
+        for (int x = x0; x < x1;) {
+#if defined(__SSE2__)
+          if (row_inside && x + 16 <= x1 && x + ox_min >= 0 && x + 16 + ox_max < w) {
+            const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x;
+            __m128i acc_lo = zero, acc_hi = zero;
+            for (const TapSse& t : sse) {
+              const std::uint8_t* p = row + t.offset;
+              const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+              const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 1));
+              const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w));
+              const __m128i e = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w + 1));
+              // Products and sums wrap modulo 2^16 but the true sum is <= 65280: exact.
+              __m128i lo = _mm_mullo_epi16(_mm_unpacklo_epi8(a, zero), t.w00);
+              lo = _mm_add_epi16(lo, _mm_mullo_epi16(_mm_unpacklo_epi8(b, zero), t.w01));
+              lo = _mm_add_epi16(lo, _mm_mullo_epi16(_mm_unpacklo_epi8(c, zero), t.w10));
+              lo = _mm_add_epi16(lo, _mm_mullo_epi16(_mm_unpacklo_epi8(e, zero), t.w11));
+              __m128i hi = _mm_mullo_epi16(_mm_unpackhi_epi8(a, zero), t.w00);
+              hi = _mm_add_epi16(hi, _mm_mullo_epi16(_mm_unpackhi_epi8(b, zero), t.w01));
+              hi = _mm_add_epi16(hi, _mm_mullo_epi16(_mm_unpackhi_epi8(c, zero), t.w10));
+              hi = _mm_add_epi16(hi, _mm_mullo_epi16(_mm_unpackhi_epi8(e, zero), t.w11));
+              acc_lo = _mm_add_epi16(acc_lo, _mm_mulhi_epu16(lo, r));
+              acc_hi = _mm_add_epi16(acc_hi, _mm_mulhi_epu16(hi, r));
+            }
+            acc_lo = _mm_srli_epi16(_mm_add_epi16(acc_lo, round), 8);
+            acc_hi = _mm_srli_epi16(_mm_add_epi16(acc_hi, round), 8);
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(d + x), _mm_packus_epi16(acc_lo, acc_hi));
+            x += 16;
+            continue;
+          }
+#endif
+          unsigned acc = 0;
+          for (const Tap& t : taps) {
+            const unsigned v = static_cast<unsigned>(
+                Sample(src, w, h, x, y, t.ox, t.oy, t.w00, t.w01, t.w10, t.w11));
+            acc += (v * static_cast<unsigned>(recip)) >> 16;
+          }
+          d[x] = static_cast<std::uint8_t>((acc + 128) >> 8);
+          ++x;
+        }
+      }
+    }
+  }
+}
+
 }  // namespace
 
 CameraSimParams ParseCameraSimParams(config::Map& m) {
@@ -133,6 +369,10 @@ CameraSimParams ParseCameraSimParams(config::Map& m) {
   p.read_noise = m.Number("read_noise", p.read_noise, Range::Closed(0.0, 100.0));
   p.shot_noise = m.Number("shot_noise", p.shot_noise, Range::Closed(0.0, 10.0));
   p.motion_blur = m.Boolean("motion_blur", p.motion_blur);
+  p.blur_mode = m.Choice("blur_mode", {"image", "subrender"},
+                         p.blur_mode == BlurMode::kImage ? "image" : "subrender") == "image"
+                    ? BlurMode::kImage
+                    : BlurMode::kSubrender;
   p.blur_max_subframes =
       m.Integer("blur_max_subframes", p.blur_max_subframes, Range::Closed(1, 64));
   p.blur_step = m.Number("blur_step", p.blur_step, Range::Positive(100.0));
@@ -245,13 +485,22 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     const Pose mid = MakePose(qa.slerp(0.5, qb).toRotationMatrix(),
                               0.5 * (T_G_C_start.translation() + T_G_C_end.translation()));
     canvas = &renderer_.RenderPinhole(mid);
+  } else if (p_.blur_mode == BlurMode::kImage) {
+    const Pose mid = Interpolate(T_G_C_start, T_G_C_end, 0.5);
+    const cv::Mat& rendered = renderer_.RenderPinhole(mid);
+    ExposureFlow(T_G_C_start, T_G_C_end, mid, n);
+    // Without distortion the canvas is the image: blur straight into the distortion's output.
+    cv::Mat* blurred = renderer_.distortion() ? &sub_ : &distorted_;
+    BlurTiles(rendered, flow_, n, blurred);
+    if (!renderer_.distortion()) {
+      PostProcess(k, distorted_, image);
+      return n;
+    }
+    canvas = &sub_;
   } else {
-    const Quat qa(T_G_C_start.linear()), qb(T_G_C_end.linear());
     for (int i = 0; i < n; ++i) {
-      const double f = (i + 0.5) / n;
-      const Pose T = MakePose(qa.slerp(f, qb).toRotationMatrix(),
-                              (1.0 - f) * T_G_C_start.translation() + f * T_G_C_end.translation());
-      const cv::Mat& sub = renderer_.RenderPinhole(T);
+      const cv::Mat& sub =
+          renderer_.RenderPinhole(Interpolate(T_G_C_start, T_G_C_end, (i + 0.5) / n));
       if (i == 0) {
         sub.convertTo(acc_, CV_16U);
       } else {
@@ -264,6 +513,51 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
   renderer_.Distort(*canvas, &distorted_);
   PostProcess(k, distorted_, image);
   return n;
+}
+
+void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid,
+                             int n) {
+  const estimator::CameraModel& cam = renderer_.camera();
+  const cv::Size size = renderer_.canvas_size();
+  const double cx = cam.cx + renderer_.margin(), cy = cam.cy + renderer_.margin();
+  const int tiles_x = (size.width + kTileW - 1) / kTileW;
+  const int tiles_y = (size.height + kTileH - 1) / kTileH;
+  flow_.resize(static_cast<std::size_t>(tiles_x) * tiles_y * n * 2);
+  const Mat3 R_C_G_mid = T_G_C_mid.linear().transpose();
+  const Vec3 p_G_mid = T_G_C_mid.translation();
+  for (int i = 0; i < n; ++i) {
+    const Pose T = Interpolate(T_G_C_start, T_G_C_end, (i + 0.5) / n);
+    const Mat3& R_G_C = T.linear();
+    const Vec3 o_G = T.translation();
+    for (int ty = 0; ty < tiles_y; ++ty) {
+      const int y0 = ty * kTileH, y1 = std::min(size.height, y0 + kTileH);
+      const double v = 0.5 * (y0 + y1 - 1);
+      for (int tx = 0; tx < tiles_x; ++tx) {
+        const int x0 = tx * kTileW, x1 = std::min(size.width, x0 + kTileW);
+        const double u = 0.5 * (x0 + x1 - 1);
+        // The tile centre's ray in the view from T, to the board plane z = 0 (or, missing it,
+        // as a direction: the plane at infinity), into the view from the mid-exposure pose.
+        const double yn = (v - cy) / cam.fy;
+        const Vec3 ray_G = R_G_C * Vec3((u - cx - cam.skew * yn) / cam.fx, yn, 1.0);
+        Vec3 p_C;
+        const double s = ray_G.z() != 0.0 ? -o_G.z() / ray_G.z() : -1.0;
+        if (s > 0.0) {
+          p_C = R_C_G_mid * (o_G + s * ray_G - p_G_mid);
+        } else {
+          p_C = R_C_G_mid * ray_G;
+        }
+        double du = 0.0, dv = 0.0;
+        if (p_C.z() > 1e-9) {
+          const double xn = p_C.x() / p_C.z(), ym = p_C.y() / p_C.z();
+          du = std::clamp(cam.fx * xn + cam.skew * ym + cx - u, -kMaxFlow, kMaxFlow);
+          dv = std::clamp(cam.fy * ym + cy - v, -kMaxFlow, kMaxFlow);
+        }
+        std::int16_t* f = flow_.data() + (static_cast<std::size_t>(ty * tiles_x + tx) * n + i) * 2;
+        f[0] = static_cast<std::int16_t>(std::lround(du * kFlowOne));
+        f[1] = static_cast<std::int16_t>(std::lround(dv * kFlowOne));
+      }
+    }
+  }
 }
 
 void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {

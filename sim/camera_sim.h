@@ -4,11 +4,34 @@
 // Frame k (k = 0, 1, ...) is exposed during [k / rate, k / rate + exposure] and delivered at the
 // end of its exposure plus `latency`; it is dropped (never delivered) with probability
 // drop_probability. Image formation, in this order:
-//  1. motion blur: the mean of n pinhole renders at poses interpolated over the exposure
-//     (translation linear, rotation slerp, sub-frame times (i + 0.5) / n of the exposure), n the
-//     image motion during the exposure (the largest displacement of five probe pixels, measured
-//     on the board plane) divided by blur_step, 1 <= n <= blur_max_subframes. Rotation,
-//     translation and parallax all blur as they would (each sub-frame is a true render).
+//  1. motion blur over the exposure, from the camera poses at its start (a) and end (b). The
+//     exposure is sampled at n instants f_i = (i + 0.5) / n, i = 0..n-1 (pose T_i: translation
+//     linear, rotation slerp between a and b), n = ceil(L / blur_step) clamped to
+//     [1, blur_max_subframes], L the image motion over the exposure (ImageMotion: the largest
+//     displacement of five probe pixels, measured on the board plane). n = 1 (still, or L <=
+//     blur_step) is one render at mid-exposure T_m (f = 0.5) and nothing else: the unblurred
+//     image, bit for bit. For n > 1, blur_mode chooses how the n instants are imaged:
+//     - subrender (the reference): the mean of n true pinhole renders at T_i. Rotation,
+//       translation and parallax all blur as they would; costs n renders.
+//     - image (default): ONE render at T_m, then the blur is synthesised on the pinhole canvas:
+//       B(x) = (1/n) sum_i I_m(G_i x), G_i the board-plane (z = 0 in G) homography taking a
+//       pixel of the view from T_i to the view from T_m (through the plane point it sees; a
+//       pixel whose ray misses the plane, e.g. sky, takes the rotation-only map of the plane at
+//       infinity). Every point, also off the board plane (dock sides, the ground 0.3 m lower),
+//       moves with the board plane's flow. The parallax this ignores is within the blur
+//       only: translational flow scales with 1 / depth, so the ground 0.3 m below the board,
+//       seen from 1 m, smears 23 % less than the board does (0.5 px of a 2 px blur; the
+//       rotational part is exact at any depth); the board, the part that is measured, gets its
+//       own flow. G_i x - x is evaluated exactly at the centre of each 32 x 16 px tile and
+//       held constant over the tile (from a tile's centre to its edge the flow of one exposure
+//       changes by < 0.1 px at 1 rad/s yaw or 1 m/s descent at 1 m), rounded to 1/16 px; each
+//       of the n samples is a bilinear read with 1/16 px weights; samples off the canvas repeat
+//       its edge. Integer arithmetic throughout (AVX2, SSE2 and scalar give the same bytes).
+//       Versus subrender (tests/sim/camera_sim_blur_test.cpp, 150-300 mm/s at 1 m, 1 rad/s yaw,
+//       0.5 m/s descent): mean |difference| 0.22-0.28 DN, where no blur is 0.6-5 DN off; the
+//       residual is the renderer's own sub-pixel aliasing, which shifting one render cannot
+//       reproduce. Cost: a few tenths of a ms, vs one render (~1.3 ms) per extra sample.
+//     Both modes then distort the blurred canvas (step 2), as a real sensor would.
 //  2. lens distortion (Eq. 2.32) by the precomputed remap of Renderer::Distort.
 //  3. exposure: s = gain * V(u, v) * I + offset [DN], V the vignetting factor
 //     V = (1 - vignetting) + vignetting * cos^4(theta), theta the angle of the pixel's ray off the
@@ -37,22 +60,29 @@
 
 namespace quadland::sim {
 
+// How the motion blur images the exposure (header, step 1).
+enum class BlurMode {
+  kImage,      // one render at mid-exposure, blur synthesised from the board-plane flow
+  kSubrender,  // one true render per exposure sample (the reference)
+};
+
 // Scene section `camera_sim:` (all keys optional; defaults below).
 struct CameraSimParams {
-  double rate = 15.0;             // [Hz] frame rate, (0, 1000]
-  double exposure = 0.01;         // [s] exposure time, (0, 1 / rate]
-  double latency = 0.03;          // [s] end of exposure -> image delivered, [0, 2]
-  double drop_probability = 0.0;  // [-] probability a frame is lost, [0, 1)
-  double gain = 1.0;              // [-] brightness multiplier, (0, 20]
-  double offset = 0.0;            // [DN] black level added, [-255, 255]
-  double read_noise = 1.5;        // [DN] Gaussian read noise sigma, [0, 100]
-  double shot_noise = 0.02;       // [DN per electron] shot-noise variance / signal, [0, 10]
-  bool motion_blur = true;        // sub-frame motion blur on/off
-  int blur_max_subframes = 8;     // [-] most sub-renders per frame, [1, 64]
-  double blur_step = 1.0;         // [px] image motion per sub-render, (0, 100]
-  double vignetting = 0.0;        // [-] blend towards the cos^4 fall-off, [0, 1]
-  bool distortion = true;         // apply the calibration's distortion (false: ideal pinhole)
-  LightingParams lighting;        // `lighting: {ambient, sun, sun_direction}` (renderer.h)
+  double rate = 15.0;                     // [Hz] frame rate, (0, 1000]
+  double exposure = 0.01;                 // [s] exposure time, (0, 1 / rate]
+  double latency = 0.03;                  // [s] end of exposure -> image delivered, [0, 2]
+  double drop_probability = 0.0;          // [-] probability a frame is lost, [0, 1)
+  double gain = 1.0;                      // [-] brightness multiplier, (0, 20]
+  double offset = 0.0;                    // [DN] black level added, [-255, 255]
+  double read_noise = 1.5;                // [DN] Gaussian read noise sigma, [0, 100]
+  double shot_noise = 0.02;               // [DN per electron] shot-noise variance / signal, [0, 10]
+  bool motion_blur = true;                // motion blur on/off
+  BlurMode blur_mode = BlurMode::kImage;  // `blur_mode: image | subrender` (header, step 1)
+  int blur_max_subframes = 8;  // [-] most exposure samples (renders or image samples), [1, 64]
+  double blur_step = 1.0;      // [px] image motion per exposure sample, (0, 100]
+  double vignetting = 0.0;     // [-] blend towards the cos^4 fall-off, [0, 1]
+  bool distortion = true;      // apply the calibration's distortion (false: ideal pinhole)
+  LightingParams lighting;     // `lighting: {ambient, sun, sun_direction}` (renderer.h)
 };
 
 // Reads the section; rejects unknown keys (config::Map::Finish) and values out of range.
@@ -80,8 +110,9 @@ class CameraSim {
   bool Dropped(std::int64_t k) const;
 
   // The image of frame k (width x height CV_8UC1) from the camera poses at the start and end of
-  // its exposure. `image` is reused when already of the right size. Returns the number of
-  // sub-renders used for motion blur.
+  // its exposure. `image` is reused when already of the right size. Returns n, the number of
+  // exposure samples of the motion blur (renders in subrender mode, image-space samples in
+  // image mode; 1: one render at mid-exposure, unblurred).
   int Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C_end, cv::Mat* image);
 
   // Image motion [px] of the scene between two camera poses (the largest of five probe pixels).
@@ -93,12 +124,15 @@ class CameraSim {
  private:
   void PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out);
   void MakeGainMap(const estimator::CameraModel& camera);
+  // Image mode: flow_ for the n exposure samples (header, step 1).
+  void ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid, int n);
 
   CameraSimParams p_;
   std::uint64_t seed_;
   Renderer renderer_;
-  cv::Mat gain_map_;               // CV_32F gain * vignetting (empty when vignetting is off)
-  cv::Mat acc_, sub_, distorted_;  // per-frame work buffers, reused
+  cv::Mat gain_map_;                // CV_32F gain * vignetting (empty when vignetting is off)
+  cv::Mat acc_, sub_, distorted_;   // per-frame work buffers, reused
+  std::vector<std::int16_t> flow_;  // image mode: per tile and sample, the offset [1/16 px]
 };
 
 }  // namespace quadland::sim

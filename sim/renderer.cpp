@@ -13,6 +13,10 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <vector>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define QL_AVX2_DISPATCH 1  // AVX2 remap compiled with target("avx2"), chosen at run time
+#endif
 
 namespace quadland::sim {
 namespace {
@@ -66,7 +70,66 @@ bool SamePrint(const PrintAlbedo& a, const PrintAlbedo& b) {
   return a.paper == b.paper && a.ink == b.ink;
 }
 
+#if defined(QL_AVX2_DISPATCH)
+// Distort's remap for pixels [0, n) of one output row, eight at a time with two 4-byte gathers
+// (top and bottom source rows): the same integer steps as the scalar loop. Returns how many
+// pixels it did. Every gather must stay inside the canvas (Renderer::gather_safe_).
+__attribute__((target("avx2"))) int DistortRowAvx2(const std::uint8_t* s, int stride,
+                                                   const std::int32_t* off,
+                                                   const std::uint16_t* frac, std::uint8_t* d,
+                                                   int n) {
+  const __m256i m255 = _mm256_set1_epi32(255), half = _mm256_set1_epi32(32768);
+  const int* top_base = reinterpret_cast<const int*>(s);
+  const int* bottom_base = reinterpret_cast<const int*>(s + stride);
+  int u = 0;
+  for (; u + 8 <= n; u += 8) {
+    const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(off + u));
+    const __m256i f =
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(frac + u)));
+    const __m256i ax = _mm256_and_si256(f, m255), ay = _mm256_srli_epi32(f, 8);
+    const __m256i t = _mm256_i32gather_epi32(top_base, o, 1);
+    const __m256i b = _mm256_i32gather_epi32(bottom_base, o, 1);
+    const __m256i p0 = _mm256_and_si256(t, m255);
+    const __m256i p1 = _mm256_and_si256(_mm256_srli_epi32(t, 8), m255);
+    const __m256i q0 = _mm256_and_si256(b, m255);
+    const __m256i q1 = _mm256_and_si256(_mm256_srli_epi32(b, 8), m255);
+    const __m256i top = _mm256_add_epi32(_mm256_slli_epi32(p0, 8),
+                                         _mm256_mullo_epi32(_mm256_sub_epi32(p1, p0), ax));
+    const __m256i bottom = _mm256_add_epi32(_mm256_slli_epi32(q0, 8),
+                                            _mm256_mullo_epi32(_mm256_sub_epi32(q1, q0), ax));
+    const __m256i v = _mm256_srai_epi32(
+        _mm256_add_epi32(_mm256_add_epi32(_mm256_slli_epi32(top, 8),
+                                          _mm256_mullo_epi32(_mm256_sub_epi32(bottom, top), ay)),
+                         half),
+        16);
+    const __m128i v16 = _mm_packs_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(d + u), _mm_packus_epi16(v16, v16));
+  }
+  return u;
+}
+#endif
+
+bool& Avx2Flag() {
+#if defined(QL_AVX2_DISPATCH)
+  static bool on = __builtin_cpu_supports("avx2");
+#else
+  static bool on = false;
+#endif
+  return on;
+}
+
 }  // namespace
+
+bool SetAvx2Enabled(bool on) {
+#if defined(QL_AVX2_DISPATCH)
+  Avx2Flag() = on && __builtin_cpu_supports("avx2");
+#else
+  (void)on;
+#endif
+  return Avx2Flag();
+}
+
+bool Avx2Enabled() { return Avx2Flag(); }
 
 Pose CameraPoseInG(const Pose& T_G_B, const Vec3& p_B_C) {
   Pose T_B_C = Pose::Identity();
@@ -155,6 +218,7 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
     // Distortion remap and margin: how far outside the image the undistorted sources of the
     // border pixels reach.
     margin_ = 0;
+    gather_safe_ = false;
     src_offset_.clear();
     src_frac_.clear();
     std::vector<double> sx, sy;
@@ -192,6 +256,9 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
         src_offset_[i] = static_cast<std::int32_t>(iy * canvas_w_ + ix);
         src_frac_[i] = static_cast<std::uint16_t>((fx & 255) | ((fy & 255) << 8));
       }
+      // The AVX2 remap reads 4 bytes at every offset, in the top and the bottom source row.
+      const std::int64_t last = *std::max_element(src_offset_.begin(), src_offset_.end());
+      gather_safe_ = last + canvas_w_ + 4 <= static_cast<std::int64_t>(canvas_w_) * canvas_h_;
     }
     if (gl_->fbo_w != canvas_w_ || gl_->fbo_h != canvas_h_) {
       glBindRenderbuffer(GL_RENDERBUFFER, gl_->colour);
@@ -424,10 +491,17 @@ void Renderer::Distort(const cv::Mat& canvas, cv::Mat* out) const {
   const int stride = canvas_w_;
   const std::int32_t* off = src_offset_.data();
   const std::uint16_t* frac = src_frac_.data();
+#if defined(QL_AVX2_DISPATCH)
+  const bool gather = Avx2Enabled() && gather_safe_;
+#endif
   for (int v = 0; v < camera_.height; ++v) {
     std::uint8_t* d = out->ptr<std::uint8_t>(v);
     const std::size_t row = static_cast<std::size_t>(v) * camera_.width;
-    for (int u = 0; u < camera_.width; ++u) {
+    int u = 0;
+#if defined(QL_AVX2_DISPATCH)
+    if (gather) u = DistortRowAvx2(s, stride, off + row, frac + row, d, camera_.width);
+#endif
+    for (; u < camera_.width; ++u) {
       const std::uint8_t* p = s + off[row + u];
       const int ax = frac[row + u] & 255, ay = frac[row + u] >> 8;
       const int top = p[0] * 256 + (p[1] - p[0]) * ax;

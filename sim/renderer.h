@@ -58,6 +58,14 @@ struct SceneAlbedo {
   double ground = 1.0;  // [-] multiplies the ground texture (grey levels ~60..170)
 };
 
+// The pixel loops of the renderer and CameraSim have AVX2 versions (x86-64, compiled with
+// target("avx2"), used when the CPU has AVX2) doing the same integer and IEEE operations (no
+// fused multiply-add) as the SSE2/scalar ones, so they give the same bytes. SetAvx2Enabled(false)
+// forces SSE2/scalar (tests compare both); it returns whether AVX2 is now used. Process-wide:
+// call it while no Renderer or CameraSim is working.
+bool SetAvx2Enabled(bool on);
+bool Avx2Enabled();
+
 // Camera pose in G from the body pose and the mount (SPEC §2): T_G_C = T_G_B * T_B_C with
 // R_B_C = DownwardCameraRotation() and the camera at p_B_C [m] in B.
 Pose CameraPoseInG(const Pose& T_G_B, const Vec3& p_B_C);
@@ -93,7 +101,8 @@ class Renderer {
 
   // The distortion step alone: canvas-sized CV_8UC1 -> width x height (used by CameraSim after
   // averaging motion-blur sub-frames). Without distortion it copies. `out` must not share
-  // memory with `canvas`.
+  // memory with `canvas`. With AVX2 (Avx2Enabled) the remap runs eight pixels at a time
+  // (gathers) with the same integer steps, so the same bytes.
   void Distort(const cv::Mat& canvas, cv::Mat* out) const;
 
   int margin() const { return margin_; }
@@ -121,6 +130,7 @@ class Renderer {
   // and the bilinear weights (x fraction | y fraction << 8, in 1/256 px).
   std::vector<std::int32_t> src_offset_;
   std::vector<std::uint16_t> src_frac_;
+  bool gather_safe_ = false;  // every offset + 4 bytes, also one row down, is on the canvas
   std::unique_ptr<Gl> gl_;
 };
 

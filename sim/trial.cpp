@@ -130,6 +130,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   mount.p_B_C = scene.vehicle.p_B_C;
   estimator::FrameEstimator frame_estimator(board, believed, mount, scene.estimator);
   estimator::PoseFusion fusion(scene.fusion);
+  estimator::AttitudeFilter attitude_filter(scene.estimator.attitude_filter);
   const controller::ControllerParams ctl_params = ControllerFor(scene, believed);
   controller::LandingController controller(ctl_params.hover, ctl_params.landing);
 
@@ -198,7 +199,8 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
           // Occluded view: the frame arrives but shows nothing to detect.
           f.image.setTo(cv::Scalar(cv::mean(f.image)[0]));
         }
-        f.attitude_prior = autopilot.output().estimate;
+        f.attitude_prior = attitude_filter.initialized() ? attitude_filter.attitude()
+                                                         : autopilot.output().estimate;
         pending.push_back(std::move(f));
       }
       exposure_start.reset();
@@ -255,12 +257,13 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       estimator::ImuSample in;
       in.gyro_B = s->gyro_B;
       in.accel_B = s->accel_B;
-      // The autopilot's attitude with the estimator's prior-bias estimate removed (the same
-      // correction the vision prior gets, estimator.h PriorBiasConfig).
-      const Euler attitude = frame_estimator.CorrectedAttitude(autopilot.output().estimate);
+      // The autopilot's attitude through the gyro filter (estimator/attitude_filter.h), less the
+      // estimator's prior-bias estimate (the same correction the vision prior gets).
+      const double imu_dt = last_imu_t < 0 ? 1.0 / scene.vehicle.imu.rate_hz : s->t - last_imu_t;
+      attitude_filter.Step(imu_dt, s->gyro_B, autopilot.output().estimate);
+      const Euler attitude = frame_estimator.CorrectedAttitude(attitude_filter.attitude());
       in.roll = attitude.roll;
       in.pitch = attitude.pitch;
-      const double imu_dt = last_imu_t < 0 ? 1.0 / scene.vehicle.imu.rate_hz : s->t - last_imu_t;
       fusion.Predict(s->t, imu_dt, in);
       last_imu_t = s->t;
     }
@@ -290,6 +293,13 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       in.touchdown_detected = contact_time >= 0.05;
       ctl_out = controller.Step(t, control_period, in);
       trpy = ctl_out.trpy;
+      if (scene.estimator.attitude_filter.command_offset) {
+        // The autopilot holds its own estimate at the command; shift the command by that
+        // estimate's error as the filter sees it (estimator/attitude_filter.h).
+        const Euler offset = attitude_filter.AutopilotCommandOffset();
+        trpy.roll += offset.roll;
+        trpy.pitch += offset.pitch;
+      }
       if (motors_on && !ctl_out.motors_on) t_cut = t;
       motors_on = ctl_out.motors_on;
       run.timing.controller += Since(t0);

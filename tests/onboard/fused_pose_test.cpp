@@ -68,6 +68,7 @@ TEST(FusedPose, TheControllerGetsTheTrialRunnersFusion) {
   FlightLoopParams lp;
   FlightLoop loop(lp, &source, &cmd, &enc, 0.0);
   estimator::PoseFusion ref(fp.imu);  // fed like sim/trial.cpp, without MAVLink
+  estimator::AttitudeFilter ref_filter(ref_est.config().attitude_filter);
 
   mavlink::Encoder ap(1, 1);
   mavlink::Parser parser;
@@ -114,8 +115,10 @@ TEST(FusedPose, TheControllerGetsTheTrialRunnersFusion) {
       estimator::ImuSample in;
       in.accel_B = FrdToFlu(Vec3(imu.xacc, imu.yacc, imu.zacc));
       in.gyro_B = FrdToFlu(Vec3(imu.xgyro, imu.ygyro, imu.zgyro));
-      // With the estimator's prior-bias estimate removed, as sim/trial.cpp does.
-      const Euler att = ref_est.CorrectedAttitude(*prior);
+      // Through the gyro filter, less the estimator's prior-bias estimate, as sim/trial.cpp.
+      ref_filter.Step(ref_last_imu ? t - *ref_last_imu : 0.0,
+                      FrdToFlu(Vec3(imu.xgyro, imu.ygyro, imu.zgyro)), *prior);
+      const Euler att = ref_est.CorrectedAttitude(ref_filter.attitude());
       in.roll = att.roll;
       in.pitch = att.pitch;
       if (ref_last_imu) ref.Predict(t, t - *ref_last_imu, in);
@@ -126,7 +129,9 @@ TEST(FusedPose, TheControllerGetsTheTrialRunnersFusion) {
     const cv::Mat image = frame < n_frames ? Frame(frame) : blank;
     ++frame;
     loop.OnFrame(t, image);
-    const auto e = ref_est.Process(image, loop.AttitudePrior(t));
+    std::optional<Euler> ref_prior = loop.AttitudePrior(t);
+    if (ref_prior && ref_filter.initialized()) ref_prior = ref_filter.attitude();
+    const auto e = ref_est.Process(image, ref_prior);
     if (e.ok()) ref.UpdateVision(ref_est.Measurement(e, t));
     const std::size_t seen_before = cmd.seen.size();
     const int targets = CountTargets(loop.Tick(t));

@@ -32,9 +32,12 @@ TEST(CameraSimParams, ParsesAndRejects) {
   EXPECT_DOUBLE_EQ(p.exposure, 0.02);
   EXPECT_FALSE(p.motion_blur);
   EXPECT_DOUBLE_EQ(p.lighting.sun_direction_G.z(), 1.0);
-  for (const char* bad :
-       {"rate: 0", "exposure: 0.5", "drop_probability: 1", "gain: -1", "typo: 1",
-        "lighting: {sun_direction: [0, 0, -1]}", "blur_max_subframes: 0", "read_noise: .nan"}) {
+  EXPECT_EQ(p.blur_mode, BlurMode::kImage);  // the default
+  config::Map sub = FromText("blur_mode: subrender\n");
+  EXPECT_EQ(ParseCameraSimParams(sub).blur_mode, BlurMode::kSubrender);
+  for (const char* bad : {"rate: 0", "exposure: 0.5", "drop_probability: 1", "gain: -1", "typo: 1",
+                          "lighting: {sun_direction: [0, 0, -1]}", "blur_max_subframes: 0",
+                          "read_noise: .nan", "blur_mode: fast"}) {
     config::Map b = FromText(bad);
     EXPECT_THROW(ParseCameraSimParams(b), config::ConfigError) << bad;
   }

@@ -1,0 +1,52 @@
+#include "estimator/attitude_filter.h"
+
+#include <cmath>
+
+namespace quadland::estimator {
+
+AttitudeFilterConfig ParseAttitudeFilterConfig(config::Map& m) {
+  using config::Range;
+  AttitudeFilterConfig c;
+  c.enabled = m.Boolean("enabled", c.enabled);
+  c.crossover_tau = m.Number("crossover_tau", c.crossover_tau, Range{0.0, 100.0, true, false});
+  c.command_offset = m.Boolean("command_offset", c.command_offset);
+  m.Finish();
+  return c;
+}
+
+void AttitudeFilter::Step(double dt, const Vec3& gyro_B, const Euler& reference) {
+  ref_roll_ = reference.roll;
+  ref_pitch_ = reference.pitch;
+  if (!initialized_) {
+    roll_ = reference.roll;
+    pitch_ = reference.pitch;
+    bias_p_ = bias_q_ = 0.0;
+    initialized_ = true;
+    return;
+  }
+  if (!(dt > 0.0) || !config_.enabled) return;
+  const double kp = 1.0 / config_.crossover_tau;
+  const double ki = 0.25 * kp * kp;
+  const double e_roll = WrapAngle(reference.roll - roll_);
+  const double e_pitch = WrapAngle(reference.pitch - pitch_);
+  const double p = gyro_B.x() - bias_p_, q = gyro_B.y() - bias_q_, r = gyro_B.z();
+  const double s = std::sin(roll_), c = std::cos(roll_);
+  const double roll_dot = p + std::tan(pitch_) * (q * s + r * c) + kp * e_roll;
+  const double pitch_dot = q * c - r * s + kp * e_pitch;
+  roll_ += dt * roll_dot;
+  pitch_ += dt * pitch_dot;
+  bias_p_ -= dt * ki * e_roll;
+  bias_q_ -= dt * ki * e_pitch;
+}
+
+Euler AttitudeFilter::attitude() const {
+  if (!config_.enabled || !initialized_) return Euler{ref_roll_, ref_pitch_, 0.0};
+  return Euler{roll_, pitch_, 0.0};
+}
+
+Euler AttitudeFilter::AutopilotCommandOffset() const {
+  if (!config_.enabled || !initialized_) return Euler{};
+  return Euler{WrapAngle(ref_roll_ - roll_), WrapAngle(ref_pitch_ - pitch_), 0.0};
+}
+
+}  // namespace quadland::estimator
