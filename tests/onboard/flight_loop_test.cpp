@@ -17,6 +17,8 @@ class ScriptedPose : public PoseSource {
  public:
   OnboardEstimate next;
   std::optional<Euler> seen_prior;
+  Euler offset;  // what CommandOffset() reports
+  Euler CommandOffset() const override { return offset; }
   OnboardEstimate Update(double t, const cv::Mat&, const std::optional<Euler>& prior) override {
     seen_prior = prior;
     OnboardEstimate e = next;
@@ -231,6 +233,19 @@ TEST_F(FlightLoopTest, MotorCutBecomesDisarmUntilAcknowledged) {
     EXPECT_EQ(s.Count(mavlink::SetAttitudeTarget::kId), 0);
     EXPECT_EQ(s.Count(mavlink::CommandLong::kId), 0);
   }
+}
+
+TEST_F(FlightLoopTest, CommandsCarryThePoseSourcesAutopilotOffset) {
+  // The source sees the autopilot's estimate 0.01 rad high in roll and 0.02 rad low in pitch
+  // (quadland convention): the command goes out shifted by that, so the autopilot, which holds
+  // its estimate at the command, holds the true angle at the controller's.
+  pose_.offset = Euler{0.01, -0.02, 0.0};
+  loop_.OnFrame(1.0, image_);
+  const auto m = Parse(loop_.Tick(1.0)).Target();
+  ASSERT_TRUE(m);
+  const Euler e = EulerFromRotation(Quat(m->q[0], m->q[1], m->q[2], m->q[3]).toRotationMatrix());
+  EXPECT_NEAR(e.roll, 0.1 + 0.01, 1e-6);
+  EXPECT_NEAR(e.pitch, -(0.2 - 0.02), 1e-6);  // NED pitch is the negative of quadland's
 }
 
 TEST(FlightLoopParamsTest, RejectsOutOfRange) {
