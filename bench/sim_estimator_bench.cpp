@@ -8,14 +8,28 @@
 //   OursCold/<h>  the same without the previous pose (full frame each time, no tracking).
 //   Stock/<h>     OpenCV 4.6 cv::aruco::detectMarkers with default DetectorParameters +
 //                 cv::aruco::estimatePoseBoard over the board's positioned markers.
+//   Trial/<seed>  the frames a closed-loop landing trial handed its estimator (scenes/landing.yaml,
+//                 `quadland land --seed <seed>`: noise, blur, vignetting, the descent from 1 m to
+//                 touchdown, the trial's believed calibration and attitude priors), recorded
+//                 losslessly (sim/replay_recording.h) and processed in order by one
+//                 FrameEstimator with the scene's estimator config, as the trial does; the
+//                 estimator is Reset at the start of each pass. Per-frame cost inside trials.
 // Counters: markers = board markers detected per frame; pose_rate = fraction of frames with a
-// pose. Run (Release, one core):
+// pose; pyramid = mean downscale of the search image (0.5 with the split pyramid at 1 m). Run (Release, one core):
 //   LP_NUM_THREADS=1 taskset -c 0 build/sim_estimator_bench --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true   (one command line)
 #include <benchmark/benchmark.h>
+#include <unistd.h>
 
+#include <filesystem>
+#include <fstream>
 #include <opencv2/aruco.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <sstream>
 
+#include "sim/randomize.h"
+#include "sim/trial.h"
 #include "tests/sim/estimator_study.h"
 
 using namespace quadland;
@@ -60,17 +74,19 @@ void Ours(benchmark::State& state, bool tracking) {
   cfg.track_previous_pose = tracking;
   estimator::FrameEstimator est(f.board, f.cam, estimator::CameraMount{}, cfg);
   std::size_t k = 0;
-  double markers = 0, poses = 0, n = 0;
+  double markers = 0, poses = 0, n = 0, pyramid = 0;
   for (auto _ : state) {
     const estimator::FrameEstimate e = est.Process(f.images[k], f.att[k]);
     benchmark::DoNotOptimize(e.vbhea_imu.p_G_C);
     markers += e.detections.markers.size();
     poses += e.ok() && e.vbhea_imu.ok;
+    pyramid += e.detections.pyramid_scale;
     ++n;
     k = (k + 1) % f.images.size();
   }
   state.counters["markers"] = markers / n;
   state.counters["pose_rate"] = poses / n;
+  state.counters["pyramid"] = pyramid / n;  // mean downscale of the (first) search image
 }
 
 // The split of Ours: detection alone (ROI and pyramid from the true pose of the frame, as the
@@ -137,6 +153,82 @@ void BM_Stock(benchmark::State& state) {
   state.counters["pose_rate"] = poses / n;
 }
 
+// The frames and priors of one landing trial (see the header), recorded once per seed.
+struct TrialFrames {
+  estimator::Board board;
+  estimator::CameraModel cam;
+  estimator::CameraMount mount;
+  estimator::EstimatorConfig config;
+  std::vector<cv::Mat> images;
+  std::vector<Euler> priors;
+};
+
+const TrialFrames& TrialFramesFor(std::uint64_t seed) {
+  static std::map<std::uint64_t, TrialFrames> cache;
+  auto it = cache.find(seed);
+  if (it != cache.end()) return it->second;
+  namespace fs = std::filesystem;
+  const std::string scene_path = std::string(QL_SOURCE_DIR) + "/scenes/landing.yaml";
+  const sim::SampledScene scene = sim::LoadSampledScene(scene_path, seed);
+  const fs::path dir =
+      fs::temp_directory_path() / ("ql_estimator_bench_" + std::to_string(seed) + "_" +
+                                   std::to_string(static_cast<long>(::getpid())));
+  sim::TrialOptions opt;
+  opt.replay_dir = (dir / "replay").string();
+  sim::RunTrial(scene, seed, opt);
+  TrialFrames f;
+  f.board = estimator::LoadBoard(scene.scene.board_path);
+  f.cam = estimator::LoadCameraModel((dir / "replay" / "calibration.yaml").string());
+  f.mount.p_B_C = scene.scene.vehicle.p_B_C;
+  f.config = scene.scene.estimator;
+  cv::VideoCapture in((dir / "replay" / "frames.mkv").string(), cv::CAP_FFMPEG);
+  cv::Mat frame;
+  while (in.read(frame)) {
+    cv::Mat grey;
+    if (frame.channels() == 3) {
+      cv::cvtColor(frame, grey, cv::COLOR_BGR2GRAY);
+    } else {
+      grey = frame.clone();
+    }
+    f.images.push_back(grey);
+  }
+  std::ifstream csv(dir / "replay" / "frames.csv");
+  std::string line;
+  std::getline(csv, line);  // header: frame,t_capture,t_deliver,prior_roll,prior_pitch,...
+  while (std::getline(csv, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(ss, cell, ',') && v.size() < 5) v.push_back(std::stod(cell));
+    if (v.size() == 5) f.priors.push_back(Euler{v[3], v[4], 0.0});
+  }
+  fs::remove_all(dir);
+  if (f.images.empty() || f.images.size() != f.priors.size()) {
+    throw std::runtime_error("trial replay: " + std::to_string(f.images.size()) + " frames, " +
+                             std::to_string(f.priors.size()) + " priors");
+  }
+  return cache.emplace(seed, std::move(f)).first->second;
+}
+
+void BM_Trial(benchmark::State& state) {
+  const TrialFrames& f = TrialFramesFor(static_cast<std::uint64_t>(state.range(0)));
+  estimator::FrameEstimator est(f.board, f.cam, f.mount, f.config);
+  std::size_t k = 0;
+  double markers = 0, poses = 0, n = 0;
+  for (auto _ : state) {
+    if (k == 0) est.Reset();
+    const estimator::FrameEstimate e = est.Process(f.images[k], f.priors[k]);
+    benchmark::DoNotOptimize(e.vbpea.T_G_C);
+    markers += e.detections.markers.size();
+    poses += e.ok();
+    ++n;
+    k = (k + 1) % f.images.size();
+  }
+  state.counters["markers"] = markers / n;
+  state.counters["pose_rate"] = poses / n;
+  state.counters["frames"] = static_cast<double>(f.images.size());
+}
+
 }  // namespace
 
 // range(0) = height in decimetres.
@@ -144,5 +236,7 @@ BENCHMARK(BM_Stock)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Ours)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_OursDetectOnly)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_OursCold)->Arg(3)->Arg(10)->Arg(30)->Unit(benchmark::kMillisecond);
+// range(0) = trial seed.
+BENCHMARK(BM_Trial)->Arg(1)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

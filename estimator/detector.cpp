@@ -21,6 +21,7 @@ DetectorConfig DetectorConfig::Stock() {
   c.subpixel = false;  // stock: CORNER_REFINE_NONE
   c.refinement = "none";
   c.pyramid = false;
+  c.pyramid_split = false;
   c.track_roi = false;
   return c;
 }
@@ -69,9 +70,12 @@ DetectorConfig ParseDetectorConfig(config::Map& m) {
   c.pyramid = m.Boolean("pyramid", c.pyramid);
   c.pyramid_target_side =
       m.Integer("pyramid_target_side", c.pyramid_target_side, Range::Closed(12, 128));
+  c.pyramid_split = m.Boolean("pyramid_split", c.pyramid_split);
   c.track_roi = m.Boolean("track_roi", c.track_roi);
   c.roi_margin_rate = m.Number("roi_margin_rate", c.roi_margin_rate, Range::Closed(0, 2));
   c.roi_margin_min = m.Integer("roi_margin_min", c.roi_margin_min, Range::Closed(0, 640));
+  c.roi_min_perimeter_fraction =
+      m.Number("roi_min_perimeter_fraction", c.roi_min_perimeter_fraction, Range::Closed(0, 1));
   if (c.threshold_window_min % 2 == 0) {
     m.Fail("threshold_window_min", "must be odd, got " + std::to_string(c.threshold_window_min));
   }
@@ -94,7 +98,19 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
       config_(config),
       camera_(std::move(camera)),
       dictionary_(BoardDictionary()),
-      params_(config.ToOpenCv()) {}
+      params_(config.ToOpenCv()) {
+  if (dictionary_->maxCorrectionBits == 0) {
+    cv::Mat rows;
+    for (const BoardMarker& m : board_.markers) {
+      if (m.id < 0 || m.id >= dictionary_->bytesList.rows) continue;
+      rows.push_back(dictionary_->bytesList.row(m.id));
+      board_dictionary_ids_.push_back(m.id);
+    }
+    if (!board_dictionary_ids_.empty()) {
+      board_dictionary_ = cv::makePtr<cv::aruco::Dictionary>(rows, dictionary_->markerSize, 0);
+    }
+  }
+}
 
 Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint,
                                   double expected_min_side_px) const {
@@ -121,10 +137,27 @@ Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::
         roi.width -= roi.width % n;
         roi.height -= roi.height % n;
         scale = 1.0 / n;
+      } else if (n < 2 && config_.pyramid_split && roi.area() > 0) {
+        // The big markers' predicted side: the smallest one's scaled by the board's size ratio
+        // (exact when the smallest marker in view is the board's smallest, an overestimate
+        // otherwise, which at worst costs one wasted half-resolution search).
+        double s_min = 1e18, s_max = 0.0;
+        for (const BoardMarker& m : board_.markers) {
+          if (!m.p_G) continue;
+          s_min = std::min(s_min, m.size);
+          s_max = std::max(s_max, m.size);
+        }
+        const double max_side = s_max > 0.0 ? expected_min_side_px * s_max / s_min : 0.0;
+        if (max_side >= 2.0 * config_.pyramid_target_side) {
+          if (auto d = DetectSplit(grey, roi, expected_min_side_px, max_side)) return *d;
+        }
       }
     }
     if (roi.area() > 0 && (roi != full || scale < 1.0)) {
-      Detections d = DetectIn(grey, roi, scale);
+      const double min_perimeter = expected_min_side_px > 0.0 ? config_.roi_min_perimeter_fraction *
+                                                                    4.0 * expected_min_side_px
+                                                              : 0.0;
+      Detections d = DetectIn(grey, roi, scale, min_perimeter, true);
       if (!d.markers.empty()) {
         d.used_roi = true;
         return d;
@@ -134,7 +167,133 @@ Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::
   return DetectIn(grey, full, 1.0);
 }
 
-Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region, double pyr) const {
+std::optional<Detections> MarkerDetector::DetectSplit(const cv::Mat& grey, const cv::Rect& roi_in,
+                                                      double min_side, double max_side) const {
+  const cv::Rect full(0, 0, grey.cols, grey.rows);
+  cv::Rect roi = roi_in;
+  roi.width -= roi.width % 2;
+  roi.height -= roi.height % 2;
+  if (roi.width < 16 || roi.height < 16) return std::nullopt;
+  const double keep_side = 2.0 * config_.pyramid_target_side;  // [px] full resolution
+  // Half resolution: only the big markers matter here, so the perimeter floor follows them.
+  Detections coarse = DetectIn(
+      grey, roi, 0.5, config_.roi_min_perimeter_fraction * 4.0 * std::min(keep_side, max_side),
+      true, false);
+  std::vector<MarkerDetection> kept;
+  for (const MarkerDetection& m : coarse.markers) {
+    double side = 1e18;
+    for (int k = 0; k < 4; ++k)
+      side = std::min(side, cv::norm(m.corners[(k + 1) % 4] - m.corners[k]));
+    if (side >= keep_side) kept.push_back(m);
+  }
+  if (kept.empty()) return std::nullopt;
+  Refine(grey, &kept);
+  // The plane-to-pixel homography of the largest kept positioned marker (exact for its four
+  // corners; the lens distortion it ignores is covered by the box margin).
+  // Preferably a marker clear of the image border: one cut by it has a corner on the border
+  // (the contour follows the border), and a homography through that corner mispredicts the
+  // others by tens of pixels.
+  const double border = std::max(4.0, 2.0 * config_.min_distance_to_border);  // [px]
+  const auto inside = [&](const cv::Point2f& p, double m) {
+    return p.x >= m && p.y >= m && p.x <= grey.cols - 1 - m && p.y <= grey.rows - 1 - m;
+  };
+  const MarkerDetection* ref = nullptr;
+  bool ref_clear = false;
+  for (const MarkerDetection& m : kept) {
+    if (!m.positioned) continue;
+    const bool clear = std::all_of(m.corners.begin(), m.corners.end(),
+                                   [&](const cv::Point2f& p) { return inside(p, border); });
+    if (ref == nullptr || (clear && !ref_clear) || (clear == ref_clear && m.size > ref->size)) {
+      ref = &m;
+      ref_clear = clear;
+    }
+  }
+  std::vector<int> expected;  // missing markers predicted well inside the image
+  Detections out;
+  out.used_roi = true;
+  out.searched = roi;
+  out.pyramid_scale = 0.5;
+  out.markers = kept;
+  if (ref != nullptr) {
+    const std::array<Vec3, 4> c_ref = board_.Find(ref->id)->CornersG();
+    std::vector<cv::Point2f> src, dst(ref->corners.begin(), ref->corners.end());
+    for (const Vec3& p : c_ref)
+      src.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    const cv::Mat H = cv::getPerspectiveTransform(src, dst);  // CV_64F
+    // The boxes of the missing markers, merged where they overlap.
+    std::vector<std::pair<cv::Rect, double>> boxes;  // box, smallest predicted side [px]
+    for (const BoardMarker& bm : board_.markers) {
+      if (!bm.p_G) continue;
+      if (std::any_of(kept.begin(), kept.end(),
+                      [&](const MarkerDetection& m) { return m.id == bm.id; }))
+        continue;
+      std::vector<cv::Point2f> g, px;
+      for (const Vec3& p : bm.CornersG())
+        g.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+      cv::perspectiveTransform(g, px, H);
+      float u0 = 1e9f, u1 = -1e9f, v0 = 1e9f, v1 = -1e9f;
+      double side = 1e18;
+      for (int k = 0; k < 4; ++k) {
+        if (!std::isfinite(px[k].x) || !std::isfinite(px[k].y)) return std::nullopt;
+        u0 = std::min(u0, px[k].x);
+        u1 = std::max(u1, px[k].x);
+        v0 = std::min(v0, px[k].y);
+        v1 = std::max(v1, px[k].y);
+        side = std::min(side, static_cast<double>(cv::norm(px[(k + 1) % 4] - px[k])));
+      }
+      const double margin = std::max(config_.roi_margin_rate * side, 1.0 * config_.roi_margin_min);
+      const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(u0 - margin)),
+                                              static_cast<int>(std::floor(v0 - margin))),
+                                    cv::Point(static_cast<int>(std::ceil(u1 + margin)) + 1,
+                                              static_cast<int>(std::ceil(v1 + margin)) + 1)) &
+                           full;
+      if (box.area() <= 0) continue;
+      boxes.emplace_back(box, side);
+      if (std::all_of(px.begin(), px.end(), [&](const cv::Point2f& p) {
+            return inside(p, std::max(border, 0.25 * side));
+          })) {
+        expected.push_back(bm.id);
+      }
+    }
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      for (std::size_t j = i + 1; j < boxes.size(); ++j) {
+        if ((boxes[i].first & boxes[j].first).area() > 0) {
+          boxes[i].first |= boxes[j].first;
+          boxes[i].second = std::min(boxes[i].second, boxes[j].second);
+          boxes.erase(boxes.begin() + static_cast<std::ptrdiff_t>(j));
+          j = i;  // rescan: the grown box may now meet boxes already passed
+        }
+      }
+    }
+    for (const auto& [box, side] : boxes) {
+      const Detections d = DetectIn(
+          grey, box, 1.0, config_.roi_min_perimeter_fraction * 4.0 * std::min(side, min_side), true,
+          false);
+      for (const MarkerDetection& m : d.markers) {
+        if (std::none_of(out.markers.begin(), out.markers.end(),
+                         [&](const MarkerDetection& o) { return o.id == m.id; })) {
+          std::vector<MarkerDetection> one{m};
+          Refine(grey, &one);
+          out.markers.push_back(one[0]);
+        }
+      }
+    }
+    // A marker predicted well inside but not found in its box (misprediction, blur, occlusion):
+    // the whole region at full resolution decides, exactly as without the split.
+    for (int id : expected) {
+      if (std::none_of(out.markers.begin(), out.markers.end(),
+                       [&](const MarkerDetection& o) { return o.id == id; })) {
+        return std::nullopt;
+      }
+    }
+  }
+  std::sort(out.markers.begin(), out.markers.end(),
+            [](const MarkerDetection& a, const MarkerDetection& b) { return a.id < b.id; });
+  return out;
+}
+
+Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region, double pyr,
+                                    double min_perimeter_px, bool board_only, bool refine) const {
   Detections out;
   out.searched = region;
   out.pyramid_scale = pyr;
@@ -145,8 +304,15 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
     const cv::Size dsize(std::max(1, static_cast<int>(std::lround(region.width * pyr))),
                          std::max(1, static_cast<int>(std::lround(region.height * pyr))));
     // (With Detect's integer factors dsize * n equals the region size exactly.)
+    // Factor 2: the 2 x 2 block average (INTER_AREA's fast path). Larger factors: INTER_LINEAR,
+    // which samples each n x n block at its centre (the mean of its central 2 x 2 pixels for
+    // even n, the central pixel for odd n) and so reads 4 pixels per output pixel instead of
+    // n^2; near touchdown (n = 4..6 over most of the frame) the full block average cost more
+    // than the whole detection on the small image. The small image only has to find and decode
+    // markers >= pyramid_target_side; their corners are refined on the full-resolution image.
     cv::Mat small;
-    cv::resize(view, small, dsize, 0.0, 0.0, cv::INTER_AREA);
+    const int n = static_cast<int>(std::lround(1.0 / pyr));
+    cv::resize(view, small, dsize, 0.0, 0.0, n <= 2 ? cv::INTER_AREA : cv::INTER_LINEAR);
     view = small;
   }
   // Back to full-resolution pixels of the whole image: small pixel centre i lies at region
@@ -165,15 +331,23 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
   cv::Ptr<cv::aruco::DetectorParameters> params = params_;
   const double scale = static_cast<double>(std::max(grey.cols, grey.rows)) /
                        static_cast<double>(std::max(region.width, region.height));
-  if (region.size() != grey.size()) {
+  // A perimeter limit in full-resolution pixels as a rate of the full frame's larger side.
+  const double min_rate =
+      std::max(config_.min_marker_perimeter_rate,
+               min_perimeter_px / static_cast<double>(std::max(grey.cols, grey.rows)));
+  if (region.size() != grey.size() || min_rate != config_.min_marker_perimeter_rate) {
     params = cv::makePtr<cv::aruco::DetectorParameters>(*params_);
-    params->minMarkerPerimeterRate = config_.min_marker_perimeter_rate * scale;
+    params->minMarkerPerimeterRate = min_rate * scale;
     params->maxMarkerPerimeterRate = params_->maxMarkerPerimeterRate * scale;
   }
 
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(view, dictionary_, corners, ids, params);
+  const bool subset = board_only && board_dictionary_;
+  cv::aruco::detectMarkers(view, subset ? board_dictionary_ : dictionary_, corners, ids, params);
+  if (subset) {
+    for (int& id : ids) id = board_dictionary_ids_[id];
+  }
 
   for (std::size_t i = 0; i < ids.size(); ++i) {
     const BoardMarker* bm = board_.Find(ids[i]);
@@ -200,16 +374,20 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
     if (!dup_prev && !dup_next) unique.push_back(out.markers[i]);
   }
   out.markers = std::move(unique);
+  if (refine) Refine(grey, &out.markers);
+  return out;
+}
 
+void MarkerDetector::Refine(const cv::Mat& grey, std::vector<MarkerDetection>* markers) const {
   if (config_.refinement == "edges") {
-    for (MarkerDetection& m : out.markers) RefineEdges(grey, &m);
-  } else if (config_.refinement == "corner" && config_.subpixel && !out.markers.empty()) {
+    for (MarkerDetection& m : *markers) RefineEdges(grey, &m);
+  } else if (config_.refinement == "corner" && config_.subpixel && !markers->empty()) {
     // Full-resolution refinement. The half window is at most half a code cell (side / 14) so
     // the window never reaches the marker's inner bits or the edge of the sheet (the default
     // board leaves only 6 mm, about a quarter cell, between its big markers and the sheet edge).
     const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
                                 config_.subpixel_max_iterations, config_.subpixel_min_accuracy);
-    for (MarkerDetection& m : out.markers) {
+    for (MarkerDetection& m : *markers) {
       double side = 0.0;
       for (int k = 0; k < 4; ++k) {
         side += cv::norm(m.corners[k] - m.corners[(k + 1) % 4]);
@@ -223,7 +401,6 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
       for (int k = 0; k < 4; ++k) m.corners[k] = pts[k];
     }
   }
-  return out;
 }
 
 namespace {

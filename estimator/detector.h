@@ -67,11 +67,28 @@ struct DetectorConfig {
   // with a prediction (Detect's expected_min_side_px > 0).
   bool pyramid = true;
   int pyramid_target_side = 32;  // [px] 12..128
+  // Split pyramid (tracked searches only): when the smallest predicted marker is too small for
+  // the pyramid (n < 2) but the largest is predicted >= 2 pyramid_target_side (its size from
+  // the smallest one's side and the board's size ratio), the region is searched at half
+  // resolution for the big markers (kept when >= 2 pyramid_target_side, else searched again),
+  // then every positioned board marker not kept there is searched at full resolution in a box
+  // of its own, predicted by the homography of the largest kept marker (plus roi_margin_rate of
+  // its side, at least roi_margin_min). Nothing kept at half resolution: the whole region at
+  // full resolution, as without the split. At 1 m the default board's big markers are 80-120
+  // px and its small ones 30 px: a 211 x 342 full-resolution region becomes a 106 x 171 one and
+  // one ~100 x 130 box.
+  bool pyramid_split = true;
 
   // Region-of-interest tracking (used when Detect() is given a hint).
   bool track_roi = true;
   double roi_margin_rate = 0.25;  // [-] 0..2, margin added on each side, fraction of box size
   int roi_margin_min = 16;        // [px] 0..640, at least this margin on each side
+  // In a tracked search with a predicted smallest side s (Detect's expected_min_side_px > 0),
+  // contours shorter than this fraction of that marker's predicted perimeter 4 s are skipped
+  // before polygon fitting and decoding (noise specks, code-cell blobs); never below
+  // min_marker_perimeter_rate. 0 disables. [-] 0..1. 0.5 leaves room for a marker that shrinks
+  // to half its predicted side between frames (at 15 Hz a climb from 0.15 m to 0.3 m).
+  double roi_min_perimeter_fraction = 0.5;
 
   // All OpenCV defaults, no ROI, no pyramid: the stock baseline of the benchmark.
   static DetectorConfig Stock();
@@ -92,10 +109,14 @@ struct MarkerDetection {
 
 struct Detections {
   std::vector<MarkerDetection> markers;  // board markers only, ascending id
-  std::vector<int> unknown_ids;          // decoded ids that are not on the board (ignored)
-  bool used_roi = false;                 // the result came from the region of interest
-  cv::Rect searched;                     // the region that produced the result [px]
-  double pyramid_scale = 1.0;            // [-] downscale of the search image (1: full resolution)
+  // Decoded ids that are not on the board (ignored). Filled by full-frame searches only: a
+  // tracked region search decodes against the board's ids alone (DICT_ARUCO_ORIGINAL corrects
+  // no bits, so it finds exactly the same board markers, without scanning all 1024 codes for
+  // every dark blob that passes the border check).
+  std::vector<int> unknown_ids;
+  bool used_roi = false;       // the result came from the region of interest
+  cv::Rect searched;           // the region that produced the result [px]
+  double pyramid_scale = 1.0;  // [-] downscale of the search image (1: full resolution)
 };
 
 class MarkerDetector {
@@ -117,7 +138,17 @@ class MarkerDetector {
   const Board& board() const { return board_; }
 
  private:
-  Detections DetectIn(const cv::Mat& grey, const cv::Rect& region, double scale) const;
+  // min_perimeter_px: contours shorter than this [px, full resolution] are skipped (0: the
+  // config's min_marker_perimeter_rate). board_only: decode against the board's ids alone.
+  Detections DetectIn(const cv::Mat& grey, const cv::Rect& region, double scale,
+                      double min_perimeter_px = 0.0, bool board_only = false,
+                      bool refine = true) const;
+  // The split pyramid (DetectorConfig::pyramid_split); nullopt when nothing was kept at half
+  // resolution. roi: the tracked region; min_side, max_side: predicted marker sides [px].
+  std::optional<Detections> DetectSplit(const cv::Mat& grey, const cv::Rect& roi, double min_side,
+                                        double max_side) const;
+  // Subpixel refinement of detected corners on the full-resolution image (config.refinement).
+  void Refine(const cv::Mat& grey, std::vector<MarkerDetection>* markers) const;
 
   void RefineEdges(const cv::Mat& grey, MarkerDetection* m) const;
 
@@ -125,6 +156,10 @@ class MarkerDetector {
   DetectorConfig config_;
   std::optional<CameraModel> camera_;
   cv::Ptr<cv::aruco::Dictionary> dictionary_;
+  // The board's ids only (row i is board id board_dictionary_ids_[i]); null when the
+  // dictionary corrects bits (then a subset could accept a code the full set gives another id).
+  cv::Ptr<cv::aruco::Dictionary> board_dictionary_;
+  std::vector<int> board_dictionary_ids_;
   cv::Ptr<cv::aruco::DetectorParameters> params_;
 };
 

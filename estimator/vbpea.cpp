@@ -1,6 +1,7 @@
 #include "estimator/vbpea.h"
 
 #include <cmath>
+#include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -85,16 +86,119 @@ Candidate MakeCandidate(const cv::Mat& rvec, const cv::Mat& tvec) {
   return c;
 }
 
-double Rms(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
-           const cv::Mat& rvec, const cv::Mat& tvec, const cv::Mat& K, const cv::Mat& D) {
-  std::vector<cv::Point2d> proj;
-  cv::projectPoints(obj, rvec, tvec, K, D, proj);
-  double s = 0.0;
-  for (std::size_t i = 0; i < img.size(); ++i) {
-    const cv::Point2d e = proj[i] - img[i];
-    s += e.dot(e);
+// The pose of T_C_G as x = [rvec; tvec] (OpenCV's Rodrigues vector, [rad]; [m]).
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+Vec6 ToVec6(const cv::Mat& rvec, const cv::Mat& tvec) {
+  Vec6 x;
+  for (int c = 0; c < 3; ++c) {
+    x(c) = rvec.at<double>(c);
+    x(3 + c) = tvec.at<double>(c);
   }
-  return std::sqrt(s / static_cast<double>(img.size()));
+  return x;
+}
+
+void FromVec6(const Vec6& x, cv::Mat* rvec, cv::Mat* tvec) {
+  *rvec = (cv::Mat_<double>(3, 1) << x(0), x(1), x(2));
+  *tvec = (cv::Mat_<double>(3, 1) << x(3), x(4), x(5));
+}
+
+Mat3 RotationOfVector(const Vec3& r) {
+  const double a = r.norm();
+  if (a < 1e-12) {
+    Mat3 R = Mat3::Identity();
+    R(0, 1) = -r.z();
+    R(0, 2) = r.y();
+    R(1, 0) = r.z();
+    R(1, 2) = -r.x();
+    R(2, 0) = -r.y();
+    R(2, 1) = r.x();
+    return R;
+  }
+  return Eigen::AngleAxisd(a, r / a).toRotationMatrix();
+}
+
+// Reprojection residuals (projected - measured) [px] of pose x through the lens model, the same
+// pinhole + plumb_bob model as cv::projectPoints (camera_model.h; skew is rejected at load).
+// Why not cv::projectPoints: with its Jacobians it cost ~40 % of VBPEA in Mat bookkeeping for
+// 16 points. False when a point is not in front of the camera.
+bool Residuals(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+               const CameraModel& camera, const Vec6& x, Eigen::VectorXd* r) {
+  const Mat3 R = RotationOfVector(x.head<3>());
+  const Vec3 t = x.tail<3>();
+  r->resize(2 * static_cast<Eigen::Index>(img.size()));
+  for (std::size_t i = 0; i < img.size(); ++i) {
+    const Vec3 p = R * Vec3(obj[i].x, obj[i].y, obj[i].z) + t;
+    if (!(p.z() > 1e-9)) return false;
+    const Eigen::Vector2d uv = camera.Project(p);
+    (*r)(2 * i) = uv.x() - img[i].x;
+    (*r)(2 * i + 1) = uv.y() - img[i].y;
+  }
+  return r->allFinite();
+}
+
+// d residuals / d x by central differences (1e-6 rad or m: truncation ~1e-12 relative).
+bool ResidualJacobian(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+                      const CameraModel& camera, const Vec6& x, Eigen::MatrixXd* J) {
+  const double h = 1e-6;
+  J->resize(2 * static_cast<Eigen::Index>(img.size()), 6);
+  Eigen::VectorXd rp, rm;
+  for (int c = 0; c < 6; ++c) {
+    Vec6 xp = x, xm = x;
+    xp(c) += h;
+    xm(c) -= h;
+    if (!Residuals(obj, img, camera, xp, &rp) || !Residuals(obj, img, camera, xm, &rm)) {
+      return false;
+    }
+    J->col(c) = (rp - rm) / (2.0 * h);
+  }
+  return true;
+}
+
+double Rms(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+           const cv::Mat& rvec, const cv::Mat& tvec, const CameraModel& camera) {
+  Eigen::VectorXd r;
+  if (!Residuals(obj, img, camera, ToVec6(rvec, tvec), &r)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  return std::sqrt(r.squaredNorm() / static_cast<double>(img.size()));
+}
+
+// Levenberg–Marquardt on the reprojection error from x (what cv::solvePnPRefineLM does, with
+// the lens model's own projection). Stops when a step is below 1e-10 or after 20 iterations;
+// false when the residuals do not stay finite.
+bool RefineLm(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
+              const CameraModel& camera, Vec6* x) {
+  Eigen::VectorXd r, rn;
+  Eigen::MatrixXd J;
+  if (!Residuals(obj, img, camera, *x, &r)) return false;
+  double cost = r.squaredNorm();
+  double lambda = 1e-3;
+  for (int it = 0; it < 20; ++it) {
+    if (!ResidualJacobian(obj, img, camera, *x, &J)) return false;
+    const Eigen::Matrix<double, 6, 6> H = J.transpose() * J;
+    const Vec6 g = J.transpose() * r;
+    bool accepted = false;
+    Vec6 dx = Vec6::Zero();
+    while (lambda < 1e10) {
+      Eigen::Matrix<double, 6, 6> A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12);
+      dx = -A.ldlt().solve(g);
+      if (!dx.allFinite()) return false;
+      const Vec6 xn = *x + dx;
+      if (Residuals(obj, img, camera, xn, &rn) && rn.squaredNorm() <= cost) {
+        *x = xn;
+        r = rn;
+        cost = rn.squaredNorm();
+        lambda = std::max(1e-9, lambda * 0.1);
+        accepted = true;
+        break;
+      }
+      lambda *= 10.0;
+    }
+    if (!accepted || dx.norm() < 1e-10) break;
+  }
+  return true;
 }
 
 bool Finite(const Candidate& c) { return c.R_C_G.allFinite() && c.t_C.allFinite(); }
@@ -108,25 +212,18 @@ Vec3 UpInC(const cv::Mat& rvec) {
 // Gauss–Newton on [rvec; tvec] of T_C_G minimising |reprojection / sigma_px|^2 +
 // |(R_C_G e_z - up_C) / sigma_g|^2. Returns false when it does not stay finite.
 bool RefineWithGravity(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img,
-                       const cv::Mat& K, const cv::Mat& D, const Vec3& up_C, double sigma_px,
-                       double sigma_g, cv::Mat* rvec, cv::Mat* tvec) {
+                       const CameraModel& camera, const Vec3& up_C, double sigma_px, double sigma_g,
+                       cv::Mat* rvec, cv::Mat* tvec) {
   cv::Mat rv = rvec->clone(), tv = tvec->clone();
-  const int n = static_cast<int>(img.size());
+  Eigen::VectorXd res;
+  Eigen::MatrixXd Jr;
   for (int it = 0; it < 10; ++it) {
-    std::vector<cv::Point2d> proj;
-    cv::Mat J;
-    cv::projectPoints(obj, rv, tv, K, D, proj, J);
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
-    for (int i = 0; i < n; ++i) {
-      for (int a = 0; a < 2; ++a) {
-        Eigen::Matrix<double, 6, 1> j;
-        for (int c = 0; c < 6; ++c) j(c) = J.at<double>(2 * i + a, c) / sigma_px;
-        const double e = (a == 0 ? proj[i].x - img[i].x : proj[i].y - img[i].y) / sigma_px;
-        H += j * j.transpose();
-        b += j * e;
-      }
+    const Vec6 x = ToVec6(rv, tv);
+    if (!Residuals(obj, img, camera, x, &res) || !ResidualJacobian(obj, img, camera, x, &Jr)) {
+      return false;
     }
+    Eigen::Matrix<double, 6, 6> H = Jr.transpose() * Jr / (sigma_px * sigma_px);
+    Eigen::Matrix<double, 6, 1> b = Jr.transpose() * res / (sigma_px * sigma_px);
     const Vec3 g0 = UpInC(rv);
     Eigen::Matrix<double, 3, 6> Jg = Eigen::Matrix<double, 3, 6>::Zero();
     for (int c = 0; c < 3; ++c) {
@@ -182,7 +279,7 @@ VbpeaResult Solve(const std::vector<cv::Point3d>& obj, const std::vector<cv::Poi
   for (std::size_t i = 0; i < rvecs.size(); ++i) {
     Candidate c = MakeCandidate(rvecs[i], tvecs[i]);
     if (!Finite(c)) continue;
-    c.rms = Rms(obj, img, c.rvec, c.tvec, K, D);
+    c.rms = Rms(obj, img, c.rvec, c.tvec, camera);
     cands.push_back(c);
   }
   if (cands.empty()) {
@@ -232,13 +329,13 @@ VbpeaResult Solve(const std::vector<cv::Point3d>& obj, const std::vector<cv::Poi
 
   Candidate best = cands[pick];
   if (config.refine) {
-    cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
-    cv::solvePnPRefineLM(
-        obj, img, K, D, rv, tv,
-        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 10, 1e-8));
+    Vec6 x = ToVec6(best.rvec, best.tvec);
+    cv::Mat rv, tv;
+    const bool refined_ok = RefineLm(obj, img, camera, &x);
+    FromVec6(x, &rv, &tv);
     Candidate refined = MakeCandidate(rv, tv);
-    if (Finite(refined)) {
-      refined.rms = Rms(obj, img, rv, tv, K, D);
+    if (refined_ok && Finite(refined)) {
+      refined.rms = Rms(obj, img, rv, tv, camera);
       // LM may slide from the chosen IPPE minimum into the other one (the two are close when
       // the board is seen nearly head-on): keep the refinement only if it stays on the chosen
       // side, i.e. nearer the chosen solution than the rejected one.
@@ -280,7 +377,7 @@ VbpeaResult Solve(const std::vector<cv::Point3d>& obj, const std::vector<cv::Poi
     const double dof = std::max(1.0, 2.0 * r.corners_used - 6.0);
     const double sigma_px = std::max(0.05, r.rms_px * std::sqrt(2.0 * r.corners_used / dof));
     cv::Mat rv = best.rvec.clone(), tv = best.tvec.clone();
-    if (RefineWithGravity(obj, img, K, D, up_C, sigma_px, config.gravity_sigma, &rv, &tv)) {
+    if (RefineWithGravity(obj, img, camera, up_C, sigma_px, config.gravity_sigma, &rv, &tv)) {
       const Candidate a = MakeCandidate(rv, tv);
       const Mat3 R_G_C_a = a.R_C_G.transpose();
       const Vec3 p_G_C_a = -R_G_C_a * a.t_C;
