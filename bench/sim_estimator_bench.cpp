@@ -15,7 +15,8 @@
 //                 FrameEstimator with the scene's estimator config, as the trial does; the
 //                 estimator is Reset at the start of each pass. Per-frame cost inside trials.
 // Counters: markers = board markers detected per frame; pose_rate = fraction of frames with a
-// pose; pyramid = mean downscale of the search image (0.5 with the split pyramid at 1 m). Run (Release, one core):
+// pose; pyramid = mean downscale of the search image (0.5 with the split pyramid at 1 m). Run
+// (Release, one core):
 //   LP_NUM_THREADS=1 taskset -c 0 build/sim_estimator_bench --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true   (one command line)
 #include <benchmark/benchmark.h>
