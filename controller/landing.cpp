@@ -30,6 +30,8 @@ const char* ToString(LandingState s) {
       return "descend";
     case LandingState::kFinalDescent:
       return "final_descent";
+    case LandingState::kRealign:
+      return "realign";
     case LandingState::kHoldLost:
       return "hold_lost";
     case LandingState::kClimbSearch:
@@ -70,6 +72,18 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(InOpenClosed(p.final_max_xy_speed, 0, 5), "final_max_xy_speed in (0, 5] m/s");
   Require(InClosed(p.final_cut_wait, 0, 60), "final_cut_wait in [0, 60] s");
   Require(InClosed(p.blind_cut_height, 0, 0.15), "blind_cut_height in [0, 0.15] m");
+  Require(InOpenClosed(p.cut_max_xy_error, 0, 1), "cut_max_xy_error in (0, 1] m");
+  Require(InClosed(p.final_relaxed_wait, 0, 60), "final_relaxed_wait in [0, 60] s");
+  Require(p.max_final_retries >= 0 && p.max_final_retries <= 100, "max_final_retries in [0, 100]");
+  Require(InOpenClosed(p.realign_timeout, 0, 60), "realign_timeout in (0, 60] s");
+  Require(InOpenClosed(p.gear_spread, 0, 1), "gear_spread in (0, 1] m");
+  Require(InClosed(p.foot_radius, 0, 0.1), "foot_radius in [0, 0.1] m");
+  Require(InClosed(p.pad_margin, 0, 0.5), "pad_margin in [0, 0.5] m");
+  if (p.has_pad) {
+    Require(p.pad_min.allFinite() && p.pad_max.allFinite() && (p.pad_min.array() >= -10).all() &&
+                (p.pad_max.array() <= 10).all() && (p.pad_min.array() < p.pad_max.array()).all(),
+            "pad_min < pad_max, each in [-10, 10] m");
+  }
   Require(p.camera_position_B.allFinite() && p.camera_position_B.norm() <= 1,
           "|camera_position_B| <= 1 m");
   Require(InClosed(p.gear_below_camera, 0, 1), "gear_below_camera in [0, 1] m");
@@ -86,6 +100,9 @@ void ValidateLandingParams(const LandingParams& p) {
           "max_dead_reckoning in [lost_timeout, 600] s");
   Require(InOpenClosed(p.acquire_timeout, 0, 600), "acquire_timeout in (0, 600] s");
   Require(InClosed(p.acquire_climb, 0, 5), "acquire_climb in [0, 5] m");
+  Require(InOpenClosed(p.acquire_climb_accel, 0, 5), "acquire_climb_accel in (0, 5] m/s^2");
+  Require(InOpenClosed(p.acquire_climb_speed, 0, 3), "acquire_climb_speed in (0, 3] m/s");
+  Require(InClosed(p.acquire_yaw_rate, 0, 2), "acquire_yaw_rate in [0, 2] rad/s");
   Require(InClosed(p.hold_timeout, 0, 60), "hold_timeout in [0, 60] s");
   Require(InClosed(p.search_climb, 0, 5), "search_climb in [0, 5] m");
   Require(InOpenClosed(p.search_climb_accel, 0, 5), "search_climb_accel in (0, 5] m/s^2");
@@ -131,6 +148,22 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.final_max_xy_speed = m.Number("final_max_xy_speed", p.final_max_xy_speed, oc(0, 5));
   p.final_cut_wait = m.Number("final_cut_wait", p.final_cut_wait, Range::Closed(0, 60));
   p.blind_cut_height = m.Number("blind_cut_height", p.blind_cut_height, Range::Closed(0, 0.15));
+  p.cut_max_xy_error = m.Number("cut_max_xy_error", p.cut_max_xy_error, oc(0, 1));
+  p.final_relaxed_wait = m.Number("final_relaxed_wait", p.final_relaxed_wait, Range::Closed(0, 60));
+  p.max_final_retries = m.Integer("max_final_retries", p.max_final_retries, Range::Closed(0, 100));
+  p.realign_timeout = m.Number("realign_timeout", p.realign_timeout, oc(0, 60));
+  if (m.Has("pad_min") || m.Has("pad_max")) {
+    const auto lo = m.Numbers("pad_min", 2, Range::Closed(-10, 10));
+    const auto hi = m.Numbers("pad_max", 2, Range::Closed(-10, 10));
+    p.SetPad(Eigen::Vector2d(lo[0], lo[1]), Eigen::Vector2d(hi[0], hi[1]));
+    if (!(lo[0] < hi[0] && lo[1] < hi[1])) m.Fail("pad_max", "must exceed pad_min in X and Y");
+    if (!(p.target_x > lo[0] && p.target_x < hi[0] && p.target_y > lo[1] && p.target_y < hi[1])) {
+      m.Fail("pad_min", "the target must lie inside the pad [pad_min, pad_max]");
+    }
+  }
+  p.pad_margin = m.Number("pad_margin", p.pad_margin, Range::Closed(0, 0.5));
+  p.gear_spread = m.Number("gear_spread", p.gear_spread, oc(0, 1));
+  p.foot_radius = m.Number("foot_radius", p.foot_radius, Range::Closed(0, 0.1));
   p.camera_position_B = m.Vec3("camera_position_B", p.camera_position_B, Range::Closed(-1, 1));
   p.gear_below_camera = m.Number("gear_below_camera", p.gear_below_camera, Range::Closed(0, 1));
   p.image_width = m.Integer("image_width", p.image_width, Range::Closed(16, 10000));
@@ -145,6 +178,9 @@ LandingParams ParseLandingParams(config::Map& m) {
       m.Number("max_dead_reckoning", p.max_dead_reckoning, Range::Closed(p.lost_timeout, 600));
   p.acquire_timeout = m.Number("acquire_timeout", p.acquire_timeout, oc(0, 600));
   p.acquire_climb = m.Number("acquire_climb", p.acquire_climb, Range::Closed(0, 5));
+  p.acquire_climb_accel = m.Number("acquire_climb_accel", p.acquire_climb_accel, oc(0, 5));
+  p.acquire_climb_speed = m.Number("acquire_climb_speed", p.acquire_climb_speed, oc(0, 3));
+  p.acquire_yaw_rate = m.Number("acquire_yaw_rate", p.acquire_yaw_rate, Range::Closed(0, 2));
   p.hold_timeout = m.Number("hold_timeout", p.hold_timeout, Range::Closed(0, 60));
   p.search_climb = m.Number("search_climb", p.search_climb, Range::Closed(0, 5));
   p.search_climb_accel = m.Number("search_climb_accel", p.search_climb_accel, oc(0, 5));
@@ -290,6 +326,8 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
     cond_.yaw_ok = std::abs(WrapAngle(P.target_yaw - in.pose.yaw)) <= P.max_yaw_error;
     last_gear_height_ = GearHeight(p.z());
     last_p_G_ = p;
+    last_v_G_ = VelocityNow(in);
+    last_yaw_ = in.pose.yaw;
     have_last_p_ = true;
     if (visible) {
       seen_p_G_ = p;
@@ -327,6 +365,11 @@ void LandingController::Transition(LandingState next, double t, const char* reas
       z_d_ = ClampZd(z_now);
       below_cut_since_ = std::numeric_limits<double>::quiet_NaN();
       break;
+    case LandingState::kRealign:
+      ++final_retries_used_;
+      // Back up a step: off the surface with margin against a gust pushing the gear into it.
+      z_d_ = ClampZd(z_now + params_.z_step);
+      break;
     case LandingState::kHoldLost:
       resume_state_ = prev;
       z_d_ = ClampZd(std::max(z_d_, z_now));  // hold, do not finish the step under way
@@ -361,8 +404,11 @@ void LandingController::EnterLastResort(double t, const char* reason, const Land
 bool LandingController::HandleLoss(double t, const LandingInputs& in) {
   if (BoardVisible(t, in)) return false;
   const bool descending = state_ == LandingState::kDescend || state_ == LandingState::kFinalDescent;
+  // The last usable pose says where a cut now would land; off the pad, hold instead.
+  const bool on_pad =
+      have_last_p_ && FootprintOnPad(PredictedTouchdown(last_p_G_, last_v_G_), last_yaw_);
   if (descending && std::isfinite(last_gear_height_) &&
-      last_gear_height_ <= params_.blind_cut_height) {
+      last_gear_height_ <= params_.blind_cut_height && on_pad) {
     // Climbing back from a few centimetres is riskier than dropping them (thesis 3.4.3:
     // cutting at up to 15 cm is safe).
     Transition(LandingState::kMotorsOff, t, "board lost below blind_cut_height: rotors cut", in);
@@ -392,13 +438,18 @@ void LandingController::StepAcquire(double t, double dt, const LandingInputs& in
     return EnterLastResort(t, "board never seen: acquire_timeout", in);
   }
   const double tau = t - state_entry_t_;
-  cmd_ = BlindStep(t, in, ClimbSpeed(tau, params_.acquire_climb),
-                   ClimbProfile(tau, params_.acquire_climb));
+  const double a = params_.acquire_climb_accel, v_max = params_.acquire_climb_speed;
+  cmd_ = BlindStep(t, in, ClimbSpeed(tau, params_.acquire_climb, a, v_max),
+                   ClimbProfile(tau, params_.acquire_climb, a, v_max));
+  // Search by turning (header): not in the first lost_timeout, in which the first frames of a
+  // start with the board in view arrive (no blur, no turn to undo).
+  if (tau >= params_.lost_timeout) {
+    cmd_.yaw_rate = std::min(params_.acquire_yaw_rate, hover_params_.max_yaw_rate);
+  }
 }
 
-double LandingController::ClimbSpeed(double tau, double climb) const {
-  const double a = params_.search_climb_accel;
-  const double v = std::min(params_.climb_speed, std::sqrt(climb * a));
+double LandingController::ClimbSpeed(double tau, double climb, double a, double v_max) {
+  const double v = std::min(v_max, std::sqrt(climb * a));
   if (!(v > 0.0) || !(tau > 0.0)) return 0.0;
   const double T1 = v / a;
   const double Tc = std::max(0.0, (climb - v * v / a) / v);
@@ -408,13 +459,12 @@ double LandingController::ClimbSpeed(double tau, double climb) const {
   return 0.0;
 }
 
-double LandingController::ClimbProfile(double tau, double climb) const {
+double LandingController::ClimbProfile(double tau, double climb, double a, double v_max) {
   // Trapezoid: +a for T1 = v/a, coast at v for Tc, -a for T1; climb = v^2/a + v Tc (assuming
   // the trim holds the weight). A climb shorter than v^2/a is a triangle of peak a sqrt(climb/a).
   // The speed cap keeps the vehicle slow when the board comes into view mid-climb (kAlign then
-  // brakes from at most climb_speed).
-  const double a = params_.search_climb_accel;
-  const double v = std::min(params_.climb_speed, std::sqrt(climb * a));
+  // brakes from at most v_max).
+  const double v = std::min(v_max, std::sqrt(climb * a));
   if (!(v > 0.0)) return 0.0;
   const double T1 = v / a;
   const double Tc = std::max(0.0, (climb - v * v / a) / v);
@@ -458,23 +508,86 @@ void LandingController::StepDescend(double t, double dt, const LandingInputs& in
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
 }
 
-void LandingController::StepFinalDescent(double t, double dt, const LandingInputs& in) {
-  if (HandleLoss(t, in)) return;
+bool LandingController::HorizontalGuard(double t, const LandingInputs& in) const {
   const Vec3 p = PositionNow(t, in.pose);
   const double xy_error = std::hypot(params_.target_x - p.x(), params_.target_y - p.y());
-  const Vec3 v = in.pose.has_velocity ? in.pose.v_G_B : hover_.last_velocity_G();
-  const double xy_speed = v.head<2>().norm();
-  const bool guard =
-      xy_error <= params_.final_max_xy_error && xy_speed <= params_.final_max_xy_speed;
+  return xy_error <= params_.final_max_xy_error &&
+         VelocityNow(in).head<2>().norm() <= params_.final_max_xy_speed;
+}
+
+Vec3 LandingController::VelocityNow(const LandingInputs& in) const {
+  return in.pose.has_velocity ? in.pose.v_G_B : hover_.last_velocity_G();
+}
+
+Eigen::Vector2d LandingController::PredictedTouchdown(const Vec3& p, const Vec3& v) const {
+  // Free fall from the gear height, the horizontal velocity kept (drag is ~1 % over 0.1 s).
+  const double h = std::max(0.0, GearHeight(p.z()));
+  const double t_fall = std::sqrt(2.0 * h / hover_params_.gravity);
+  return p.head<2>() + v.head<2>() * t_fall;
+}
+
+bool LandingController::FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const {
+  if (!params_.has_pad) return true;
+  const double c = std::cos(yaw), s = std::sin(yaw), d = params_.gear_spread;
+  const double inset = params_.foot_radius + params_.pad_margin;
+  for (const double sx : {-1.0, 1.0}) {
+    for (const double sy : {-1.0, 1.0}) {
+      // Foot (sx d, sy d) of B rotated into G by the heading.
+      const Eigen::Vector2d foot =
+          p_xy + Eigen::Vector2d(c * sx * d - s * sy * d, s * sx * d + c * sy * d);
+      if (!(foot.x() - inset >= params_.pad_min.x() && foot.x() + inset <= params_.pad_max.x() &&
+            foot.y() - inset >= params_.pad_min.y() && foot.y() + inset <= params_.pad_max.y())) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+void LandingController::StepFinalDescent(double t, double dt, const LandingInputs& in) {
+  if (HandleLoss(t, in)) return;
+  const bool guard = HorizontalGuard(t, in);
   if (last_gear_height_ <= params_.cut_height) {
-    // What the vehicle does at the cut is where it lands: wait (Z_d held) for the guard, but
-    // not forever (a persistent offset must not keep it hovering a few cm up).
+    // What the vehicle does at the cut is where it lands: wait (Z_d held) for the guard; after
+    // final_cut_wait accept any cut whose predicted touchdown is near the target with the feet
+    // on the pad; failing that too, back up and try again (kRealign) rather than cut blind.
     if (std::isnan(below_cut_since_)) below_cut_since_ = t;
-    if (guard || t - below_cut_since_ >= params_.final_cut_wait) {
+    const double below = t - below_cut_since_;
+    const Vec3 p = PositionNow(t, in.pose);
+    const Eigen::Vector2d p_td = PredictedTouchdown(p, VelocityNow(in));
+    const bool on_pad = FootprintOnPad(p_td, in.pose.yaw);
+    if (guard && on_pad) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
+    }
+    if (below >= params_.final_cut_wait && on_pad &&
+        (p_td - Eigen::Vector2d(params_.target_x, params_.target_y)).norm() <=
+            params_.cut_max_xy_error) {
+      return Transition(LandingState::kMotorsOff, t,
+                        "rotors cut: predicted touchdown within cut_max_xy_error", in);
+    }
+    if (below >= params_.final_cut_wait + params_.final_relaxed_wait) {
+      if (final_retries_used_ < params_.max_final_retries) {
+        return Transition(LandingState::kRealign, t, "cut not safe in time: re-aligning", in);
+      }
+      EnterLastResort(t, "final descent retries exhausted", in);
+      // Hold the target, not the drifted point of the last attempt.
+      hold_p_G_.head<2>() = Eigen::Vector2d(params_.target_x, params_.target_y);
+      return;
     }
   } else if (guard && cond_.height_ok) {
     Lower(params_.final_descent_speed * dt);
+  }
+  cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
+}
+
+void LandingController::StepRealign(double t, double dt, const LandingInputs& in) {
+  if (HandleLoss(t, in)) return;
+  if (last_gear_height_ > params_.cut_height && HorizontalGuard(t, in)) {
+    return Transition(LandingState::kFinalDescent, t, "re-aligned: retrying the final descent", in);
+  }
+  if (t - state_entry_t_ >= params_.realign_timeout) {
+    return Transition(LandingState::kFinalDescent, t, "realign_timeout: retrying the final descent",
+                      in);
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
 }
@@ -506,20 +619,25 @@ void LandingController::StepClimbSearch(double t, double dt, const LandingInputs
     return;
   }
   const double tau = t - blind_since_;
-  cmd_ = BlindStep(t, in, ClimbSpeed(tau, blind_climb_), ClimbProfile(tau, blind_climb_));
+  const double a = params_.search_climb_accel, v_max = params_.climb_speed;
+  cmd_ = BlindStep(t, in, ClimbSpeed(tau, blind_climb_, a, v_max),
+                   ClimbProfile(tau, blind_climb_, a, v_max));
 }
 
 void LandingController::StepLandInPlace(double t, double dt, const LandingInputs& in) {
   if (PoseUsable(t, in)) {
-    if (last_gear_height_ <= params_.cut_height) {
+    const Vec3 p = PositionNow(t, in.pose);
+    // Below cut_height the cut waits (Z_d held, the position loop re-centring on the hold
+    // point) while the feet would land off the pad: where it tips over the edge.
+    const bool low = last_gear_height_ <= params_.cut_height;
+    if (low && FootprintOnPad(PredictedTouchdown(p, VelocityNow(in)), in.pose.yaw)) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height (land in place)",
                         in);
     }
     blind_since_ = t;
     // With the board back in view, do not come down displaced (the dead reckoning drifted).
-    const Vec3 p = PositionNow(t, in.pose);
     const double xy_error = (hold_p_G_.head<2>() - p.head<2>()).norm();
-    bool pause = false;
+    bool pause = low;
     // (The pose is re-anchored by a detection since entry: the board was seen again.)
     if (in.t_detection > state_entry_t_ && xy_error > 2.0 * params_.final_max_xy_error) {
       if (std::isnan(land_pause_since_)) land_pause_since_ = t;
@@ -593,6 +711,9 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
       case LandingState::kFinalDescent:
         StepFinalDescent(t, dt, in);
         break;
+      case LandingState::kRealign:
+        StepRealign(t, dt, in);
+        break;
       case LandingState::kHoldLost:
         StepHoldLost(t, dt, in);
         break;
@@ -650,6 +771,7 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
   out.gear_height = last_gear_height_;
   out.board_visible = BoardVisible(t, in);
   out.retries_used = retries_used_;
+  out.final_retries_used = final_retries_used_;
   out.conditions = cond_;
   out.final = state_ == LandingState::kMotorsOff || state_ == LandingState::kAbortHover;
   out_ = out;

@@ -22,13 +22,28 @@
 //   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
 //                   <= final_max_xy_error, the horizontal speed <= final_max_xy_speed and (d)
 //                   holds (what the vehicle does at the cut is where it lands)
-//   kFinalDescent ──[h_gear <= cut_height and the horizontal guard holds, or final_cut_wait
-//                    spent below cut_height]──► kMotorsOff   ("rotors cut at cut_height")
-//                   (the 5 cm fall keeps the horizontal position: cutting while off centre or
-//                   drifting is what puts the vehicle off the point; below cut_height Z_d
-//                   holds until the guard holds)
-//   kAlign/kDescend/kFinalDescent ──[board lost]──► kHoldLost, except
-//   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height]──► kMotorsOff
+//   Cut rule (the 5 cm fall keeps the horizontal position: cutting while off centre or
+//   drifting is what puts the vehicle off the point, or with a foot over the pad's edge, where
+//   it tips over; below cut_height Z_d holds until a cut or kRealign). "Footprint on pad": the
+//   four feet, at the predicted touchdown point p_td = p_xy + v_xy sqrt(2 h_gear / g) and the
+//   current heading, lie inside the pad shrunk by foot_radius + pad_margin (always true
+//   without a pad). With below = time spent below cut_height in this attempt:
+//   kFinalDescent ──[h_gear <= cut_height, the horizontal guard holds and footprint on pad]──►
+//                    kMotorsOff   ("rotors cut at cut_height")
+//   kFinalDescent ──[below >= final_cut_wait, |p_td - target| <= cut_max_xy_error and
+//                    footprint on pad]──► kMotorsOff   ("rotors cut: predicted touchdown ...")
+//   kFinalDescent ──[below >= final_cut_wait + final_relaxed_wait without a cut,
+//                    final_retries_used < max_final_retries]──► kRealign (final_retries_used++)
+//   kFinalDescent ──[the same, retries exhausted]──► last resort, holding the target point
+//                   (no blind cut on a timer: in gusts that cut ~5 cm off centre and tipped
+//                   the vehicle over the dock's edge, 16 cm from the reference point)
+//   kRealign : Z_d := Z + z_step (back up a step), the position loop re-centres on the target
+//   kRealign ──[h_gear > cut_height and the horizontal guard holds, or realign_timeout]──►
+//               kFinalDescent   (Z_d := current Z, a new attempt with its own wait)
+//   kRealign ──[board lost]──► kHoldLost (resumes kRealign; never a blind cut off centre)
+//   kAlign/kDescend/kFinalDescent/kRealign ──[board lost]──► kHoldLost, except
+//   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height and the footprint at
+//                             the last usable pose on the pad]──► kMotorsOff
 //   kHoldLost : holds position at Z_d := max(Z_d, Z) with a usable pose, else flies blind
 //   kHoldLost ──[board seen again]──► the state it came from (Z_d kept, no entry actions)
 //   kHoldLost ──[hold_timeout, retries_used < max_retries]──► kClimbSearch (retries_used++)
@@ -45,7 +60,8 @@
 //                  (at most final_cut_wait in all) while the horizontal error to that point is
 //                  above 2 final_max_xy_error: a cut while displaced can leave the gear over
 //                  the dock's edge. (kAbortHover holds the same horizontal point.)
-//   kLandInPlace ──[h_gear <= cut_height (with a usable pose) or touchdown_detected]──►
+//   kLandInPlace ──[h_gear <= cut_height and footprint on pad (with a usable pose; below
+//                   cut_height Z_d holds until then) or touchdown_detected]──►
 //                   kMotorsOff   (no cut on a timer: blind, the height is unknown, so the
 //                   vehicle coasts down at land_speed until the land detector fires)
 //   any airborne state ──[touchdown_detected]──► kMotorsOff
@@ -82,8 +98,16 @@
 // speed profile, +a up to climb_speed, coast, -a to rest after `climb` metres, a =
 // search_climb_accel (a triangle, +a then -a over sqrt(climb/a) each, when the climb is too
 // short to reach climb_speed); land: -a until land_speed, then coast at constant speed).
-// kAcquire therefore climbs until the board is seen, at most acquire_climb: from a low start
-// the 45 deg field of view may not reach the board (SPEC sweep: up to 0.5 m off at 1 m).
+// kAcquire therefore climbs until the board is seen, at most acquire_climb (its own profile,
+// acquire_climb_accel / acquire_climb_speed): from a low start the 45 deg field of view may not
+// reach the board (SPEC sweep: up to 0.5 m off at 1 m). Once the board has not been seen for
+// lost_timeout, kAcquire also yaws at acquire_yaw_rate: the rotating image sweeps the disc of
+// its half-diagonal (27 deg off the axis instead of 17 deg over the short side), and the
+// autopilot's body-fixed attitude drift, which no sensor of the blind vehicle observes (the
+// accelerometer measures specific force in B, blind to a tilt; the fusion's horizontal
+// velocity is the integral of g times that unknown tilt error), then turns with the body
+// instead of accelerating the vehicle one way (seen: 0.1 m/s^2, 0.65 m off after 4 s of
+// climbing, the board at the image edge all the way up).
 //
 // Blind flight with a propagated velocity (beyond the thesis; our sim has no barometer or
 // range finder). Once the pose is no longer usable (max_dead_reckoning after the last
@@ -124,6 +148,7 @@ enum class LandingState {
   kAlign,         // hover above the target at the initial Z_d until conditions hold
   kDescend,       // thesis 3.4.3: step Z_d down while the conditions hold
   kFinalDescent,  // last centimetres: slow ramp, cut at cut_height
+  kRealign,       // final descent timed out off the point: back up z_step, re-centre, retry
   kHoldLost,      // board lost: hold position / attitude, wait hold_timeout
   kClimbSearch,   // climb search_climb and wait up to search_timeout for the board
   kLandInPlace,   // last resort "land": descend where we are, cut on touchdown
@@ -166,7 +191,23 @@ struct LandingParams {
   double final_max_xy_error = 0.01;  // [m] ramp/cut pause above this horizontal error, (0, 1]
   double final_max_xy_speed = 0.03;  // [m/s] ramp/cut pause above this horizontal speed, (0, 5]
   double final_cut_wait = 3.0;  // [s] below cut_height the cut waits for the guard so long, [0, 60]
-  double cut_height = 0.05;     // [m] h_gear at which the rotors are cut, [0, 0.15]
+  // After final_cut_wait the cut is taken once the predicted touchdown point (see "Cut rule") is
+  // within cut_max_xy_error of the target and the footprint there is on the pad; that relaxed
+  // rule is tried for final_relaxed_wait, then kRealign. [m] (0, 1]
+  double cut_max_xy_error = 0.03;
+  double final_relaxed_wait = 1.0;  // [s] [0, 60]
+  int max_final_retries = 3;        // kRealign -> kFinalDescent attempts, [0, 100]
+  double realign_timeout = 3.0;     // [s] longest kRealign, (0, 60]
+  // Landing pad (the dock's top face, a rectangle in G's X-Y plane) and landing gear (four feet
+  // at (+-gear_spread, +-gear_spread) in B, sphere radius foot_radius), for the footprint
+  // check of the cut rule. has_pad = false (no pad keys): the footprint check is skipped.
+  bool has_pad = false;
+  Eigen::Vector2d pad_min = Eigen::Vector2d::Zero();  // [m] in G, [-10, 10], < pad_max
+  Eigen::Vector2d pad_max = Eigen::Vector2d::Zero();  // [m] in G, [-10, 10]
+  double pad_margin = 0.01;        // [m] feet at least this inside the pad's edges, [0, 0.5]
+  double gear_spread = 0.12;       // [m] (0, 1]
+  double foot_radius = 0.01;       // [m] [0, 0.1]
+  double cut_height = 0.05;        // [m] h_gear at which the rotors are cut, [0, 0.15]
   double blind_cut_height = 0.10;  // [m] board lost below this h_gear: cut, [0, 0.15]
   Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B, |.| <= 1
   double gear_below_camera = 0.08;                 // [m] gear bottom below the camera, [0, 1]
@@ -187,6 +228,15 @@ struct LandingParams {
   // [m] longest blind climb in kAcquire (it stops when the board is seen): from 1 m up, 0.5 m
   // off in X and Y and any yaw, a marker is in view by ~2.4 m. [0, 5]
   double acquire_climb = 1.5;
+  // Blind climb profile of kAcquire (acceleration, top speed): faster than kClimbSearch's, so
+  // that the view widens faster than the unobserved drift carries the vehicle away.
+  double acquire_climb_accel = 1.0;  // [m/s^2] (0, 5]
+  double acquire_climb_speed = 1.0;  // [m/s] (0, 3]
+  // [rad/s] yaw rate of the blind kAcquire once the board has not been seen for lost_timeout:
+  // the rotating image rectangle sweeps the disc of its half-diagonal, and a body-fixed
+  // attitude drift (the autopilot's) averages out instead of accelerating one way; 0 = off.
+  // [0, 2]
+  double acquire_yaw_rate = 0.5;
   double hold_timeout = 2.0;        // [s] kHoldLost duration (PX4 PLD_BTOUT), [0, 60]
   double search_climb = 0.5;        // [m] climb of kClimbSearch, [0, 5]
   double search_climb_accel = 0.5;  // [m/s^2] open-loop climb profile, (0, 5]
@@ -203,6 +253,17 @@ struct LandingParams {
   double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
   // Fills the camera geometry used by condition (b) from the calibration and the mount (the
   // simulator and the onboard program both configure it this way).
+  // The pad rectangle [min, max] in G and the gear's feet (simulator: from the dock and the
+  // vehicle asset).
+  void SetPad(const Eigen::Vector2d& min_G, const Eigen::Vector2d& max_G) {
+    has_pad = true;
+    pad_min = min_G;
+    pad_max = max_G;
+  }
+  void SetGear(double spread, double radius) {
+    gear_spread = spread;
+    foot_radius = radius;
+  }
   void SetCamera(int width, int height, double fx_px, double fy_px, double cx_px, double cy_px,
                  const Vec3& p_B_C) {
     image_width = width;
@@ -219,7 +280,8 @@ struct LandingParams {
 void ValidateLandingParams(const LandingParams& p);
 
 // Section `controller.landing`: the keys above (mode: land|hover, last_resort: land|hover,
-// target: [x, y], camera_position_B: [x, y, z]); absent keys keep the defaults. Calls Finish().
+// target: [x, y], camera_position_B: [x, y, z], pad_min / pad_max: [x, y], both or neither,
+// the target inside); absent keys keep the defaults. Calls Finish().
 LandingParams ParseLandingParams(config::Map& m);
 
 struct LandingInputs {
@@ -257,6 +319,7 @@ struct LandingOutputs {
   double gear_height = std::numeric_limits<double>::quiet_NaN();  // [m] h_gear estimate
   bool board_visible = false;
   int retries_used = 0;
+  int final_retries_used = 0;  // kRealign entries so far
   DescentConditions conditions;
   bool final = false;  // kMotorsOff or kAbortHover
 };
@@ -282,6 +345,7 @@ class LandingController {
   void StepAlign(double t, double dt, const LandingInputs& in);
   void StepDescend(double t, double dt, const LandingInputs& in);
   void StepFinalDescent(double t, double dt, const LandingInputs& in);
+  void StepRealign(double t, double dt, const LandingInputs& in);
   void StepHoldLost(double t, double dt, const LandingInputs& in);
   void StepClimbSearch(double t, double dt, const LandingInputs& in);
   void StepLandInPlace(double t, double dt, const LandingInputs& in);
@@ -302,12 +366,22 @@ class LandingController {
   double GearHeight(double z_cm) const { return z_cm - params_.gear_below_cm(); }
   bool ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const;
   double ClampZd(double z) const;
+  // Cut rule helpers (kFinalDescent): where the CM lands after a cut now (p_xy + v_xy t_fall,
+  // t_fall = sqrt(2 h_gear / g)), and whether the four feet there (at heading yaw) are on the pad
+  // with pad_margin (true without a pad).
+  Eigen::Vector2d PredictedTouchdown(const Vec3& p, const Vec3& v) const;
+  // Horizontal guard of the final descent: error to the target <= final_max_xy_error and
+  // horizontal speed <= final_max_xy_speed (pose usable).
+  bool HorizontalGuard(double t, const LandingInputs& in) const;
+  Vec3 VelocityNow(const LandingInputs& in) const;  // the pose's velocity, else the hover's
+  bool FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const;
   void Lower(double dz);               // Z_d -= dz (clamped), recorded for the feed-forward
   HoverTarget Target(double z) const;  // (target_x, target_y, z), target_yaw
-  // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m].
-  double ClimbProfile(double tau, double climb) const;
+  // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m] with
+  // acceleration a [m/s^2] and top speed v_max [m/s].
+  static double ClimbProfile(double tau, double climb, double a, double v_max);
   // Speed [m/s] of that profile (its integral from 0 to tau).
-  double ClimbSpeed(double tau, double climb) const;
+  static double ClimbSpeed(double tau, double climb, double a, double v_max);
   // A fresh, finite velocity for blind flight (see "Blind flight with a propagated velocity").
   bool VelocityUsable(double t, const LandingInputs& in) const;
   // Blind command: vertical-velocity loop when VelocityUsable, else open loop.
@@ -332,9 +406,12 @@ class LandingController {
   double climb_target_z_ = 0.0;   // [m]
   double last_step_t_ = -std::numeric_limits<double>::infinity();
   double below_cut_since_ = std::numeric_limits<double>::quiet_NaN();  // [s] kFinalDescent
+  int final_retries_used_ = 0;
   double conditions_since_ = std::numeric_limits<double>::quiet_NaN();
   double last_gear_height_ = std::numeric_limits<double>::quiet_NaN();
   Vec3 last_p_G_ = Vec3::Zero();  // [m] last usable CM position (brought to its step's t)
+  Vec3 last_v_G_ = Vec3::Zero();  // [m/s] velocity with it
+  double last_yaw_ = 0.0;         // [rad] heading with it
   bool have_last_p_ = false;
   Vec3 seen_p_G_ = Vec3::Zero();  // [m] CM position at the last step with the board visible
   bool have_seen_p_ = false;

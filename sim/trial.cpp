@@ -59,6 +59,10 @@ controller::ControllerParams ControllerFor(const Scene& s, const estimator::Came
   controller::ControllerParams c = s.controller;
   c.landing.SetCamera(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, s.vehicle.p_B_C);
   c.landing.gear_below_camera = s.vehicle.gear.drop;
+  // The cut rule keeps the feet on the dock's top face (controller/landing.h).
+  c.landing.SetGear(s.vehicle.gear.spread, s.vehicle.gear.foot_radius);
+  c.landing.SetPad({s.dock.centre_x - 0.5 * s.dock.size_x, s.dock.centre_y - 0.5 * s.dock.size_y},
+                   {s.dock.centre_x + 0.5 * s.dock.size_x, s.dock.centre_y + 0.5 * s.dock.size_y});
   return c;
 }
 
@@ -188,13 +192,16 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       const std::int64_t kf = next_frame++;
       const double t_start = camera_sim.ExposureStart(kf);
       if (t_start < scene.faults.camera_dead_after && !camera_sim.Dropped(kf)) {
-        camera_sim.Expose(kf, *exposure_start, CameraPoseInG(T_G_B, scene.vehicle.p_B_C),
-                          &frame_image);
         PendingFrame f;
+        // Rendered straight into the frame's own image, in a delivered frame's buffer when one is
+        // free (frame_image): no per-frame copy or allocation.
+        f.image = std::move(frame_image);
+        frame_image = cv::Mat();
+        camera_sim.Expose(kf, *exposure_start, CameraPoseInG(T_G_B, scene.vehicle.p_B_C),
+                          &f.image);
         // Timestamp: the middle of the exposure, where the blurred image is centred.
         f.t_capture = 0.5 * (t_start + camera_sim.ExposureEnd(kf));
         f.t_deliver = camera_sim.DeliveryTime(kf) + scene.trial.estimator_delay;
-        f.image = frame_image.clone();
         if (InIntervals(f.t_capture, scene.faults.board_hidden)) {
           // Occluded view: the frame arrives but shows nothing to detect.
           f.image.setTo(cv::Scalar(cv::mean(f.image)[0]));
@@ -249,6 +256,8 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       if (replay) {
         replay->Write(f.image, f.t_capture, f.t_deliver, prior, last_estimate, fusion.state());
       }
+      // Its buffer serves the next capture unless something still shares it.
+      if (f.image.u != nullptr && f.image.u->refcount == 1) frame_image = std::move(f.image);
     }
 
     // IMU into the fusion's prediction.

@@ -28,7 +28,7 @@ class Driver {
     in.pose.p_G_B = p;
     in.pose.yaw = yaw;
     in.pose.has_velocity = true;
-    in.pose.v_G_B.setZero();
+    in.pose.v_G_B = v_seen;
     in.t_detection = t;
     in.has_ref_pixel = true;
     in.ref_pixel = px;
@@ -65,6 +65,7 @@ class Driver {
   }
 
   LandingController ctl;
+  Vec3 v_seen = Vec3::Zero();  // [m/s] velocity of the poses Seen() gives
   LandingInputs in;
   LandingOutputs out;
   double t = 0.0;
@@ -139,14 +140,14 @@ TEST(Landing, BoardNeverSeenGoesToTheLastResortAtAcquireTimeout) {
 }
 
 TEST(Landing, AcquireClimbsBlindToWidenTheView) {
-  // Defaults: acquire_climb 1.5 m, search_climb_accel 0.5 m/s^2, climb_speed 0.5 m/s: a
-  // trapezoid of +a for 1 s, coast at 0.5 m/s for 2 s, -a for 1 s (0.25 + 1.0 + 0.25 m).
+  // Defaults: acquire_climb 1.5 m, acquire_climb_accel 1 m/s^2, acquire_climb_speed 1 m/s: a
+  // trapezoid of +a for 1 s, coast at 1 m/s for 0.5 s, -a for 1 s (0.5 + 0.5 + 0.5 m).
   Driver d;
-  const double a = 0.5;
+  const double a = 1.0;
   double sum[3] = {0, 0, 0};
   int n[3] = {0, 0, 0};
-  while (d.t < 4.0 - 1e-9) {
-    const int phase = d.t < 1.0 - 1e-9 ? 0 : (d.t < 3.0 - 1e-9 ? 1 : 2);
+  while (d.t < 2.5 - 1e-9) {
+    const int phase = d.t < 1.0 - 1e-9 ? 0 : (d.t < 1.5 - 1e-9 ? 1 : 2);
     sum[phase] += d.NoPose().trpy.thrust;
     ++n[phase];
   }
@@ -158,12 +159,36 @@ TEST(Landing, AcquireClimbsBlindToWidenTheView) {
   EXPECT_EQ(d.out.state, LandingState::kAcquire);
 }
 
-TEST(Landing, AcquireClimbStopsWhenTheBoardIsSeen) {
+TEST(Landing, AcquireTurnsToSearchOnceTheBoardIsNotSeenForLostTimeout) {
   Driver d;
-  while (d.t < 2.0 - 1e-9) d.NoPose();  // mid-climb, coasting up at climb_speed
+  // The first lost_timeout (0.5 s): no turn (the first frames of a start in view arrive).
+  while (d.t < 0.5 - 1e-9) EXPECT_EQ(d.NoPose().trpy.yaw_rate, 0.0) << d.t;
+  // Then acquire_yaw_rate (0.5 rad/s), for as long as kAcquire lasts.
+  for (int i = 0; i < 300; ++i) ASSERT_DOUBLE_EQ(d.NoPose().trpy.yaw_rate, 0.5) << d.t;
+  EXPECT_EQ(d.out.state, LandingState::kAcquire);
+  // Seen: kAlign holds the heading it has (no demand to turn further).
   const LandingOutputs o = d.Seen(kAbove);
   EXPECT_EQ(o.state, LandingState::kAlign);
-  EXPECT_NEAR(o.state_entry_t, 2.0, 0.03);
+  EXPECT_NEAR(o.trpy.yaw_rate, 0.0, 1e-9) << "at the target heading: no turn";
+  // The rate is capped by the hover controller's max_yaw_rate, and 0 turns it off.
+  LandingParams p;
+  p.acquire_yaw_rate = 2.0;
+  HoverParams h;
+  h.max_yaw_rate = 0.8;
+  Driver d2(p, h);
+  while (d2.t < 1.0) d2.NoPose();
+  EXPECT_DOUBLE_EQ(d2.out.trpy.yaw_rate, 0.8);
+  p.acquire_yaw_rate = 0.0;
+  Driver d3(p);
+  while (d3.t < 1.0) EXPECT_EQ(d3.NoPose().trpy.yaw_rate, 0.0);
+}
+
+TEST(Landing, AcquireClimbStopsWhenTheBoardIsSeen) {
+  Driver d;
+  while (d.t < 1.2 - 1e-9) d.NoPose();  // mid-climb, coasting up at acquire_climb_speed
+  const LandingOutputs o = d.Seen(kAbove);
+  EXPECT_EQ(o.state, LandingState::kAlign);
+  EXPECT_NEAR(o.state_entry_t, 1.2, 0.03);
   EXPECT_STREQ(o.reason, "board acquired");
 }
 
@@ -388,7 +413,8 @@ TEST(Landing, CutWaitsForTheHorizontalGuardAtMostFinalCutWait) {
   // Back on centre (and still): the cut follows.
   EXPECT_TRUE(
       d.Until(LandingState::kMotorsOff, 0.5, [&] { return d.Seen(Vec3(0.002, 0, gear + 0.045)); }));
-  // Persistently off centre: cut after final_cut_wait (3 s) below cut_height.
+  // Persistently 2 cm off centre (within cut_max_xy_error, 3 cm, and no pad configured): the
+  // relaxed rule cuts after final_cut_wait (3 s) below cut_height.
   Driver d2;
   ToFinal(d2);
   d2.Seen(Vec3(0.02, 0, gear + 0.045));
@@ -396,7 +422,172 @@ TEST(Landing, CutWaitsForTheHorizontalGuardAtMostFinalCutWait) {
   ASSERT_TRUE(d2.Until(LandingState::kMotorsOff, 3.5,
                        [&] { return d2.Seen(Vec3(0.02, 0, gear + 0.045)); }));
   EXPECT_NEAR(d2.out.state_entry_t - t0, 3.0, 0.03);
-  EXPECT_STREQ(d2.out.reason, "rotors cut at cut_height");
+  EXPECT_STREQ(d2.out.reason, "rotors cut: predicted touchdown within cut_max_xy_error");
+}
+
+// A pad like the simulator's dock: the reference point 16 cm from the south (-X) edge; feet at
+// (+-12, +-12) cm with 1 cm radius, 1 cm margin: on the pad for X_td >= -2 cm at yaw 0.
+LandingParams WithPad() {
+  LandingParams p;
+  p.SetPad(Eigen::Vector2d(-0.16, -0.20), Eigen::Vector2d(0.34, 0.30));
+  p.SetGear(0.12, 0.01);
+  return p;
+}
+
+TEST(Landing, RelaxedCutNeedsThePredictedTouchdownNearTheTarget) {
+  const double gear = LandingParams{}.gear_below_cm();
+  // 4 cm off (> cut_max_xy_error): no cut at final_cut_wait; kRealign after
+  // final_cut_wait + final_relaxed_wait (4 s).
+  Driver d;
+  ToFinal(d);
+  d.Seen(Vec3(0.04, 0, gear + 0.045));
+  const double t0 = d.t - d.dt;
+  ASSERT_TRUE(
+      d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(Vec3(0.04, 0, gear + 0.045)); }));
+  EXPECT_NEAR(d.out.state_entry_t - t0, 4.0, 0.03);
+  EXPECT_STREQ(d.out.reason, "cut not safe in time: re-aligning");
+  EXPECT_TRUE(d.out.motors_on);
+  // 2 cm off but moving away at 0.2 m/s: lands ~3.9 cm off (fall of 9.6 ms from 4.5 cm): no cut.
+  Driver d2;
+  ToFinal(d2);
+  d2.v_seen = Vec3(0.2, 0, 0);
+  EXPECT_TRUE(d2.Stays(3.9, [&] { return d2.Seen(Vec3(0.02, 0, gear + 0.045)); }));
+  EXPECT_EQ(d2.out.state, LandingState::kFinalDescent);
+}
+
+TEST(Landing, CutNeedsTheFootprintOnThePad) {
+  const double gear = LandingParams{}.gear_below_cm();
+  // 2.5 cm south: within cut_max_xy_error, but the south feet would be 5 mm over the edge
+  // (with the margin): no cut, kRealign instead.
+  Driver d(WithPad());
+  ToFinal(d);
+  EXPECT_TRUE(d.Stays(3.95, [&] { return d.Seen(Vec3(-0.025, 0, gear + 0.045)); }));
+  ASSERT_TRUE(
+      d.Until(LandingState::kRealign, 0.1, [&] { return d.Seen(Vec3(-0.025, 0, gear + 0.045)); }));
+  // 2.5 cm north: the feet are well inside, the relaxed rule cuts at final_cut_wait.
+  Driver d2(WithPad());
+  ToFinal(d2);
+  d2.Seen(Vec3(0.025, 0, gear + 0.045));
+  const double t0 = d2.t - d2.dt;
+  ASSERT_TRUE(d2.Until(LandingState::kMotorsOff, 3.5,
+                       [&] { return d2.Seen(Vec3(0.025, 0, gear + 0.045)); }));
+  EXPECT_NEAR(d2.out.state_entry_t - t0, 3.0, 0.03);
+  // Centred but at a heading of 45 deg the feet reach 17 cm + 2 cm along X: over the south
+  // edge; even the strict guard does not cut.
+  LandingParams p = WithPad();
+  p.target_yaw = M_PI / 4;
+  Driver d3(p);
+  ASSERT_EQ(d3.Seen(kAbove, M_PI / 4).state, LandingState::kAlign);
+  ASSERT_TRUE(d3.Until(LandingState::kDescend, 10.0, [&] { return d3.Seen(kAbove, M_PI / 4); }));
+  ASSERT_EQ(d3.Seen(Vec3(0, 0, gear + 0.14), M_PI / 4).state, LandingState::kFinalDescent);
+  EXPECT_TRUE(d3.Stays(3.5, [&] { return d3.Seen(Vec3(0, 0, gear + 0.045), M_PI / 4); }));
+}
+
+TEST(Landing, RealignBacksUpAStepAndRetriesOnceCentred) {
+  const double gear = LandingParams{}.gear_below_cm();
+  Driver d;
+  ToFinal(d);
+  const Vec3 off(0.04, 0, gear + 0.045);
+  ASSERT_TRUE(d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(off); }));
+  const double t_realign = d.out.state_entry_t;
+  EXPECT_EQ(d.out.final_retries_used, 1);
+  EXPECT_NEAR(d.out.target.p_G_d.z(), off.z() + 0.05, 1e-9) << "Z_d := Z + z_step";
+  EXPECT_EQ(d.out.target.v_G_d.z(), 0.0);
+  // Guard: centred but still below cut_height, or above it but off centre: it stays.
+  EXPECT_TRUE(d.Stays(0.5, [&] { return d.Seen(Vec3(0, 0, gear + 0.045)); }));
+  EXPECT_TRUE(d.Stays(0.5, [&] { return d.Seen(Vec3(0.02, 0, gear + 0.09)); }));
+  // Above cut_height and centred: the final descent again, from where the vehicle is.
+  const LandingOutputs o = d.Seen(Vec3(0.002, 0, gear + 0.09));
+  EXPECT_EQ(o.state, LandingState::kFinalDescent);
+  EXPECT_STREQ(o.reason, "re-aligned: retrying the final descent");
+  EXPECT_GT(o.state_entry_t - t_realign, 0.99);
+  EXPECT_LT(o.state_entry_t - t_realign, 1.1);
+  EXPECT_NEAR(o.target.p_G_d.z(), gear + 0.09, 0.01);
+  // The new attempt has its own wait: centred below cut_height, it cuts.
+  EXPECT_TRUE(
+      d.Until(LandingState::kMotorsOff, 1.0, [&] { return d.Seen(Vec3(0, 0, gear + 0.045)); }));
+  EXPECT_STREQ(d.out.reason, "rotors cut at cut_height");
+}
+
+TEST(Landing, RealignTimeoutRetriesTheFinalDescent) {
+  const double gear = LandingParams{}.gear_below_cm();
+  Driver d;
+  ToFinal(d);
+  const Vec3 off(0.04, 0, gear + 0.045);
+  ASSERT_TRUE(d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(off); }));
+  const double t_realign = d.out.state_entry_t;
+  EXPECT_TRUE(d.Stays(2.95, [&] { return d.Seen(off); }));
+  ASSERT_TRUE(d.Until(LandingState::kFinalDescent, 0.1, [&] { return d.Seen(off); }));
+  EXPECT_NEAR(d.out.state_entry_t - t_realign, 3.0, 0.021);
+  EXPECT_STREQ(d.out.reason, "realign_timeout: retrying the final descent");
+  // And the next attempt, still off, re-aligns again (retry 2 of max_final_retries 3).
+  ASSERT_TRUE(d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(off); }));
+  EXPECT_EQ(d.out.final_retries_used, 2);
+}
+
+TEST(Landing, FinalRetriesExhaustedGoToTheLastResortAtTheTarget) {
+  const double gear = LandingParams{}.gear_below_cm();
+  for (LastResort lr : {LastResort::kLand, LastResort::kHover}) {
+    LandingParams p = WithPad();
+    p.max_final_retries = 1;
+    p.last_resort = lr;
+    Driver d(p);
+    ToFinal(d);
+    const Vec3 off(-0.04, 0.01, gear + 0.045);  // south feet over the pad's edge
+    ASSERT_TRUE(d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(off); }));
+    ASSERT_TRUE(d.Until(LandingState::kFinalDescent, 3.1, [&] { return d.Seen(off); }));
+    const double t_final = d.out.state_entry_t;
+    const LandingState expected =
+        lr == LastResort::kLand ? LandingState::kLandInPlace : LandingState::kAbortHover;
+    ASSERT_TRUE(d.Until(expected, 4.5, [&] { return d.Seen(off); }));
+    EXPECT_NEAR(d.out.state_entry_t - t_final, 4.0, 0.03);
+    EXPECT_STREQ(d.out.reason, "final descent retries exhausted");
+    EXPECT_EQ(d.out.final_retries_used, 1);
+    EXPECT_NEAR(d.out.target.p_G_d.x(), 0.0, 1e-12) << "holds the target, not the drifted point";
+    EXPECT_NEAR(d.out.target.p_G_d.y(), 0.0, 1e-12);
+    if (lr == LastResort::kLand) {
+      // Below cut_height with the feet off the pad: Z_d holds, no cut; on the pad: the cut.
+      const double z_hold = d.out.target.p_G_d.z();
+      EXPECT_TRUE(d.Stays(2.0, [&] { return d.Seen(off); }));
+      EXPECT_DOUBLE_EQ(d.out.target.p_G_d.z(), z_hold);
+      const LandingOutputs o = d.Seen(Vec3(0.005, 0, gear + 0.045));
+      EXPECT_EQ(o.state, LandingState::kMotorsOff);
+      EXPECT_STREQ(o.reason, "rotors cut at cut_height (land in place)");
+    } else {
+      EXPECT_TRUE(d.out.final);
+    }
+  }
+}
+
+TEST(Landing, LossInRealignHoldsAndResumesRealignWithoutACut) {
+  const double gear = LandingParams{}.gear_below_cm();
+  Driver d;
+  ToFinal(d);
+  const Vec3 off(0.04, 0, gear + 0.045);
+  ASSERT_TRUE(d.Until(LandingState::kRealign, 4.5, [&] { return d.Seen(off); }));
+  // Lost 4.5 cm up (below blind_cut_height): kHoldLost, not a blind cut off centre.
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  EXPECT_TRUE(d.out.motors_on);
+  const LandingOutputs o = d.Seen(off);
+  EXPECT_EQ(o.state, LandingState::kRealign);
+  EXPECT_STREQ(o.reason, "board reacquired: resuming");
+}
+
+TEST(Landing, BlindCutNeedsTheFootprintOnThePad) {
+  const double gear = LandingParams{}.gear_below_cm();
+  // Board lost 9 cm up (<= blind_cut_height) 4 cm south of the point: the feet would land over
+  // the edge, so hold instead of cutting.
+  Driver d(WithPad());
+  ToFinal(d);
+  d.Seen(Vec3(-0.04, 0, gear + 0.09));
+  ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
+  EXPECT_TRUE(d.out.motors_on);
+  // 4 cm north: the blind cut as before.
+  Driver d2(WithPad());
+  ToFinal(d2);
+  d2.Seen(Vec3(0.04, 0, gear + 0.09));
+  ASSERT_TRUE(d2.Until(LandingState::kMotorsOff, 1.0, [&] { return d2.NoPose(); }));
+  EXPECT_STREQ(d2.out.reason, "board lost below blind_cut_height: rotors cut");
 }
 
 TEST(Landing, CutRuleUsesGearHeightFromTheCameraMount) {
@@ -825,10 +1016,43 @@ TEST(LandingParams, ParsesAndRejects) {
   EXPECT_EQ(p.max_retries, 5);
   EXPECT_NEAR(p.gear_below_cm(), 0.14, 1e-12);
   EXPECT_DOUBLE_EQ(p.z_thresh, LandingParams{}.z_thresh);
-  for (const char* bad :
-       {"cut_height: 0.2", "z_step: 0", "mode: crash", "max_retries: 1.5", "max_retries: -1",
-        "target: [1]", "zstep: 0.1", "final_height: 0.01", "cx: 700", "gear_below_camera: 0.5",
-        "last_resort: pray", "center_region_fraction: 0"}) {
+  EXPECT_FALSE(p.has_pad);
+  config::Map m2(YAML::Load("pad_min: [-0.16, -0.2]\npad_max: [0.34, 0.3]\npad_margin: 0.02\n"
+                            "gear_spread: 0.1\nfoot_radius: 0.005\nmax_final_retries: 2\n"
+                            "cut_max_xy_error: 0.025\nacquire_yaw_rate: 0.3\n"),
+                 "scene.yaml", "controller.landing");
+  const LandingParams q = ParseLandingParams(m2);
+  EXPECT_TRUE(q.has_pad);
+  EXPECT_DOUBLE_EQ(q.pad_min.x(), -0.16);
+  EXPECT_DOUBLE_EQ(q.pad_max.y(), 0.3);
+  EXPECT_DOUBLE_EQ(q.pad_margin, 0.02);
+  EXPECT_DOUBLE_EQ(q.gear_spread, 0.1);
+  EXPECT_DOUBLE_EQ(q.foot_radius, 0.005);
+  EXPECT_EQ(q.max_final_retries, 2);
+  EXPECT_DOUBLE_EQ(q.cut_max_xy_error, 0.025);
+  EXPECT_DOUBLE_EQ(q.acquire_yaw_rate, 0.3);
+  for (const char* bad : {"cut_height: 0.2",
+                          "z_step: 0",
+                          "mode: crash",
+                          "max_retries: 1.5",
+                          "max_retries: -1",
+                          "target: [1]",
+                          "zstep: 0.1",
+                          "final_height: 0.01",
+                          "cx: 700",
+                          "gear_below_camera: 0.5",
+                          "last_resort: pray",
+                          "center_region_fraction: 0",
+                          "pad_min: [-0.2, -0.2]",
+                          "pad_min: [-0.2, -0.2]\npad_max: [-0.3, 0.3]",
+                          "pad_min: [0.1, -0.2]\npad_max: [0.3, 0.3]",
+                          "cut_max_xy_error: 0",
+                          "max_final_retries: -1",
+                          "realign_timeout: 0",
+                          "acquire_yaw_rate: 3",
+                          "acquire_climb_speed: 0",
+                          "gear_spread: 0",
+                          "foot_radius: 0.2"}) {
     config::Map b(YAML::Load(bad), "scene.yaml", "controller.landing");
     EXPECT_THROW(ParseLandingParams(b), config::ConfigError) << bad;
   }
