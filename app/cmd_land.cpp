@@ -96,9 +96,13 @@ int RunLand(const LandOptions& o) {
                    {"estimator", tm.estimator},
                    {"fusion", tm.fusion},
                    {"controller", tm.controller},
+                   {"setup", tm.setup},
                    {"total", tm.total},
                    {"simulated", tm.simulated},
-                   {"realtime_factor", tm.total > 0 ? tm.simulated / tm.total : 0.0}};
+                   {"realtime_factor", tm.total > 0 ? tm.simulated / tm.total : 0.0},
+                   // The loop alone: what a sweep worker, which keeps its renderer, pays per trial.
+                   {"loop_realtime_factor",
+                    tm.total - tm.setup > 0 ? tm.simulated / (tm.total - tm.setup) : 0.0}};
   char line[512];
   if (r.touchdown_error_m) {
     std::snprintf(line, sizeof line,

@@ -127,6 +127,13 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   } else {
     cached_camera_sim =
         std::make_unique<CameraSim>(cam_params, camera, drawn_board, scene.dock, seed);
+    // Warm-up: llvmpipe compiles its shaders on the first draw (~50 ms). Done here it counts
+    // as setup, as it does once per sweep worker; the reset makes the trial's images those of
+    // a fresh camera simulation.
+    cv::Mat warm_up;
+    const Pose T_G_C_warm = MakePose(DownwardCameraRotation(), Vec3(0.0, 0.0, 1.0));
+    cached_camera_sim->Expose(0, T_G_C_warm, T_G_C_warm, &warm_up);
+    cached_camera_sim->Reset(cam_params, camera, drawn_board, scene.dock, seed);
   }
   CameraSim& camera_sim = *cached_camera_sim;
 
@@ -178,6 +185,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   bool ended = false;
   bool crashed_in_flight = false;
 
+  run.timing.setup = Since(t_wall0);
   for (std::int64_t k = 0; k < n_steps && !ended; ++k) {
     const double t = k * dt;
     const VehicleState& st = vehicle.state();
@@ -197,8 +205,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
         // free (frame_image): no per-frame copy or allocation.
         f.image = std::move(frame_image);
         frame_image = cv::Mat();
-        camera_sim.Expose(kf, *exposure_start, CameraPoseInG(T_G_B, scene.vehicle.p_B_C),
-                          &f.image);
+        camera_sim.Expose(kf, *exposure_start, CameraPoseInG(T_G_B, scene.vehicle.p_B_C), &f.image);
         // Timestamp: the middle of the exposure, where the blurred image is centred.
         f.t_capture = 0.5 * (t_start + camera_sim.ExposureEnd(kf));
         f.t_deliver = camera_sim.DeliveryTime(kf) + scene.trial.estimator_delay;

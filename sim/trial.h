@@ -43,7 +43,10 @@ struct TrialOptions {
 
 // Wall time spent per part of the loop [s] (for throughput figures; never affects results).
 struct TrialTiming {
+  // Wall-clock seconds per part of the loop; setup: before the first step (assets, the camera
+  // simulation's reset or creation, the estimator); total: the whole RunTrial.
   double physics = 0, autopilot = 0, render = 0, estimator = 0, fusion = 0, controller = 0;
+  double setup = 0;
   double total = 0;
   double simulated = 0;  // [s] simulated time covered
 };
