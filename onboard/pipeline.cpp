@@ -70,7 +70,7 @@ void FusedPoseSource::Reset(Mode mode) {
 }
 
 Euler FusedPoseSource::CommandOffset() const {
-  if (!estimator_->config().attitude_filter.command_offset || mode_ == Mode::kNone) return {};
+  if (!estimator_->config().attitude_filter.command_offset || mode_ != Mode::kImu) return {};
   return attitude_filter_.AutopilotCommandOffset();
 }
 
@@ -103,7 +103,9 @@ OnboardEstimate FusedPoseSource::Update(double t, const cv::Mat& image,
       mode_ != Mode::kNone && last_input_t_ && std::abs(t - *last_input_t_) <= params_.max_gap;
   // As the trial runner: the prior is the gyro-filtered attitude while inertial input flows.
   std::optional<Euler> prior = attitude_prior;
-  if (prior && inertial && attitude_filter_.initialized()) prior = attitude_filter_.attitude();
+  if (prior && inertial && mode_ == Mode::kImu && attitude_filter_.initialized()) {
+    prior = attitude_filter_.attitude();
+  }
   last_ = estimator_->Process(image, prior);
   if (!last_.detections.markers.empty()) t_detection_ = t;
   last_status_ = estimator::UpdateStatus::kInvalid;
@@ -148,11 +150,15 @@ std::optional<OnboardEstimate> FusedPoseSource::OnInertial(double t, const Inert
   }
   estimator::ImuSample in;
   in.gyro_B = s.gyro_B;
-  // As the trial runner: the autopilot's attitude through the gyro filter, less the
-  // estimator's prior-bias estimate.
-  attitude_filter_.Step(last_input_t_ ? t - *last_input_t_ : 0.0, s.gyro_B,
-                        Euler{s.roll, s.pitch, 0.0});
-  const Euler attitude = estimator_->CorrectedAttitude(attitude_filter_.attitude());
+  // As the trial runner: the autopilot's attitude through the gyro filter (only with a measured
+  // gyro: ATTITUDE's rates come from the autopilot's own estimate, and a replay sends none),
+  // less the estimator's prior-bias estimate.
+  Euler filtered{s.roll, s.pitch, 0.0};
+  if (mode == Mode::kImu) {
+    attitude_filter_.Step(last_input_t_ ? t - *last_input_t_ : 0.0, s.gyro_B, filtered);
+    filtered = attitude_filter_.attitude();
+  }
+  const Euler attitude = estimator_->CorrectedAttitude(filtered);
   in.roll = attitude.roll;
   in.pitch = attitude.pitch;
   if (s.has_imu) {

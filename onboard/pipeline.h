@@ -75,8 +75,9 @@ class FusedPoseSource : public PoseSource {
   OnboardEstimate Update(double t, const cv::Mat& image,
                          const std::optional<Euler>& attitude_prior) override;
   std::optional<OnboardEstimate> OnInertial(double t, const InertialSample& sample) override;
-  // The attitude filter's AutopilotCommandOffset() while inertial input flows (and the
-  // estimator's attitude_filter.command_offset is on), else zero.
+  // The attitude filter's AutopilotCommandOffset() while HIGHRES_IMU flows (and the
+  // estimator's attitude_filter.command_offset is on), else zero. The filter runs on the
+  // measured gyro only; with ATTITUDE alone the autopilot's attitude is used as it is.
   Euler CommandOffset() const override;
 
   const estimator::FrameEstimate& last() const { return last_; }
