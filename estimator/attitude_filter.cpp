@@ -45,7 +45,7 @@ Euler AttitudeFilter::attitude() const {
 }
 
 Euler AttitudeFilter::AutopilotCommandOffset() const {
-  if (!config_.enabled || !initialized_) return Euler{};
+  if (!config_.enabled || !config_.command_offset || !initialized_) return Euler{};
   return Euler{WrapAngle(ref_roll_ - roll_), WrapAngle(ref_pitch_ - pitch_), 0.0};
 }
 

@@ -28,8 +28,8 @@ namespace quadland::estimator {
 struct AttitudeFilterConfig {
   bool enabled = true;         // off: the output is the reference itself
   double crossover_tau = 1.0;  // [s] reference low-pass / gyro high-pass time constant, (0, 100]
-  // Add AutopilotCommandOffset() to the roll/pitch commands sent to the autopilot (the glue,
-  // sim/trial.cpp and onboard/, does it).
+  // Off: AutopilotCommandOffset() is zero (the glue, sim/trial.cpp and onboard/, adds it to the
+  // roll/pitch commands sent to the autopilot).
   bool command_offset = true;
 };
 
@@ -49,7 +49,8 @@ class AttitudeFilter {
   bool initialized() const { return initialized_; }
   // Filtered roll/pitch [rad] (yaw 0); the last reference itself when disabled.
   Euler attitude() const;
-  // reference - attitude [rad] at the last step (0 when disabled or not initialised).
+  // reference - attitude [rad] at the last step (0 when disabled, command_offset off, or not
+  // initialised).
   Euler AutopilotCommandOffset() const;
   Vec3 gyro_bias() const { return Vec3(bias_p_, bias_q_, 0.0); }  // [rad/s]
 

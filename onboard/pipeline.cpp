@@ -70,7 +70,7 @@ void FusedPoseSource::Reset(Mode mode) {
 }
 
 Euler FusedPoseSource::CommandOffset() const {
-  if (!estimator_->config().attitude_filter.command_offset || mode_ != Mode::kImu) return {};
+  if (mode_ != Mode::kImu) return {};
   return attitude_filter_.AutopilotCommandOffset();
 }
 

@@ -162,7 +162,6 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   std::deque<PendingFrame> pending;
   std::int64_t next_frame = 0;         // index of the next frame to expose
   std::optional<Pose> exposure_start;  // T_G_C at the start of the current exposure
-  cv::Mat frame_image;
   const double control_period = 1.0 / scene.trial.control_rate;
   double next_control = 0.0;
   double last_imu_t = -1.0;
@@ -201,10 +200,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       const double t_start = camera_sim.ExposureStart(kf);
       if (t_start < scene.faults.camera_dead_after && !camera_sim.Dropped(kf)) {
         PendingFrame f;
-        // Rendered straight into the frame's own image, in a delivered frame's buffer when one is
-        // free (frame_image): no per-frame copy or allocation.
-        f.image = std::move(frame_image);
-        frame_image = cv::Mat();
+        // Rendered straight into the frame's own image (no copy).
         camera_sim.Expose(kf, *exposure_start, CameraPoseInG(T_G_B, scene.vehicle.p_B_C), &f.image);
         // Timestamp: the middle of the exposure, where the blurred image is centred.
         f.t_capture = 0.5 * (t_start + camera_sim.ExposureEnd(kf));
@@ -263,8 +259,6 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       if (replay) {
         replay->Write(f.image, f.t_capture, f.t_deliver, prior, last_estimate, fusion.state());
       }
-      // Its buffer serves the next capture unless something still shares it.
-      if (f.image.u != nullptr && f.image.u->refcount == 1) frame_image = std::move(f.image);
     }
 
     // IMU into the fusion's prediction.
@@ -309,13 +303,11 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       in.touchdown_detected = contact_time >= 0.05;
       ctl_out = controller.Step(t, control_period, in);
       trpy = ctl_out.trpy;
-      if (scene.estimator.attitude_filter.command_offset) {
-        // The autopilot holds its own estimate at the command; shift the command by that
-        // estimate's error as the filter sees it (estimator/attitude_filter.h).
-        const Euler offset = attitude_filter.AutopilotCommandOffset();
-        trpy.roll += offset.roll;
-        trpy.pitch += offset.pitch;
-      }
+      // The autopilot holds its own estimate at the command; shift the command by that
+      // estimate's error as the filter sees it (estimator/attitude_filter.h).
+      const Euler offset = attitude_filter.AutopilotCommandOffset();
+      trpy.roll += offset.roll;
+      trpy.pitch += offset.pitch;
       if (motors_on && !ctl_out.motors_on) t_cut = t;
       motors_on = ctl_out.motors_on;
       run.timing.controller += Since(t0);
