@@ -5,7 +5,7 @@ file(GLOB QL_ONBOARD_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(REMOVE_ITEM QL_ONBOARD_SRC ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 add_library(quadland_onboard ${QL_ONBOARD_SRC})
 target_include_directories(quadland_onboard PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(quadland_onboard PUBLIC quadland_estimator quadland_controller
+target_link_libraries(quadland_onboard PUBLIC quadland_flight quadland_estimator quadland_controller
                       quadland_common ${OpenCV_LIBS})
 target_include_directories(quadland_onboard SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 

@@ -24,6 +24,8 @@
 #include <cstdint>
 #include <string>
 
+#include "estimator/camera_model.h"
+#include "flight/flight_stack.h"
 #include "sim/randomize.h"
 #include "sim/trial_result.h"
 
@@ -63,6 +65,12 @@ struct TrialRun {
   double hover_time = 0.0;
   bool hover_ok = false;
 };
+
+// The calibration the flight code is told: the true one with the scene's calibration error.
+estimator::CameraModel BelievedCamera(const Scene& scene, const estimator::CameraModel& truth);
+// The flight configuration of a scene: its estimator, fusion and controller sections, the camera
+// mount and gear of its vehicle, its dock as the pad, and its control and IMU rates.
+flight::FlightConfig FlightConfigFor(const Scene& scene, const estimator::CameraModel& believed);
 
 // The closed loop on an already sampled scene. Schedules, one simulated clock, step dt of the
 // scene's physics rate: camera capture at the camera rate (render at the true camera pose),

@@ -1,0 +1,183 @@
+// The flight stack (see flight_stack.h).
+#include "flight/flight_stack.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace quadland::flight {
+namespace {
+
+// Filtered attitudes older than this are dropped: longer than any latency a frame may have.
+constexpr double kPriorHistory = 2.0;  // [s]
+
+bool Finite(const controller::Trpy& u) {
+  return std::isfinite(u.thrust) && std::isfinite(u.roll) && std::isfinite(u.pitch) &&
+         std::isfinite(u.yaw_rate);
+}
+
+estimator::CameraMount MountOf(const FlightConfig& c) {
+  estimator::CameraMount mount;
+  mount.p_B_C = c.controller.landing.camera_position_B;
+  return mount;
+}
+
+}  // namespace
+
+StackParams ParseStackParams(config::Map& m) {
+  using config::Range;
+  StackParams p;
+  p.control_rate = m.Number("control_rate", p.control_rate, Range::Positive(1000));
+  p.imu_rate = m.Number("imu_rate", p.imu_rate, Range::Positive(10000));
+  p.max_imu_gap = m.Number("max_imu_gap", p.max_imu_gap, Range::Positive(5));
+  m.Finish();
+  return p;
+}
+
+FlightConfig ParseFlightConfig(config::Map& m) {
+  FlightConfig c;
+  if (auto s = m.OptionalSubMap("estimator")) c.estimator = estimator::ParseEstimatorConfig(*s);
+  if (auto s = m.OptionalSubMap("fusion")) c.fusion = estimator::ParseFusionConfig(*s);
+  if (auto s = m.OptionalSubMap("controller")) c.controller = controller::ParseControllerParams(*s);
+  if (auto s = m.OptionalSubMap("stack")) c.stack = ParseStackParams(*s);
+  m.Finish();
+  return c;
+}
+
+FlightStack::FlightStack(const estimator::Board& board, const estimator::CameraModel& camera,
+                         const FlightConfig& config)
+    : config_(config),
+      estimator_(board, camera, MountOf(config), config.estimator),
+      fusion_(config.fusion),
+      attitude_filter_(config.estimator.attitude_filter),
+      controller_(config.controller.hover, config.controller.landing),
+      control_period_(1.0 / config.stack.control_rate) {
+  const StackParams& s = config.stack;
+  if (!(s.control_rate > 0 && s.control_rate <= 1000)) {
+    throw std::invalid_argument("flight stack: control_rate must be in (0, 1000] Hz");
+  }
+  if (!(s.imu_rate > 0 && s.imu_rate <= 10000)) {
+    throw std::invalid_argument("flight stack: imu_rate must be in (0, 10000] Hz");
+  }
+  if (!(s.max_imu_gap > 0 && s.max_imu_gap <= 5)) {
+    throw std::invalid_argument("flight stack: max_imu_gap must be in (0, 5] s");
+  }
+  record_.fusion = &fusion_.state();
+  record_.frame = &last_frame_;
+}
+
+void FlightStack::ResetInertial() {
+  if (fusion_.state().initialized || last_imu_t_) ++resets_;
+  fusion_ = estimator::PoseFusion(config_.fusion);
+  attitude_filter_.Reset();
+  filtered_.clear();
+  last_imu_t_.reset();
+}
+
+void FlightStack::OnAttitude(const AttitudeEvent& e) {
+  if (!std::isfinite(e.t) || !std::isfinite(e.roll) || !std::isfinite(e.pitch)) return;
+  attitude_ = e;
+}
+
+void FlightStack::OnImu(const ImuEvent& e) {
+  if (!attitude_ || !std::isfinite(e.t) || !e.gyro_B.allFinite() || !e.accel_B.allFinite()) return;
+  if (last_imu_t_ && (e.t < *last_imu_t_ || e.t - *last_imu_t_ > config_.stack.max_imu_gap)) {
+    ResetInertial();
+  }
+  const double dt = last_imu_t_ ? e.t - *last_imu_t_ : 1.0 / config_.stack.imu_rate;
+  const Euler reference{attitude_->roll, attitude_->pitch, 0.0};
+  attitude_filter_.Step(dt, e.gyro_B, reference);
+  filtered_.emplace_back(e.t, attitude_filter_.attitude());
+  while (!filtered_.empty() && filtered_.front().first < e.t - kPriorHistory) filtered_.pop_front();
+  // The fusion rotates the sample with the filtered attitude less the prior-bias estimate, the
+  // same correction the vision prior gets.
+  const Euler attitude = estimator_.CorrectedAttitude(attitude_filter_.attitude());
+  estimator::ImuSample in;
+  in.gyro_B = e.gyro_B;
+  in.accel_B = e.accel_B;
+  in.roll = attitude.roll;
+  in.pitch = attitude.pitch;
+  fusion_.Predict(e.t, dt, in);
+  last_imu_t_ = e.t;
+  const estimator::FusionState& fs = fusion_.state();
+  if (!fs.p_G_B.allFinite() || !fs.v_G.allFinite() || !fs.covariance.allFinite()) {
+    ResetInertial();  // never keep a diverged filter
+  }
+}
+
+std::optional<Euler> FlightStack::PriorBefore(double t) const {
+  for (auto it = filtered_.rbegin(); it != filtered_.rend(); ++it) {
+    if (it->first < t - 1e-9) return it->second;
+  }
+  if (attitude_) return Euler{attitude_->roll, attitude_->pitch, 0.0};
+  return std::nullopt;
+}
+
+const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& e) {
+  last_prior_ = PriorBefore(e.t_exposure_end);
+  if (last_prior_) last_prior_->yaw = 0.0;
+  last_frame_ = estimator_.Process(e.image, last_prior_);
+  if (last_frame_.ok()) {
+    ++frames_used_;
+    t_detection_ = e.t_capture;
+    if (last_frame_.reference) {
+      ref_pixel_ = last_frame_.reference->pixel;
+    } else {
+      ref_pixel_.reset();
+    }
+    fusion_.UpdateVision(estimator_.Measurement(last_frame_, e.t_capture));
+  }
+  return last_frame_;
+}
+
+void FlightStack::OnLanded(double t, bool landed) { landed_ = landed; }
+
+const StepRecord& FlightStack::Step(double t) {
+  next_step_ += control_period_;
+  if (next_step_ <= t) next_step_ = t + control_period_;  // a late caller: no burst of steps
+  StepRecord& r = record_;
+  r.t = t;
+  r.stepped = false;
+  r.command.valid = false;
+  const bool inputs_fresh =
+      last_imu_t_ && t - *last_imu_t_ <= config_.stack.max_imu_gap && t >= *last_imu_t_ - 1e-9;
+  if (inputs_fresh) {
+    // The controller's step: the nominal period on schedule, else the real interval.
+    double dt = control_period_;
+    if (last_step_t_) {
+      const double gap = t - *last_step_t_;
+      if (std::abs(gap - control_period_) > 0.5 * control_period_ && gap > 0) dt = gap;
+    }
+    last_step_t_ = t;
+    controller::LandingInputs in;
+    const estimator::FusionState& fs = fusion_.state();
+    in.pose.valid = fs.initialized;
+    in.pose.t = fusion_.time();
+    in.pose.p_G_B = fs.p_G_B;
+    in.pose.has_velocity = fs.initialized;
+    in.pose.v_G_B = fs.v_G;
+    in.pose.roll = fs.roll;
+    in.pose.pitch = fs.pitch;
+    in.pose.yaw = fs.yaw;
+    in.t_detection = t_detection_;
+    in.has_ref_pixel = ref_pixel_.has_value();
+    if (ref_pixel_) in.ref_pixel = *ref_pixel_;
+    in.touchdown_detected = landed_;
+    r.landing = controller_.Step(t, dt, in);
+    r.stepped = true;
+    controller::Trpy u = r.landing.trpy;
+    const Euler offset = attitude_filter_.AutopilotCommandOffset();
+    u.roll += offset.roll;
+    u.pitch += offset.pitch;
+    r.command.trpy = u;
+    r.command.motors_on = r.landing.motors_on;
+    r.command.valid = Finite(u);
+  }
+  r.has_ref_pixel = ref_pixel_.has_value();
+  r.ref_pixel = ref_pixel_.value_or(Eigen::Vector2d::Constant(NAN));
+  r.frames_used = frames_used_;
+  r.prior_bias_roll = estimator_.prior_bias_roll();
+  r.prior_bias_pitch = estimator_.prior_bias_pitch();
+  return r;
+}
+
+}  // namespace quadland::flight

@@ -1,0 +1,164 @@
+// The flight stack: everything between the vehicle's sensors and the command for its autopilot,
+// one piece of code for the simulator and the vehicle (as PX4's SITL runs its own modules).
+//
+// Inputs are timestamped events, all on one clock [s]:
+//   OnAttitude  the autopilot's roll/pitch estimate (B in G, SPEC §2), the attitude filter's
+//               reference; it must precede the IMU sample it goes with.
+//   OnImu       a gyro + specific-force sample in B. It steps the attitude filter (gyro, with the
+//               latest autopilot attitude) and predicts the fusion. The first sample after a
+//               start or a reset is held over one nominal IMU period (imu_rate), later ones over
+//               the interval since the previous sample.
+//   OnFrame     a camera frame as it reaches the flight computer, with its capture time (middle
+//               of the exposure) and the end of its exposure. The frame's attitude prior is the
+//               filtered attitude after the last IMU sample taken before the exposure ended (a
+//               short history is kept, so the prior does not depend on the latency). A frame with
+//               a pose updates the fusion at its capture time and becomes the latest detection
+//               (time and reference-point pixel) for the controller.
+//   OnLanded    the land detector (the gear's contact switch in the simulator, the autopilot's
+//               landed state on the vehicle).
+// Step(t) runs the landing controller when StepDue(t) (control_rate, scheduled by the stack) and
+// returns the command with the autopilot offset applied (estimator/attitude_filter.h) and a record
+// of the step.
+//
+// One staleness policy, here only: before the first IMU sample, and while IMU samples are older
+// than max_imu_gap, Step returns an invalid command (send nothing: the autopilot's own offboard
+// failsafe takes over) and the controller is not stepped. An IMU gap longer than max_imu_gap (or a
+// clock that runs back) resets the fusion and the attitude filter; the fusion then re-initialises
+// on the next vision fix. Everything else - a board that is lost, a pose that ages, the first
+// pose - is the landing state machine's (controller/landing.h), which runs the same way in the
+// simulator and on the vehicle. A non-finite command is never valid.
+//
+// Pure: no clock, no files; the same event sequence gives the same outputs.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <optional>
+
+#include "common/config.h"
+#include "common/geometry.h"
+#include "controller/landing.h"
+#include "controller/params.h"
+#include "estimator/attitude_filter.h"
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+#include "estimator/estimator.h"
+#include "estimator/fusion.h"
+
+namespace quadland::flight {
+
+struct StackParams {
+  double control_rate = 50.0;  // [Hz] controller steps, (0, 1000]
+  double imu_rate = 200.0;     // [Hz] nominal IMU rate (the first sample's interval), (0, 10000]
+  double max_imu_gap = 0.25;   // [s] IMU silence that stops commands and resets the fusion, (0, 5]
+};
+
+// Everything the flight code is configured with, besides the board and the camera calibration.
+// The camera mount is controller.landing.camera_position_B (p_B_C; R_B_C =
+// DownwardCameraRotation()), used by the estimator and the controller alike.
+struct FlightConfig {
+  estimator::EstimatorConfig estimator;
+  estimator::FusionConfig fusion;
+  controller::ControllerParams controller;
+  StackParams stack;
+};
+
+// Reads {estimator: {...}, fusion: {...}, controller: {hover, landing}, stack: {control_rate,
+// imu_rate, max_imu_gap}} (each optional, the keys of the headers that parse them) and calls
+// m.Finish(). Throws config::ConfigError (file, line, key).
+FlightConfig ParseFlightConfig(config::Map& m);
+StackParams ParseStackParams(config::Map& m);
+
+struct ImuEvent {
+  double t = 0.0;               // [s] sample time
+  Vec3 gyro_B = Vec3::Zero();   // [rad/s]
+  Vec3 accel_B = Vec3::Zero();  // [m/s^2] specific force (hover: (0, 0, +g))
+};
+
+struct AttitudeEvent {
+  double t = 0.0;                  // [s]
+  double roll = 0.0, pitch = 0.0;  // [rad] the autopilot's estimate, B in G
+};
+
+struct FrameEvent {
+  double t_capture = 0.0;       // [s] middle of the exposure
+  double t_exposure_end = 0.0;  // [s] end of the exposure (>= t_capture)
+  cv::Mat image;                // 8-bit grey or BGR, the calibration's size
+};
+
+struct Command {
+  bool valid = false;  // false: send nothing this step
+  controller::Trpy trpy;
+  bool motors_on = true;  // false: cut the rotors (disarm)
+};
+
+// What one control step saw and did (a trace row).
+struct StepRecord {
+  double t = 0.0;
+  Command command;
+  bool stepped = false;  // the controller ran (else: inputs missing or stale)
+  controller::LandingOutputs landing;
+  const estimator::FusionState* fusion = nullptr;   // the fusion state the step used
+  const estimator::FrameEstimate* frame = nullptr;  // the latest frame's estimate
+  bool has_ref_pixel = false;
+  Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();   // [px] latest detection's
+  std::int64_t frames_used = 0;                          // frames with a pose so far
+  double prior_bias_roll = 0.0, prior_bias_pitch = 0.0;  // [rad] estimator's prior bias
+};
+
+class FlightStack {
+ public:
+  // Throws std::invalid_argument for invalid parameters.
+  FlightStack(const estimator::Board& board, const estimator::CameraModel& camera,
+              const FlightConfig& config);
+  FlightStack(const FlightStack&) = delete;  // the step record points into the stack
+  FlightStack& operator=(const FlightStack&) = delete;
+
+  void OnAttitude(const AttitudeEvent& e);
+  void OnImu(const ImuEvent& e);
+  // Returns the frame's estimate (also kept for the next step's record).
+  const estimator::FrameEstimate& OnFrame(const FrameEvent& e);
+  void OnLanded(double t, bool landed);
+
+  bool StepDue(double t) const { return t + 1e-12 >= next_step_; }
+  double NextStepTime() const { return next_step_; }
+  const StepRecord& Step(double t);
+
+  const FlightConfig& config() const { return config_; }
+  const estimator::FrameEstimator& estimator() const { return estimator_; }
+  const estimator::PoseFusion& fusion() const { return fusion_; }
+  const StepRecord& last_step() const { return record_; }
+  // The attitude prior the last frame was given (nullopt: none).
+  const std::optional<Euler>& last_prior() const { return last_prior_; }
+  int resets() const { return resets_; }
+  std::int64_t frames_used() const { return frames_used_; }  // frames with a pose so far
+
+ private:
+  void ResetInertial();
+  std::optional<Euler> PriorBefore(double t) const;
+
+  FlightConfig config_;
+  estimator::FrameEstimator estimator_;
+  estimator::PoseFusion fusion_;
+  estimator::AttitudeFilter attitude_filter_;
+  controller::LandingController controller_;
+  double control_period_;
+
+  std::optional<AttitudeEvent> attitude_;          // latest autopilot attitude
+  std::optional<double> last_imu_t_;               // [s]
+  std::deque<std::pair<double, Euler>> filtered_;  // (IMU sample time, filtered attitude)
+  estimator::FrameEstimate last_frame_;
+  std::optional<Euler> last_prior_;
+  double t_detection_ = -std::numeric_limits<double>::infinity();
+  std::optional<Eigen::Vector2d> ref_pixel_;
+  std::int64_t frames_used_ = 0;
+  bool landed_ = false;
+  double next_step_ = 0.0;
+  std::optional<double> last_step_t_;
+  int resets_ = 0;
+  StepRecord record_;
+};
+
+}  // namespace quadland::flight

@@ -1,0 +1,43 @@
+// What a single run (`quadland land`) writes besides its result: the trace (one row per control
+// step), the annotated camera video, and the replay recording. Each observer only reads the
+// world and the flight stack's records.
+#pragma once
+
+#include <fstream>
+#include <memory>
+#include <opencv2/videoio.hpp>
+#include <string>
+
+#include "flight/flight_stack.h"
+#include "sim/autopilot.h"
+#include "sim/dynamics.h"
+
+namespace quadland::sim {
+
+// trace.csv: truth, the stack's record and the simulated autopilot's internals per control step.
+// The columns and their values come from one table (trial_observers.cpp).
+class TraceWriter {
+ public:
+  explicit TraceWriter(const std::string& path);  // "" = off
+  bool enabled() const { return out_.is_open(); }
+  void Write(const VehicleState& truth, const AutopilotOutput& autopilot,
+             const flight::StepRecord& step);
+
+ private:
+  std::ofstream out_;
+};
+
+// camera.mp4: every delivered frame with the detected markers, the controller state and the
+// true height drawn on.
+class VideoWriter {
+ public:
+  VideoWriter(const std::string& path, double fps, int width, int height);  // "" = off
+  bool enabled() const { return video_.isOpened(); }
+  void Write(const flight::FrameEvent& frame, const estimator::FrameEstimate& estimate,
+             const char* state, double z);
+
+ private:
+  cv::VideoWriter video_;
+};
+
+}  // namespace quadland::sim

@@ -1,0 +1,138 @@
+// The simulated world of a trial (see trial_world.h).
+#include "sim/trial_world.h"
+
+#include <cmath>
+#include <opencv2/core.hpp>
+
+#include "sim/renderer.h"
+
+namespace quadland::sim {
+namespace {
+
+bool InIntervals(double t, const std::vector<std::pair<double, double>>& ivs) {
+  for (const auto& [a, b] : ivs) {
+    if (t >= a && t < b) return true;
+  }
+  return false;
+}
+
+// Rotor speed that holds U1 = m g level.
+RotorSpeeds HoverOmega(const VehicleParams& v, double g) {
+  const double w = std::sqrt(v.mass * g / (4.0 * v.rotors.b));
+  return {w, w, w, w};
+}
+
+// One camera simulation per thread, reset for each trial: a sweep worker runs its trials in
+// sequence, and a new OSMesa renderer costs ~54 ms and ~280 KiB that a reset does not
+// (sim/renderer.h Reset: images identical to a new renderer's).
+CameraSim* ThreadCameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
+                           const estimator::Board& board, const DockParams& dock,
+                           std::uint64_t seed) {
+  thread_local std::unique_ptr<CameraSim> cached;
+  if (cached) {
+    cached->Reset(params, camera, board, dock, seed);
+  } else {
+    cached = std::make_unique<CameraSim>(params, camera, board, dock, seed);
+    // Warm-up: llvmpipe compiles its shaders on the first draw (~50 ms). Done here it counts
+    // as setup, as it does once per sweep worker; the reset makes the trial's images those of
+    // a fresh camera simulation.
+    cv::Mat warm_up;
+    const Pose T_G_C_warm = MakePose(DownwardCameraRotation(), Vec3(0.0, 0.0, 1.0));
+    cached->Expose(0, T_G_C_warm, T_G_C_warm, &warm_up);
+    cached->Reset(params, camera, board, dock, seed);
+  }
+  return cached.get();
+}
+
+}  // namespace
+
+TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::CameraModel& camera,
+                       const estimator::Board& board)
+    : scene_(scene),
+      dt_(scene.dt()),
+      vehicle_(scene.vehicle, scene.World()),
+      autopilot_(scene.vehicle.autopilot, scene.vehicle.rotors, scene.vehicle.inertia, seed),
+      imu_(scene.vehicle.imu, seed),
+      wind_(scene.wind, seed) {
+  InitialState init = scene.Initial();
+  init.omega = HoverOmega(scene.vehicle, scene.physics.gravity);
+  vehicle_.SetState(init);
+  v_before_G_ = init.v_G;
+  estimator::Board drawn = board;
+  if (scene.faults.board_absent) drawn.markers.clear();
+  camera_sim_ = ThreadCameraSim(scene.camera_sim.value_or(CameraSimParams{}), camera, drawn,
+                                scene.dock, seed);
+}
+
+void TrialWorld::Capture(double t) {
+  CameraSim& cam = *camera_sim_;
+  const VehicleState& st = vehicle_.state();
+  const Pose T_G_B = MakePose(st.R_G_B, st.p_G_B);
+  if (!exposure_start_ && t + 1e-12 >= cam.ExposureStart(next_frame_)) {
+    exposure_start_ = CameraPoseInG(T_G_B, scene_.vehicle.p_B_C);
+  }
+  if (!exposure_start_ || t + 1e-12 < cam.ExposureEnd(next_frame_)) return;
+  const std::int64_t k = next_frame_++;
+  const double t_start = cam.ExposureStart(k);
+  if (t_start < scene_.faults.camera_dead_after && !cam.Dropped(k)) {
+    DeliveredFrame f;
+    cam.Expose(k, *exposure_start_, CameraPoseInG(T_G_B, scene_.vehicle.p_B_C), &f.event.image);
+    // Timestamp: the middle of the exposure, where the blurred image is centred.
+    f.event.t_exposure_end = cam.ExposureEnd(k);
+    f.event.t_capture = 0.5 * (t_start + f.event.t_exposure_end);
+    f.t_deliver = cam.DeliveryTime(k) + scene_.trial.estimator_delay;
+    if (InIntervals(f.event.t_capture, scene_.faults.board_hidden)) {
+      // Occluded view: the frame arrives but shows nothing to detect.
+      f.event.image.setTo(cv::Scalar(cv::mean(f.event.image)[0]));
+    }
+    pending_.push_back(std::move(f));
+  }
+  exposure_start_.reset();
+}
+
+std::vector<DeliveredFrame> TrialWorld::Deliver(double t) {
+  std::vector<DeliveredFrame> out;
+  while (!pending_.empty() && pending_.front().t_deliver <= t) {
+    out.push_back(std::move(pending_.front()));
+    pending_.pop_front();
+  }
+  return out;
+}
+
+std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
+  const VehicleState& st = vehicle_.state();
+  const auto s = imu_.Step(t, dt_, st.w_B, st.f_B);
+  if (!s) return std::nullopt;
+  Sensors out;
+  const Euler& e = autopilot_.output().estimate;
+  out.attitude = {s->t, e.roll, e.pitch};
+  out.imu.t = s->t;
+  out.imu.gyro_B = s->gyro_B;
+  out.imu.accel_B = s->accel_B;
+  return out;
+}
+
+RotorSpeeds TrialWorld::AutopilotStep(double t, double dt, const controller::Trpy& command,
+                                      bool motors_on) {
+  if (!motors_on) return RotorSpeeds{0, 0, 0, 0};
+  const VehicleState& st = vehicle_.state();
+  TrpyCommand cmd;
+  cmd.thrust = command.thrust;
+  cmd.roll = command.roll;
+  cmd.pitch = command.pitch;
+  cmd.yaw_rate = command.yaw_rate;
+  return autopilot_.Step(t, dt, cmd, st.R_G_B, st.w_B).omega;
+}
+
+void TrialWorld::Physics(double dt, const RotorSpeeds& omega_cmd) {
+  const VehicleState& st = vehicle_.state();
+  const double height = std::max(0.0, st.p_G_B.z() + scene_.dock.height);
+  const Vec3 wind_G = wind_.Step(dt, height);
+  // The wind acts through the same linear drag as the airspeed: F = c (w - v); VehicleSim
+  // applies -c v itself, so the wind adds c w.
+  const Vec3 f_wind_G = scene_.vehicle.linear_drag * wind_G;
+  v_before_G_ = st.v_G;
+  vehicle_.Step(dt, omega_cmd, f_wind_G);
+}
+
+}  // namespace quadland::sim

@@ -1,0 +1,71 @@
+// The simulated world of a landing trial: the vehicle (Bullet), its motors and autopilot, the
+// IMU, the wind and the camera, with the scene's camera faults. It knows nothing of the flight
+// code: it emits sensor events (flight/flight_stack.h) and takes the autopilot command.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "estimator/board.h"
+#include "estimator/camera_model.h"
+#include "flight/flight_stack.h"
+#include "sim/autopilot.h"
+#include "sim/camera_sim.h"
+#include "sim/dynamics.h"
+#include "sim/imu.h"
+#include "sim/scene.h"
+#include "sim/vehicle.h"
+#include "sim/wind.h"
+
+namespace quadland::sim {
+
+// A frame on its way to the flight computer.
+struct DeliveredFrame {
+  double t_deliver = 0.0;  // [s] when it reaches the flight computer
+  flight::FrameEvent event;
+};
+
+class TrialWorld {
+ public:
+  // camera: the true calibration (the renderer's). Throws config::ConfigError for bad assets.
+  TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::CameraModel& camera,
+             const estimator::Board& board);
+
+  // Per physics step at t, in this order: Capture (renders a frame whose exposure ended),
+  // Deliver (frames whose latency has passed), SampleImu, then AutopilotStep and Physics.
+  void Capture(double t);
+  std::vector<DeliveredFrame> Deliver(double t);
+  // The IMU sample taken at t, if one is due, with the autopilot's attitude estimate of now.
+  struct Sensors {
+    flight::AttitudeEvent attitude;
+    flight::ImuEvent imu;
+  };
+  std::optional<Sensors> SampleImu(double t);
+  // The autopilot's rotor commands for one step dt flying `command` (all zero when !motors_on).
+  RotorSpeeds AutopilotStep(double t, double dt, const controller::Trpy& command, bool motors_on);
+  // Wind and Bullet over one step dt with those rotor commands.
+  void Physics(double dt, const RotorSpeeds& omega_cmd);
+
+  const VehicleState& state() const { return vehicle_.state(); }
+  const Vec3& v_before() const { return v_before_G_; }  // [m/s] velocity before the last step
+  const AutopilotOutput& autopilot() const { return autopilot_.output(); }
+  double dt() const { return dt_; }
+
+ private:
+  const Scene& scene_;
+  double dt_;
+  VehicleSim vehicle_;
+  Autopilot autopilot_;
+  Imu imu_;
+  Wind wind_;
+  CameraSim* camera_sim_;
+  std::deque<DeliveredFrame> pending_;
+  std::int64_t next_frame_ = 0;         // index of the next frame to expose
+  std::optional<Pose> exposure_start_;  // T_G_C at the start of the current exposure
+  Vec3 v_before_G_ = Vec3::Zero();
+};
+
+}  // namespace quadland::sim
