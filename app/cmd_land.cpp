@@ -1,9 +1,7 @@
 // `quadland land SCENE [--seed N] [--out DIR] [--video]`: one closed-loop trial (SPEC §7).
 // Writes DIR/summary.json (the trial's record, as in a sweep's trials.jsonl, plus run details),
-// DIR/trace.csv and with --video DIR/camera.mp4 (annotated, for humans) and DIR/replay/ (the
-// lossless frames and per-frame sidecar a quadland-onboard replay needs,
-// sim/replay_recording.h, plus estimator.yaml and fusion.yaml: the scene's estimator: and
-// fusion: sections, appended to replay/onboard_args.txt); prints a one-line summary. Exit 0
+// DIR/trace.csv and with --video DIR/camera.mp4 (annotated, for humans) and DIR/replay/ (what
+// a quadland-onboard replay needs, sim/replay_recording.h); prints a one-line summary. Exit 0
 // when the vehicle landed on target, 1 for any other outcome, 2 for bad input.
 #include <cstdio>
 #include <filesystem>
@@ -16,50 +14,6 @@
 #include "sim/trial.h"
 
 namespace quadland::app {
-namespace {
-
-// The scene's estimator: and fusion: sections for the replay (their nominal values: a
-// randomisation of those keys is not carried over, and a warning says so).
-void WriteReplayConfig(const std::string& scene_path, const sim::SampledScene& scene,
-                       const std::string& dir) {
-  namespace fs = std::filesystem;
-  const YAML::Node root = config::LoadYamlNode(scene_path);
-  std::string args;
-  for (const char* section : {"estimator", "fusion"}) {
-    const std::string file = std::string(section) + ".yaml";
-    std::ofstream out(fs::path(dir) / file);
-    YAML::Emitter e;
-    e.SetDoublePrecision(17);
-    if (root.IsMap() && root[section] && root[section].IsMap()) {
-      e << root[section];
-    } else {
-      e << YAML::BeginMap << YAML::EndMap;
-    }
-    out << "# The scene's " << section << ": section, for quadland-onboard --" << section << "\n"
-        << e.c_str() << "\n";
-    if (!out) throw std::runtime_error("cannot write " + dir + "/" + file);
-    args += std::string(" --") + section + " " + file;
-    for (const auto& [key, value] : scene.sampled) {
-      if (key.rfind(std::string(section) + ".", 0) == 0) {
-        std::cerr << "quadland land: warning: " << key << " is randomised; replay/" << file
-                  << " holds its nominal value\n";
-      }
-    }
-  }
-  // onboard_args.txt is one line; the recorder wrote it with a final newline.
-  const fs::path args_path = fs::path(dir) / "onboard_args.txt";
-  std::string line;
-  {
-    std::ifstream in(args_path);
-    std::getline(in, line);
-  }
-  std::ofstream out(args_path);
-  out << line << args << "\n";
-  if (!out) throw std::runtime_error("cannot write " + args_path.string());
-}
-
-}  // namespace
-
 int RunLand(const LandOptions& o) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -82,7 +36,6 @@ int RunLand(const LandOptions& o) {
     opt.replay_dir = (fs::path(o.out) / "replay").string();
   }
   const sim::TrialRun run = sim::RunTrial(scene, o.seed, opt);
-  if (o.video) WriteReplayConfig(o.scene, scene, opt.replay_dir);
   const sim::TrialResult& r = run.result;
 
   nlohmann::json j = sim::ToJson(r);

@@ -28,8 +28,8 @@ namespace quadland::estimator {
 struct AttitudeFilterConfig {
   bool enabled = true;         // off: the output is the reference itself
   double crossover_tau = 1.0;  // [s] reference low-pass / gyro high-pass time constant, (0, 100]
-  // Off: AutopilotCommandOffset() is zero (the glue, sim/trial.cpp and onboard/, adds it to the
-  // roll/pitch commands sent to the autopilot).
+  // Off: AutopilotCommandOffset() is zero (the flight stack adds it to the roll/pitch commands
+  // sent to the autopilot).
   bool command_offset = true;
 };
 

@@ -62,7 +62,7 @@ struct EstimatorConfig {
   VbpeaConfig vbpea;
   VisionNoiseModel noise;
   PriorBiasConfig prior_bias;
-  AttitudeFilterConfig attitude_filter;  // used by the glue that feeds the prior (trial, onboard)
+  AttitudeFilterConfig attitude_filter;  // used by the flight stack, which feeds the prior
   bool track_previous_pose = true;       // ROI + ambiguity from the last good pose
 };
 

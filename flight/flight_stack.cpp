@@ -15,6 +15,13 @@ bool Finite(const controller::Trpy& u) {
          std::isfinite(u.yaw_rate);
 }
 
+// The controller's pinhole for condition (b) comes from the calibration the stack is given.
+FlightConfig WithCamera(FlightConfig c, const estimator::CameraModel& cam) {
+  controller::LandingParams& l = c.controller.landing;
+  l.SetCamera(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, l.camera_position_B);
+  return c;
+}
+
 estimator::CameraMount MountOf(const FlightConfig& c) {
   estimator::CameraMount mount;
   mount.p_B_C = c.controller.landing.camera_position_B;
@@ -45,11 +52,11 @@ FlightConfig ParseFlightConfig(config::Map& m) {
 
 FlightStack::FlightStack(const estimator::Board& board, const estimator::CameraModel& camera,
                          const FlightConfig& config)
-    : config_(config),
-      estimator_(board, camera, MountOf(config), config.estimator),
-      fusion_(config.fusion),
-      attitude_filter_(config.estimator.attitude_filter),
-      controller_(config.controller.hover, config.controller.landing),
+    : config_(WithCamera(config, camera)),
+      estimator_(board, camera, MountOf(config_), config_.estimator),
+      fusion_(config_.fusion),
+      attitude_filter_(config_.estimator.attitude_filter),
+      controller_(config_.controller.hover, config_.controller.landing),
       control_period_(1.0 / config.stack.control_rate) {
   const StackParams& s = config.stack;
   if (!(s.control_rate > 0 && s.control_rate <= 1000)) {

@@ -57,7 +57,8 @@ struct StackParams {
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
 // The camera mount is controller.landing.camera_position_B (p_B_C; R_B_C =
-// DownwardCameraRotation()), used by the estimator and the controller alike.
+// DownwardCameraRotation()), used by the estimator and the controller alike; the controller's
+// pinhole is set from the calibration the stack is given.
 struct FlightConfig {
   estimator::EstimatorConfig estimator;
   estimator::FusionConfig fusion;
@@ -130,6 +131,7 @@ class FlightStack {
   const estimator::FrameEstimator& estimator() const { return estimator_; }
   const estimator::PoseFusion& fusion() const { return fusion_; }
   const StepRecord& last_step() const { return record_; }
+  const estimator::FrameEstimate& last_frame() const { return last_frame_; }
   // The attitude prior the last frame was given (nullopt: none).
   const std::optional<Euler>& last_prior() const { return last_prior_; }
   int resets() const { return resets_; }

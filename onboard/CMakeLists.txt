@@ -1,12 +1,15 @@
-# quadland_onboard: the onboard program's parts (MAVLink 2, UDP/serial links, camera input,
-# the flight loop). Flight build: links the estimator, the controller, common and OpenCV
-# (videoio for the camera) only, never Bullet or OSMesa.
-file(GLOB QL_ONBOARD_SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(REMOVE_ITEM QL_ONBOARD_SRC ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
-add_library(quadland_onboard ${QL_ONBOARD_SRC})
+# quadland_mavlink: MAVLink 2 and the flight stack's bridge to the autopilot (also linked by the
+# simulator, whose autopilot model talks to the same bridge).
+add_library(quadland_mavlink mavlink.cpp mavlink_bridge.cpp)
+target_include_directories(quadland_mavlink PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(quadland_mavlink PUBLIC quadland_flight)
+
+# quadland_onboard: the onboard program's I/O (UDP/serial links, camera input, replay events).
+# Flight build: links the flight stack, common and OpenCV (videoio for the camera) only, never
+# Bullet or OSMesa.
+add_library(quadland_onboard camera_input.cpp link.cpp replay_events.cpp)
 target_include_directories(quadland_onboard PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(quadland_onboard PUBLIC quadland_flight quadland_estimator quadland_controller
-                      quadland_common ${OpenCV_LIBS})
+target_link_libraries(quadland_onboard PUBLIC quadland_mavlink quadland_flight ${OpenCV_LIBS})
 target_include_directories(quadland_onboard SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
 # quadland-onboard, built to build/quadland-onboard.

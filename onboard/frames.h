@@ -33,6 +33,12 @@ inline std::array<float, 4> QuaternionFromEulerNed(double roll, double pitch, do
           static_cast<float>(q.z())};
 }
 
+// The Euler angles (MAVLink convention) of such a quaternion, normalised first.
+inline Euler EulerNedFromQuaternion(const std::array<float, 4>& q) {
+  const Quat r = Quat(q[0], q[1], q[2], q[3]).normalized();
+  return EulerFromRotation(r.toRotationMatrix());
+}
+
 // Roll and pitch (MAVLink convention, yaw 0) from an accelerometer's specific force in body
 // FRD [m/s^2], valid when the vehicle is not accelerating: at rest f = R^T (0, 0, -g), so
 // f = g (sin(pitch), -cos(pitch) sin(roll), -cos(pitch) cos(roll)).

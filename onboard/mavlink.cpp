@@ -105,6 +105,11 @@ const std::vector<MessageInfo>& Table() {
         {"float", "temperature", 0, false},
         {"uint16_t", "fields_updated", 0, false},
         {"uint8_t", "id", 0, true}}},
+      {ExtendedSysState::kId,
+       "EXTENDED_SYS_STATE",
+       130,
+       2,
+       {{"uint8_t", "vtol_state", 0, false}, {"uint8_t", "landed_state", 0, false}}},
   };
   return table;
 }
@@ -269,6 +274,13 @@ std::vector<std::uint8_t> Pack(const HighresImu& m) {
   return w.Take();
 }
 
+std::vector<std::uint8_t> Pack(const ExtendedSysState& m) {
+  Writer w(LengthOf(ExtendedSysState::kId));
+  w.U8(m.vtol_state);
+  w.U8(m.landed_state);
+  return w.Take();
+}
+
 // ---- Decode -----------------------------------------------------------------------------
 
 std::optional<Heartbeat> DecodeHeartbeat(const Frame& f) {
@@ -351,6 +363,15 @@ std::optional<HighresImu> DecodeHighresImu(const Frame& f) {
   }
   m.fields_updated = r.U16();
   m.id = r.U8();
+  return m;
+}
+
+std::optional<ExtendedSysState> DecodeExtendedSysState(const Frame& f) {
+  if (f.message_id != ExtendedSysState::kId) return std::nullopt;
+  Reader r(f.payload);
+  ExtendedSysState m;
+  m.vtol_state = r.U8();
+  m.landed_state = r.U8();
   return m;
 }
 

@@ -151,6 +151,13 @@ struct HighresImu {
   std::uint8_t id = 0;                        // extension
 };
 
+// EXTENDED_SYS_STATE (#245): the autopilot's land detector (PX4 and ArduPilot both send it).
+struct ExtendedSysState {
+  static constexpr std::uint32_t kId = 245;
+  std::uint8_t vtol_state = 0;    // MAV_VTOL_STATE
+  std::uint8_t landed_state = 0;  // MAV_LANDED_STATE
+};
+
 // Enum values used (common.xml / minimal.xml).
 constexpr std::uint8_t kMavTypeOnboardController = 18;  // MAV_TYPE_ONBOARD_CONTROLLER
 constexpr std::uint8_t kMavAutopilotInvalid = 8;        // MAV_AUTOPILOT_INVALID (not a FC)
@@ -158,6 +165,10 @@ constexpr std::uint8_t kMavStateActive = 4;             // MAV_STATE_ACTIVE
 constexpr std::uint8_t kMavStateStandby = 3;            // MAV_STATE_STANDBY
 constexpr std::uint16_t kMavCmdComponentArmDisarm = 400;
 constexpr std::uint8_t kMavResultAccepted = 0;
+// MAV_LANDED_STATE
+constexpr std::uint8_t kMavLandedStateUndefined = 0;
+constexpr std::uint8_t kMavLandedStateOnGround = 1;
+constexpr std::uint8_t kMavLandedStateInAir = 2;
 // ATTITUDE_TARGET_TYPEMASK
 constexpr std::uint8_t kIgnoreBodyRollRate = 1;
 constexpr std::uint8_t kIgnoreBodyPitchRate = 2;
@@ -173,6 +184,7 @@ std::vector<std::uint8_t> Pack(const CommandLong& m);
 std::vector<std::uint8_t> Pack(const CommandAck& m);
 std::vector<std::uint8_t> Pack(const SetAttitudeTarget& m);
 std::vector<std::uint8_t> Pack(const HighresImu& m);
+std::vector<std::uint8_t> Pack(const ExtendedSysState& m);
 
 // ---- Frames -----------------------------------------------------------------------------
 
@@ -195,6 +207,7 @@ std::optional<CommandLong> DecodeCommandLong(const Frame& f);
 std::optional<CommandAck> DecodeCommandAck(const Frame& f);
 std::optional<SetAttitudeTarget> DecodeSetAttitudeTarget(const Frame& f);
 std::optional<HighresImu> DecodeHighresImu(const Frame& f);
+std::optional<ExtendedSysState> DecodeExtendedSysState(const Frame& f);
 
 // Builds unsigned MAVLink 2 frames for one sender (system id, component id), counting the
 // sequence number. Not thread-safe.

@@ -7,6 +7,6 @@ endif()
 add_library(quadland_sim ${QL_SIM_SRC})
 target_include_directories(quadland_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(quadland_sim SYSTEM PRIVATE ${BULLET_INCLUDE_DIRS})
-target_link_libraries(quadland_sim PUBLIC quadland_flight quadland_estimator quadland_controller
+target_link_libraries(quadland_sim PUBLIC quadland_mavlink quadland_flight quadland_estimator quadland_controller
                       nlohmann_json::nlohmann_json
                       PRIVATE ${BULLET_LIBRARIES} PkgConfig::OSMESA Threads::Threads)

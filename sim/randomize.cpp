@@ -231,6 +231,7 @@ SampledScene LoadSampledScene(const std::string& path, std::optional<std::uint64
   out.sampled = ApplyRandomization(root, path, seed);
   config::Map m(root, path, "");
   out.scene = ParseScene(m);
+  out.root = root;
   return out;
 }
 

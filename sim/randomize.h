@@ -44,6 +44,7 @@ SampledValues ApplyRandomization(YAML::Node root, const std::string& file,
 struct SampledScene {
   Scene scene;
   SampledValues sampled;
+  YAML::Node root;  // the scene's tree with the draws written in (randomize removed)
 };
 
 // Loads a scene with the draws of trial seed `seed` applied (nullopt: nominal values).

@@ -1,7 +1,9 @@
 // Replay recording (see replay_recording.h).
 #include "sim/replay_recording.h"
 
-#include <cmath>
+#include <yaml-cpp/yaml.h>
+
+#include <cstdio>
 #include <filesystem>
 #include <iomanip>
 #include <stdexcept>
@@ -26,11 +28,56 @@ void WriteCalibration(const std::string& path, const estimator::CameraModel& c) 
   if (!o) throw std::runtime_error("cannot write " + path);
 }
 
+YAML::Node Section(const YAML::Node& root, const char* key) {
+  if (root.IsMap() && root[key] && root[key].IsMap()) return YAML::Clone(root[key]);
+  return YAML::Node(YAML::NodeType::Map);
+}
+
+YAML::Node Seq(std::initializer_list<double> values) {
+  YAML::Node n(YAML::NodeType::Sequence);
+  for (double v : values) n.push_back(v);
+  n.SetStyle(YAML::EmitterStyle::Flow);
+  return n;
+}
+
 }  // namespace
 
-ReplayRecorder::ReplayRecorder(const std::string& dir,
-                               const estimator::CameraModel& believed_camera, const Vec3& p_B_C,
-                               const std::string& board_path, double fps)
+std::string FlightYaml(const SampledScene& scene, const flight::FlightConfig& flight) {
+  YAML::Node out(YAML::NodeType::Map);
+  out["estimator"] = Section(scene.root, "estimator");
+  out["fusion"] = Section(scene.root, "fusion");
+  YAML::Node controller = Section(scene.root, "controller");
+  YAML::Node landing = controller["landing"] && controller["landing"].IsMap()
+                           ? controller["landing"]
+                           : YAML::Node(YAML::NodeType::Map);
+  const controller::LandingParams& l = flight.controller.landing;
+  landing["camera_position_B"] =
+      Seq({l.camera_position_B.x(), l.camera_position_B.y(), l.camera_position_B.z()});
+  landing["gear_below_camera"] = l.gear_below_camera;
+  landing["gear_spread"] = l.gear_spread;
+  landing["foot_radius"] = l.foot_radius;
+  if (l.has_pad) {
+    landing["pad_min"] = Seq({l.pad_min.x(), l.pad_min.y()});
+    landing["pad_max"] = Seq({l.pad_max.x(), l.pad_max.y()});
+  }
+  controller["landing"] = landing;
+  out["controller"] = controller;
+  YAML::Node stack(YAML::NodeType::Map);
+  stack["control_rate"] = flight.stack.control_rate;
+  stack["imu_rate"] = flight.stack.imu_rate;
+  stack["max_imu_gap"] = flight.stack.max_imu_gap;
+  out["stack"] = stack;
+  YAML::Emitter e;
+  e.SetDoublePrecision(17);
+  e << out;
+  return std::string("# The flight configuration of this trial (quadland-onboard --flight).\n") +
+         e.c_str() + "\n";
+}
+
+ReplayRecorder::ReplayRecorder(const std::string& dir, const SampledScene& scene,
+                               const flight::FlightConfig& flight,
+                               const estimator::CameraModel& believed_camera, double hover_throttle,
+                               double fps)
     : dir_(dir) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -44,41 +91,49 @@ ReplayRecorder::ReplayRecorder(const std::string& dir,
     throw std::runtime_error("cannot write the lossless video " + video +
                              " (OpenCV without the FFmpeg FFV1 encoder?)");
   }
-  const std::string csv = (fs::path(dir) / "frames.csv").string();
-  csv_.open(csv);
-  if (!csv_) throw std::runtime_error("cannot write " + csv);
-  csv_ << std::setprecision(17);
-  csv_ << "frame,t_capture,t_deliver,prior_roll,prior_pitch,ok,markers,vbpea_x,vbpea_y,vbpea_z,"
-          "vbpea_roll,vbpea_pitch,vbpea_yaw,best_x,best_y,best_z,vbhea_x,vbhea_y,vbhea_z,"
-          "fused_valid,fused_x,fused_y,fused_z,fused_yaw\n";
+  events_.open(fs::path(dir) / "events.csv");
+  events_ << std::setprecision(17);
+  {
+    std::ofstream f(fs::path(dir) / "flight.yaml");
+    f << FlightYaml(scene, flight);
+    if (!f) throw std::runtime_error("cannot write " + dir + "/flight.yaml");
+  }
   WriteCalibration((fs::path(dir) / "calibration.yaml").string(), believed_camera);
   std::ofstream args(fs::path(dir) / "onboard_args.txt");
-  args << std::setprecision(17) << "--camera file:frames.mkv --attitude-log frames.csv"
-       << " --calibration calibration.yaml --board " << fs::absolute(board_path).string()
-       << " --camera-offset " << p_B_C.x() << ' ' << p_B_C.y() << ' ' << p_B_C.z() << "\n";
+  args << std::setprecision(17) << "--camera file:frames.mkv --events events.csv"
+       << " --calibration calibration.yaml --flight flight.yaml --board "
+       << fs::absolute(scene.scene.board_path).string() << " --hover-thrust " << hover_throttle
+       << "\n";
   if (!args) throw std::runtime_error("cannot write " + dir + "/onboard_args.txt");
+  Check();
 }
 
-void ReplayRecorder::Write(const cv::Mat& image, double t_capture, double t_deliver,
-                           const Euler& prior, const estimator::FrameEstimate& e,
-                           const estimator::FusionState& fused) {
-  if (image.type() != CV_8UC1) throw std::runtime_error("replay recording: frame is not grey");
-  video_.write(image);
-  const Vec3 nan3 = Vec3::Constant(NAN);
-  const bool ok = e.ok();
-  const Vec3 pv = ok ? Vec3(e.vbpea.T_G_B.translation()) : nan3;
-  const Euler ev = ok ? EulerFromRotation(e.vbpea.T_G_B.linear()) : Euler{NAN, NAN, NAN};
-  const Vec3 pb = ok ? e.BestBodyPosition() : nan3;
-  const Vec3 ph = e.vbhea_imu.ok ? e.vbhea_imu.p_G_B : nan3;
-  auto& o = csv_;
-  o << frames_ << ',' << t_capture << ',' << t_deliver << ',' << prior.roll << ',' << prior.pitch
-    << ',' << (ok ? 1 : 0) << ',' << e.detections.markers.size() << ',' << pv.x() << ',' << pv.y()
-    << ',' << pv.z() << ',' << ev.roll << ',' << ev.pitch << ',' << ev.yaw << ',' << pb.x() << ','
-    << pb.y() << ',' << pb.z() << ',' << ph.x() << ',' << ph.y() << ',' << ph.z() << ','
-    << (fused.initialized ? 1 : 0) << ',' << fused.p_G_B.x() << ',' << fused.p_G_B.y() << ','
-    << fused.p_G_B.z() << ',' << fused.yaw << '\n';
-  if (!o) throw std::runtime_error("cannot write " + dir_ + "/frames.csv");
-  ++frames_;
+void ReplayRecorder::Check() {
+  if (!events_) throw std::runtime_error("cannot write " + dir_ + "/events.csv");
+}
+
+void ReplayRecorder::OnMavlink(double t, const std::vector<std::uint8_t>& frame) {
+  events_ << "mav," << t << ',';
+  char hex[3];
+  for (std::uint8_t b : frame) {
+    std::snprintf(hex, sizeof hex, "%02x", b);
+    events_ << hex;
+  }
+  events_ << '\n';
+  Check();
+}
+
+void ReplayRecorder::OnFrame(double t, const flight::FrameEvent& frame) {
+  if (frame.image.type() != CV_8UC1)
+    throw std::runtime_error("replay recording: frame is not grey");
+  video_.write(frame.image);
+  events_ << "frame," << t << ',' << frame.t_capture << ',' << frame.t_exposure_end << '\n';
+  Check();
+}
+
+void ReplayRecorder::OnTick(double t) {
+  events_ << "tick," << t << '\n';
+  Check();
 }
 
 }  // namespace quadland::sim

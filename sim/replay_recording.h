@@ -1,62 +1,53 @@
-// What a replay of a simulated flight on the onboard program needs (issue 6, build item 4 and
-// must-show b), written next to the annotated camera.mp4 of `quadland land --video`:
+// A recording of everything the flight computer was handed in a trial, for quadland-onboard to
+// replay through the same bridge and stack (`quadland land --video` writes it to OUT/replay):
 //
-//   DIR/frames.mkv        every frame handed to the estimator, in order, exactly as it was
-//                         handed (8-bit grey, FFV1 lossless through OpenCV's FFmpeg backend;
-//                         checked bit-exact in tests/app/onboard_replay_test.cpp). Frames the
-//                         camera dropped are not in it (the estimator never saw them).
-//   DIR/frames.csv        one row per frame of frames.mkv (same order), header line first:
-//       frame            0-based index in frames.mkv
-//       t_capture        [s] capture time (middle of the exposure), simulated clock
-//       t_deliver        [s] when the frame reached the estimator (latency included)
-//       prior_roll, prior_pitch  [rad] the attitude prior given to the estimator (the
-//                        autopilot's estimate at capture; quadland convention, B in G)
-//       ok, markers      VBPEA succeeded (1/0), board markers detected
-//       vbpea_x/y/z      [m] VBPEA body position p_G_B
-//       vbpea_roll/pitch/yaw  [rad] VBPEA body attitude (Z-Y-X Euler of R_G_B)
-//       best_x/y/z       [m] FrameEstimate::BestBodyPosition()
-//       vbhea_x/y/z      [m] IMU-aided VBHEA body position (NaN when not ok)
-//       fused_valid, fused_x/y/z, fused_yaw  the simulator's fusion state after this frame
-//   DIR/calibration.yaml  the camera calibration the flight code was given (the scene's, with
-//                         its calibration error applied), in the ROS/OpenCV format that
-//                         estimator::LoadCameraModel reads.
-//   DIR/onboard_args.txt  one line: the quadland-onboard options that replay this recording
-//                         (paths relative to DIR): --camera file:frames.mkv --attitude-log
-//                         frames.csv --calibration calibration.yaml --board BOARD
-//                         --camera-offset X Y Z.
-// NaN is written for values that do not exist (e.g. VBPEA not ok).
+//   frames.mkv         every camera frame the bridge got, in order (8-bit grey, FFV1 lossless
+//                      through OpenCV's FFmpeg backend)
+//   events.csv         the bridge's inputs in the order it got them, one per line, times [s] on
+//                      the trial's clock with 17 significant digits:
+//                        mav,T,HEX              a MAVLink 2 frame from the autopilot, arriving at T
+//                        frame,T,T_CAPTURE,T_EXPOSURE_END   the next frame of frames.mkv
+//                        tick,T                 the bridge's control tick
+//   flight.yaml        the flight configuration the trial used (estimator, fusion, controller with
+//                      the vehicle's camera mount and gear and the dock's pad, stack), with the
+//                      trial's randomised values as drawn
+//   calibration.yaml   the calibration the flight code was told (with the scene's calibration
+//                      error), in the ROS/OpenCV format of estimator::LoadCameraModel
+//   onboard_args.txt   one line: the quadland-onboard options that replay this (paths relative to
+//                      the directory)
 #pragma once
 
 #include <fstream>
-#include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 #include <string>
 
-#include "common/geometry.h"
 #include "estimator/camera_model.h"
-#include "estimator/estimator.h"
-#include "estimator/fusion.h"
+#include "sim/autopilot_link.h"
+#include "sim/randomize.h"
 
 namespace quadland::sim {
 
-class ReplayRecorder {
+class ReplayRecorder : public BridgeInputObserver {
  public:
   // Creates DIR (and parents) and its files; throws std::runtime_error when it cannot.
-  // fps: the camera's nominal rate [1/s] (the container's rate; the sidecar has the real times).
-  ReplayRecorder(const std::string& dir, const estimator::CameraModel& believed_camera,
-                 const Vec3& p_B_C, const std::string& board_path, double fps);
+  // fps: the camera's nominal rate [1/s] (the container's; events.csv has the real times).
+  ReplayRecorder(const std::string& dir, const SampledScene& scene,
+                 const flight::FlightConfig& flight, const estimator::CameraModel& believed_camera,
+                 double hover_throttle, double fps);
 
-  // One frame as the estimator got it (grey, the camera's size) and what came of it.
-  void Write(const cv::Mat& image, double t_capture, double t_deliver, const Euler& prior,
-             const estimator::FrameEstimate& estimate, const estimator::FusionState& fused);
-
-  std::int64_t frames() const { return frames_; }
+  void OnMavlink(double t, const std::vector<std::uint8_t>& frame) override;
+  void OnFrame(double t, const flight::FrameEvent& frame) override;
+  void OnTick(double t) override;
 
  private:
+  void Check();
   cv::VideoWriter video_;
-  std::ofstream csv_;
-  std::int64_t frames_ = 0;
+  std::ofstream events_;
   std::string dir_;
 };
+
+// flight.yaml's text: the sampled scene's estimator, fusion and controller sections with the
+// geometry of `flight` written into controller.landing, and its stack section.
+std::string FlightYaml(const SampledScene& scene, const flight::FlightConfig& flight);
 
 }  // namespace quadland::sim

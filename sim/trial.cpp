@@ -7,6 +7,8 @@
 #include "estimator/board.h"
 #include "estimator/camera_model.h"
 #include "flight/flight_stack.h"
+#include "onboard/mavlink_bridge.h"
+#include "sim/autopilot_link.h"
 #include "sim/replay_recording.h"
 #include "sim/trial_monitor.h"
 #include "sim/trial_observers.h"
@@ -33,14 +35,13 @@ estimator::CameraModel BelievedCamera(const Scene& scene, const estimator::Camer
   return c;
 }
 
-flight::FlightConfig FlightConfigFor(const Scene& s, const estimator::CameraModel& believed) {
+flight::FlightConfig FlightConfigFor(const Scene& s) {
   flight::FlightConfig c;
   c.estimator = s.estimator;
   c.fusion = s.fusion;
   c.controller = s.controller;
   controller::LandingParams& l = c.controller.landing;
-  l.SetCamera(believed.width, believed.height, believed.fx, believed.fy, believed.cx, believed.cy,
-              s.vehicle.p_B_C);
+  l.camera_position_B = s.vehicle.p_B_C;
   l.gear_below_camera = s.vehicle.gear.drop;
   // The cut rule keeps the feet on the dock's top face (controller/landing.h).
   l.SetGear(s.vehicle.gear.spread, s.vehicle.gear.foot_radius);
@@ -63,7 +64,11 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   const estimator::CameraModel believed = BelievedCamera(scene, camera);
   const estimator::Board board = estimator::LoadBoard(scene.board_path);
   TrialWorld world(scene, seed, camera, board);
-  flight::FlightStack stack(board, believed, FlightConfigFor(scene, believed));
+  const flight::FlightConfig flight_config = FlightConfigFor(scene);
+  flight::FlightStack stack(board, believed, flight_config);
+  onboard::BridgeParams bridge_params;
+  bridge_params.hover_thrust = scene.trial.hover_throttle;
+  onboard::MavlinkBridge bridge(bridge_params, &stack, 0.0);
   TrialMonitor monitor(scene);
 
   TraceWriter trace(options.trace_csv);
@@ -71,13 +76,15 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   VideoWriter video(options.video_path, fps, camera.width, camera.height);
   std::optional<ReplayRecorder> replay;
   if (!options.replay_dir.empty()) {
-    replay.emplace(options.replay_dir, believed, scene.vehicle.p_B_C, scene.board_path, fps);
+    replay.emplace(options.replay_dir, sampled, flight_config, believed, scene.trial.hover_throttle,
+                   fps);
   }
+  const controller::HoverParams& hover = flight_config.controller.hover;
+  AutopilotLink link(scene.trial.flight_link, &bridge,
+                     hover.mass * hover.gravity / scene.trial.hover_throttle,
+                     scene.vehicle.mass * scene.physics.gravity, replay ? &*replay : nullptr);
 
   const double dt = world.dt();
-  controller::Trpy command;
-  command.thrust = scene.vehicle.mass * scene.physics.gravity;
-  bool motors_on = true;
   bool landed = false;
   const std::int64_t n_steps = static_cast<std::int64_t>(std::ceil(scene.duration / dt));
   TrialTiming& timing = run.timing;
@@ -91,38 +98,27 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
 
     for (DeliveredFrame& f : world.Deliver(t)) {
       t0 = Clock::now();
-      const estimator::FrameEstimate& e = stack.OnFrame(f.event);
+      link.SendFrame(t, f.event);
       timing.estimator += Since(t0);
-      video.Write(f.event, e, controller::ToString(stack.last_step().landing.state),
-                  world.state().p_G_B.z());
-      if (replay) {
-        replay->Write(f.event.image, f.event.t_capture, f.t_deliver,
-                      stack.last_prior().value_or(Euler{}), e, stack.fusion().state());
-      }
+      video.Write(f.event, stack.last_frame(),
+                  controller::ToString(stack.last_step().landing.state), world.state().p_G_B.z());
     }
 
     t0 = Clock::now();
-    if (const auto s = world.SampleImu(t)) {
-      stack.OnAttitude(s->attitude);
-      stack.OnImu(s->imu);
-    }
+    if (const auto s = world.SampleImu(t)) link.SendSensors(*s, t);
     timing.fusion += Since(t0);
 
-    if (stack.StepDue(t)) {
+    if (bridge.StepDue(t)) {
       t0 = Clock::now();
-      const flight::StepRecord& r = stack.Step(t);
-      // Without a valid command the autopilot keeps the last one.
-      if (r.command.valid) {
-        command = r.command.trpy;
-        motors_on = r.command.motors_on;
-      }
-      monitor.OnControl(t, r.landing, motors_on);
+      link.Tick(t);
+      const flight::StepRecord& r = stack.last_step();
+      monitor.OnControl(t, r.landing, link.armed());
       timing.controller += Since(t0);
       trace.Write(world.state(), world.autopilot(), r);
     }
 
     t0 = Clock::now();
-    const RotorSpeeds omega = world.AutopilotStep(t, dt, command, motors_on);
+    const RotorSpeeds omega = world.AutopilotStep(t, dt, link.command(), link.armed());
     timing.autopilot += Since(t0);
     t0 = Clock::now();
     world.Physics(dt, omega);
@@ -131,7 +127,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     monitor.AfterStep(t, dt, world.state(), world.v_before());
     if (monitor.gear_contact() != landed) {
       landed = monitor.gear_contact();
-      stack.OnLanded(t + dt, landed);
+      link.SendLanded(t + dt, landed);
     }
   }
 

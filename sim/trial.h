@@ -70,7 +70,7 @@ struct TrialRun {
 estimator::CameraModel BelievedCamera(const Scene& scene, const estimator::CameraModel& truth);
 // The flight configuration of a scene: its estimator, fusion and controller sections, the camera
 // mount and gear of its vehicle, its dock as the pad, and its control and IMU rates.
-flight::FlightConfig FlightConfigFor(const Scene& scene, const estimator::CameraModel& believed);
+flight::FlightConfig FlightConfigFor(const Scene& scene);
 
 // The closed loop on an already sampled scene. Schedules, one simulated clock, step dt of the
 // scene's physics rate: camera capture at the camera rate (render at the true camera pose),

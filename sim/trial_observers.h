@@ -15,7 +15,7 @@
 namespace quadland::sim {
 
 // trace.csv: truth, the stack's record and the simulated autopilot's internals per control step.
-// The columns and their values come from one table (trial_observers.cpp).
+// Columns: the stack's (flight/step_log.h), then the truth and the autopilot's internals.
 class TraceWriter {
  public:
   explicit TraceWriter(const std::string& path);  // "" = off

@@ -19,6 +19,9 @@ TrialParams ParseTrialParams(config::Map& m) {
   p.hover_tolerance = m.Number("hover_tolerance", p.hover_tolerance, Range::Positive(10));
   p.hover_settle = m.Number("hover_settle", p.hover_settle, Range::Closed(0, 600));
   p.estimator_delay = m.Number("estimator_delay", p.estimator_delay, Range::Closed(0, 1));
+  const std::string link = m.Choice("flight_link", {"direct", "mavlink"}, "direct");
+  p.flight_link = link == "mavlink" ? FlightLink::kMavlink : FlightLink::kDirect;
+  p.hover_throttle = m.Number("hover_throttle", p.hover_throttle, Range{0, 1, true, true});
   p.calib_focal_error = m.Number("calib_focal_error", 0.0, Range::Closed(-0.5, 0.5));
   p.calib_cx_error = m.Number("calib_cx_error", 0.0, Range::Closed(-100, 100));
   p.calib_cy_error = m.Number("calib_cy_error", 0.0, Range::Closed(-100, 100));

@@ -10,6 +10,11 @@
 
 namespace quadland::sim {
 
+// How the simulated autopilot and the flight computer talk: kDirect hands the MAVLink messages'
+// contents to the bridge (onboard/mavlink_bridge.h) in memory, kMavlink encodes every message as
+// MAVLink 2 bytes and parses them on the other side.
+enum class FlightLink { kDirect, kMavlink };
+
 struct TrialParams {
   double control_rate = 50.0;      // [Hz] controller and fusion output rate, (0, 1000]
   double target_tolerance = 0.05;  // [m] touchdown error counted as on target, (0, 10]
@@ -26,6 +31,10 @@ struct TrialParams {
   double hover_tolerance = 0.03;  // [m] (0, 10]
   double hover_settle = 5.0;      // [s] [0, 600]
   double estimator_delay = 0.0;   // [s] processing time added to a frame's delivery, [0, 1]
+  FlightLink flight_link = FlightLink::kDirect;  // flight_link: direct | mavlink
+  // [-] the autopilot's normalised throttle that gives the controller's m g, (0, 1) (the bridge's
+  // hover_thrust: SET_ATTITUDE_TARGET.thrust = hover_throttle * thrust / (m g)).
+  double hover_throttle = 0.5;
   // Calibration error: the estimator and controller use the scene's calibration perturbed by
   // these, while the renderer uses it exactly (a miscalibrated camera).
   double calib_focal_error = 0.0;  // [-] relative error of fx and fy, [-0.5, 0.5]

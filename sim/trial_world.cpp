@@ -104,11 +104,10 @@ std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
   const auto s = imu_.Step(t, dt_, st.w_B, st.f_B);
   if (!s) return std::nullopt;
   Sensors out;
-  const Euler& e = autopilot_.output().estimate;
-  out.attitude = {s->t, e.roll, e.pitch};
-  out.imu.t = s->t;
-  out.imu.gyro_B = s->gyro_B;
-  out.imu.accel_B = s->accel_B;
+  out.t = s->t;
+  out.attitude = autopilot_.output().estimate;
+  out.gyro_B = s->gyro_B;
+  out.accel_B = s->accel_B;
   return out;
 }
 

@@ -40,8 +40,10 @@ class TrialWorld {
   std::vector<DeliveredFrame> Deliver(double t);
   // The IMU sample taken at t, if one is due, with the autopilot's attitude estimate of now.
   struct Sensors {
-    flight::AttitudeEvent attitude;
-    flight::ImuEvent imu;
+    double t = 0.0;               // [s] sample time
+    Euler attitude;               // [rad] the autopilot's estimate (B in G)
+    Vec3 gyro_B = Vec3::Zero();   // [rad/s]
+    Vec3 accel_B = Vec3::Zero();  // [m/s^2] specific force
   };
   std::optional<Sensors> SampleImu(double t);
   // The autopilot's rotor commands for one step dt flying `command` (all zero when !motors_on).

@@ -57,6 +57,27 @@ TEST(LandCommand, DefaultSceneLandsOnTheBoardAndRepeatsExactly) {
   EXPECT_EQ(ta, Slurp(b + "/trace.csv")) << "same scene and seed must give the same trace";
 }
 
+// The default landing with the simulated autopilot and the flight computer talking MAVLink 2
+// bytes (trial.flight_link: mavlink) is the same trial as with the messages handed over in
+// memory: same outcome, trace byte for byte.
+TEST(LandCommand, MavlinkLinkGivesTheSameTrialAsDirect) {
+  const std::string a = Tmp("direct"), b = Tmp("mavlink");
+  std::string scene = Slurp(kRoot + "/scenes/landing.yaml");
+  for (std::size_t p; (p = scene.find("../assets/")) != std::string::npos;) {
+    scene.replace(p, 10, kRoot + "/assets/");
+  }
+  ASSERT_EQ(scene.find("\ntrial:"), std::string::npos) << "the test appends its own trial:";
+  std::ofstream(b + "/scene.yaml") << scene << "\ntrial:\n  flight_link: mavlink\n";
+  std::string out;
+  ASSERT_EQ(Quadland("land " + kRoot + "/scenes/landing.yaml --seed 2 --out " + a, &out), 0) << out;
+  ASSERT_EQ(Quadland("land " + b + "/scene.yaml --seed 2 --out " + b, &out), 0) << out;
+  const auto ja = nlohmann::json::parse(Slurp(a + "/summary.json"));
+  const auto jb = nlohmann::json::parse(Slurp(b + "/summary.json"));
+  EXPECT_EQ(ja["outcome"], jb["outcome"]);
+  EXPECT_EQ(ja["touchdown_error_m"], jb["touchdown_error_m"]);
+  EXPECT_EQ(Slurp(a + "/trace.csv"), Slurp(b + "/trace.csv"));
+}
+
 TEST(LandCommand, UnwritableOutIsBadInput) {
   EXPECT_EQ(Quadland("land " + kRoot + "/scenes/landing.yaml --out /proc/ql_no_such_dir"), 2);
   EXPECT_EQ(Quadland("land " + kRoot + "/scenes/no_such_scene.yaml --out " + Tmp("x")), 2);

@@ -1,13 +1,11 @@
-// Issue 6 must-show b: the flight build's program on the simulator's own recorded video gives
-// the simulator's own estimates. `quadland land --video` records a short landing (lossless
-// frames + per-frame sidecar, sim/replay_recording.h); `quadland-onboard` replays it with the
-// link off (the attitude prior of each frame arrives as a MAVLink ATTITUDE message, as on the
-// vehicle) and logs its per-frame estimates; on >= 95 % of the frames with a simulator
-// estimate, the onboard estimate is within 2 mm (body position: VBPEA and the estimator's best
-// position) and 0.2 deg (VBPEA roll, pitch, yaw).
+// The vehicle's program on a simulated flight makes the simulator's decisions, tick by tick:
+// `quadland land --video` records everything the flight computer was handed (frames, the
+// autopilot's MAVLink bytes, the control ticks; sim/replay_recording.h) and `quadland-onboard
+// --events` replays it through the same bridge and flight stack.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -78,16 +76,6 @@ double Num(const std::map<std::string, std::string>& row, const std::string& key
   return std::strtod(it->second.c_str(), nullptr);
 }
 
-double Dist3(const std::map<std::string, std::string>& a,
-             const std::map<std::string, std::string>& b, const std::string& prefix) {
-  double s = 0;
-  for (const char* axis : {"_x", "_y", "_z"}) {
-    const double d = Num(a, prefix + axis) - Num(b, prefix + axis);
-    s += d * d;
-  }
-  return std::sqrt(s);
-}
-
 // The default landing scene, cut to `duration` [s], written to `path` with absolute asset paths.
 std::string ShortLandingScene(const std::string& path, const std::string& duration) {
   std::ifstream in(kRoot + "/scenes/landing.yaml");
@@ -103,95 +91,114 @@ std::string ShortLandingScene(const std::string& path, const std::string& durati
   return path;
 }
 
-double AngleDiff(double a, double b) { return std::abs(std::remainder(a - b, 2 * M_PI)); }
-
-TEST(OnboardReplay, OnboardEstimatesOnTheRecordedVideoMatchTheSimulators) {
-  // A short landing: the default scene (1 m above the board) for its first 4 s.
-  const std::string dir = Tmp("run");
-  const std::string scene = ShortLandingScene(dir + "/short_landing.yaml", "4.0");
+// Records `scene` (the default landing with `extra` appended) with --video, replays it through
+// quadland-onboard and compares every control step of onboard.csv with trace.csv: the same
+// steps, the same state and rotor flag, the same commands (float32 rounding allowed), the same
+// estimates. Returns the simulator's sequence of states.
+std::vector<std::string> ReplayMatchesTheTrial(const std::string& name, const std::string& extra,
+                                               int seed) {
+  const std::string dir = Tmp(name);
+  const std::string scene = ShortLandingScene(dir + "/scene.yaml", "60.0");
+  std::ofstream(scene, std::ios::app) << extra << "\n";
   std::string out;
   const int land = Shell("env LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " land " + scene +
-                             " --seed 5 --video --out " + dir,
+                             " --seed " + std::to_string(seed) + " --video --out " + dir,
                          &out);
-  ASSERT_TRUE(land == 0 || land == 1) << out;  // 4 s is a time-limit outcome; both are fine
+  EXPECT_TRUE(land == 0 || land == 1) << out;
   const std::string replay = dir + "/replay";
-  for (const char* f : {"frames.mkv", "frames.csv", "calibration.yaml", "onboard_args.txt",
-                        "estimator.yaml", "fusion.yaml"}) {
-    ASSERT_TRUE(fs::exists(replay + "/" + f)) << f;
+  for (const char* f :
+       {"frames.mkv", "events.csv", "flight.yaml", "calibration.yaml", "onboard_args.txt"}) {
+    EXPECT_TRUE(fs::exists(replay + "/" + f)) << f;
   }
-  EXPECT_TRUE(fs::exists(dir + "/camera.mp4"));  // the annotated one is still written
   std::string args;
   {
     std::ifstream in(replay + "/onboard_args.txt");
     std::getline(in, args);
   }
-  ASSERT_EQ(Shell(OnboardBinary() + " " + args + " --link off --log onboard.csv", &out, replay), 0)
+  EXPECT_EQ(Shell(OnboardBinary() + " " + args + " --link off --log onboard.csv", &out, replay), 0)
       << out;
-
-  const auto sim = ReadCsv(replay + "/frames.csv");
+  const auto sim = ReadCsv(dir + "/trace.csv");
   const auto onb = ReadCsv(replay + "/onboard.csv");
-  ASSERT_GE(sim.size(), 40u);
-  ASSERT_EQ(onb.size(), sim.size()) << "one onboard log line per recorded frame";
-  int sim_ok = 0, agree = 0, same_ok = 0, exact = 0;
-  double worst_p = 0, worst_a = 0;
-  for (std::size_t i = 0; i < sim.size(); ++i) {
+  EXPECT_GE(sim.size(), 100u);
+  EXPECT_EQ(onb.size(), sim.size()) << "one onboard step per simulated control step";
+  std::vector<std::string> states;
+  int exact = 0, cut_sim = -1, cut_onb = -1;
+  double worst = 0;
+  for (std::size_t i = 0; i < std::min(sim.size(), onb.size()); ++i) {
     const auto& s = sim[i];
     const auto& o = onb[i];
-    ASSERT_EQ(Num(o, "frame"), static_cast<double>(i));
-    EXPECT_NEAR(Num(o, "t"), Num(s, "t_capture"), 1e-9) << "frame " << i;
-    const bool so = Num(s, "ok") == 1, oo = Num(o, "ok") == 1;
-    same_ok += so == oo;
-    if (!so) continue;
-    ++sim_ok;
-    if (!oo) continue;
-    const double dp = std::max(Dist3(s, o, "vbpea"), Dist3(s, o, "best"));
-    double da = 0;
-    for (const char* a : {"vbpea_roll", "vbpea_pitch", "vbpea_yaw"}) {
-      da = std::max(da, AngleDiff(Num(s, a), Num(o, a)));
+    EXPECT_EQ(o.at("t"), s.at("t")) << "step " << i;
+    EXPECT_EQ(o.at("state"), s.at("state")) << "step " << i;
+    EXPECT_EQ(o.at("motors_on"), s.at("motors_on")) << "step " << i;
+    EXPECT_EQ(o.at("cmd_valid"), s.at("cmd_valid")) << "step " << i;
+    if (states.empty() || states.back() != s.at("state")) states.push_back(s.at("state"));
+    if (cut_sim < 0 && s.at("motors_on") == "0") cut_sim = static_cast<int>(i);
+    if (cut_onb < 0 && o.at("motors_on") == "0") cut_onb = static_cast<int>(i);
+    bool same = true;
+    for (const char* c : {"cmd_thrust", "cmd_roll", "cmd_pitch", "cmd_yaw_rate", "est_x", "est_y",
+                          "est_z", "est_yaw"}) {
+      const double a = Num(s, c), b = Num(o, c);
+      const double d = std::abs(a - b) / std::max(1.0, std::abs(a));
+      worst = std::max(worst, d);
+      EXPECT_LE(d, 1e-6) << c << " at step " << i;  // float32 rounding
+      same = same && s.at(c) == o.at(c);
     }
-    worst_p = std::max(worst_p, dp);
-    worst_a = std::max(worst_a, da);
-    if (dp <= 0.002 && da <= 0.2 * M_PI / 180) ++agree;
-    if (dp <= 1e-6 && da <= 1e-6) ++exact;
+    exact += same;
   }
-  const double fraction = sim_ok > 0 ? static_cast<double>(agree) / sim_ok : 0.0;
-  std::cout << "replay: " << sim.size() << " frames, " << sim_ok
-            << " with a simulator estimate; within 2 mm / 0.2 deg: " << agree << " ("
-            << 100.0 * fraction << " %); within 1 um / 1 urad: " << exact
-            << "; same detection outcome: " << same_ok << "/" << sim.size()
-            << "; worst position difference " << worst_p * 1e3 << " mm, worst angle "
-            << worst_a * 180 / M_PI << " deg\n";
-  RecordProperty("agreement_fraction", std::to_string(fraction));
-  EXPECT_GE(sim_ok, 0.9 * sim.size());
-  EXPECT_GE(fraction, 0.95);
-  EXPECT_GE(same_ok, 0.95 * sim.size());
+  EXPECT_EQ(cut_onb, cut_sim) << "the same motor-cut tick";
+  std::cout << name << ": " << sim.size() << " steps, " << exact
+            << " with every command and estimate field identical, worst relative difference "
+            << worst << ", cut at step " << cut_sim << "\n";
+  return states;
 }
 
-// A sidecar that does not fit the video is bad input, not a silent mismatch.
-TEST(OnboardReplay, AMismatchedAttitudeLogIsBadInput) {
+bool Has(const std::vector<std::string>& v, const std::string& s) {
+  return std::find(v.begin(), v.end(), s) != v.end();
+}
+
+TEST(OnboardReplay, BoardHiddenMidDescentReplaysTickByTick) {
+  const auto states = ReplayMatchesTheTrial("hidden", "faults:\n  board_hidden: [[3.0, 6.0]]", 11);
+  EXPECT_TRUE(Has(states, "hold_lost"));
+  EXPECT_TRUE(Has(states, "climb_search"));
+  EXPECT_TRUE(Has(states, "motors_off"));
+}
+
+TEST(OnboardReplay, PlainLandingReplaysTickByTick) {
+  const auto states = ReplayMatchesTheTrial("plain", "", 1);
+  EXPECT_TRUE(Has(states, "final_descent"));
+  EXPECT_EQ(states.back(), "motors_off");
+}
+
+TEST(OnboardReplay, DeadCameraReplaysTickByTick) {
+  const auto states = ReplayMatchesTheTrial("dead", "faults:\n  camera_dead_after: 4.0", 3);
+  EXPECT_TRUE(Has(states, "hold_lost"));
+}
+
+// An event log that does not fit the video is bad input, not a silent mismatch.
+TEST(OnboardReplay, AMismatchedEventLogIsBadInput) {
   const std::string dir = Tmp("bad");
-  std::ofstream(dir + "/short.csv") << "frame,t_capture,t_deliver,prior_roll,prior_pitch\n"
-                                    << "0,0.0,0.05,0.0,0.0\n";
-  std::ofstream(dir + "/broken.csv") << "frame,t_capture,prior_roll\n0,0.0,0.0\n";
-  std::ofstream(dir + "/nan.csv") << "t_capture,prior_roll,prior_pitch\n0.0,nan,0.0\n";
-  // Any video will do: the annotated camera video of a 0.5 s trial.
+  std::ofstream(dir + "/short.csv") << "tick,0\nframe,0.05,0.0,0.01\n";
+  std::ofstream(dir + "/kind.csv") << "tick,0\nimu,0.1,0\n";
+  std::ofstream(dir + "/nan.csv") << "tick,nan\n";
+  std::ofstream(dir + "/back.csv") << "tick,0.2\ntick,0.1\n";
+  // Any video will do: the replay frames of a 0.5 s trial.
   const std::string scene = ShortLandingScene(dir + "/tiny.yaml", "0.5");
   std::string out;
   Shell("env LP_NUM_THREADS=1 " + std::string(QL_QUADLAND) + " land " + scene + " --video --out " +
             dir,
         &out);
   ASSERT_TRUE(fs::exists(dir + "/replay/frames.mkv")) << out;
-  const std::string base = OnboardBinary() + " --camera file:" + dir +
-                           "/replay/frames.mkv --board " + kRoot +
-                           "/assets/boards/default.board --calibration " + dir +
-                           "/replay/calibration.yaml --attitude-log ";
+  const std::string base =
+      OnboardBinary() + " --camera file:" + dir + "/replay/frames.mkv --board " + kRoot +
+      "/assets/boards/default.board --calibration " + dir + "/replay/calibration.yaml --events ";
   EXPECT_EQ(Shell(base + dir + "/short.csv", &out), 2) << out;
-  EXPECT_NE(out.find("more frames than the 1 rows"), std::string::npos) << out;
-  EXPECT_EQ(Shell(base + dir + "/broken.csv", &out), 2) << out;
-  EXPECT_NE(out.find("broken.csv:1: no column 'prior_pitch'"), std::string::npos) << out;
+  EXPECT_NE(out.find("has more frames than"), std::string::npos) << out;
+  EXPECT_EQ(Shell(base + dir + "/kind.csv", &out), 2) << out;
+  EXPECT_NE(out.find("kind.csv:2: unknown event 'imu'"), std::string::npos) << out;
   EXPECT_EQ(Shell(base + dir + "/nan.csv", &out), 2) << out;
-  EXPECT_NE(out.find("nan.csv:2: prior_roll = 'nan' is not a finite number"), std::string::npos)
-      << out;
+  EXPECT_NE(out.find("nan.csv:1: t = 'nan' is not a finite number"), std::string::npos) << out;
+  EXPECT_EQ(Shell(base + dir + "/back.csv", &out), 2) << out;
+  EXPECT_NE(out.find("back.csv:2: time runs back"), std::string::npos) << out;
 }
 
 }  // namespace

@@ -193,17 +193,18 @@ TEST_F(NodeMavlink, OurParserDecodesNodeMavlinkFrames) {
   EXPECT_EQ(ack->result, 0);
 }
 
-// The program itself: quadland-onboard replays a synthetic board video and sends over UDP to
-// a loopback socket; node-mavlink decodes every datagram.
+// The program itself: quadland-onboard replays a made-up recording (a board video and the
+// autopilot's messages) and sends over UDP to a loopback socket; node-mavlink decodes every
+// datagram.
 TEST_F(NodeMavlink, DecodesWhatQuadlandOnboardSends) {
-  const std::string video = TmpDir() + "/hover.avi";
-  ASSERT_TRUE(testing::WriteBoardVideo(video, 12, 15.0));
+  const std::string video = TmpDir() + "/hover.avi", events = TmpDir() + "/hover_events.csv";
+  ASSERT_TRUE(testing::WriteSyntheticRecording(video, events, 12, 15.0));
   testing::UdpReceiver rx;
   const std::string log = TmpDir() + "/hover_log.csv";
   const std::string cmd =
       std::string(QL_BINARY_DIR) + "/quadland-onboard --camera file:" + video + " --board " +
-      testing::BoardFile() + " --calibration " + testing::CalibrationFile() +
-      " --link udp:127.0.0.1:" + std::to_string(rx.port()) + " --rate 50 --sysid 5 --compid 191" +
+      testing::BoardFile() + " --calibration " + testing::CalibrationFile() + " --events " +
+      events + " --link udp:127.0.0.1:" + std::to_string(rx.port()) + " --sysid 5 --compid 191" +
       " --target-system 1 --target-component 1 --log " + log;
   const auto r = RunCommand(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
@@ -244,7 +245,7 @@ TEST_F(NodeMavlink, DecodesWhatQuadlandOnboardSends) {
     }
   }
   EXPECT_GE(count[0], 1);    // heartbeat at 1 Hz: the first tick sends one
-  EXPECT_GE(count[82], 12);  // at least one command per frame (all frames see the board)
+  EXPECT_GE(count[82], 40);  // a setpoint every 20 ms tick of the 0.85 s recording
 }
 
 }  // namespace

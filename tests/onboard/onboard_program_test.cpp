@@ -1,6 +1,6 @@
-// Must-show f at the program level: quadland-onboard with a camera that will not open, bad
-// options, a video that ends, a board that disappears (stale estimate), and garbage MAVLink
-// datagrams arriving while it flies.
+// quadland-onboard as a program: a camera that will not open and other bad input, a video with
+// no autopilot (no command), a recorded flight whose autopilot falls silent (commands stop), and
+// garbage MAVLink datagrams arriving while it flies.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -57,54 +57,70 @@ TEST(OnboardProgram, BadInputIsAClearErrorWithStatus2) {
                  testing::CalibrationFile());
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("/no/board"), std::string::npos) << r.output;
-  r = RunCommand(Onboard() + " --camera file:x.avi --rate 0" + Assets());
+  r = RunCommand(Onboard() + " --camera file:x.avi --hover-thrust 1.5" + Assets());
   EXPECT_EQ(r.status, 2);
+  {
+    std::ofstream(Tmp("bad_flight.yaml")) << "stack:\n  control_rate: 0\n";
+    r = RunCommand(Onboard() + " --camera file:x.avi --flight " + Tmp("bad_flight.yaml") +
+                   Assets());
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.output.find("bad_flight.yaml:2: key 'stack.control_rate'"), std::string::npos)
+        << r.output;
+  }
+  {
+    std::ofstream(Tmp("bad_events.csv")) << "tick,0\nmav,0.1,fd0\n";
+    r = RunCommand(Onboard() + " --camera file:x.avi --events " + Tmp("bad_events.csv") + Assets());
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.output.find("bad_events.csv:2: the frame must be"), std::string::npos) << r.output;
+  }
   r = RunCommand(Onboard() + " --camera file:x.avi --link serial:/dev/no-tty:57600" + Assets());
   EXPECT_NE(r.status, 0);
 }
 
-// Board frames, then frames without the board: commands stop at once (the estimate is invalid)
-// and never resume on the old estimate; heartbeats go on; the video ends with status 0.
-TEST(OnboardProgram, NoCommandOnStaleDataAndAVideoThatEnds) {
-  const std::string video = Tmp("board_then_nothing.avi");
-  {
-    ASSERT_TRUE(testing::WriteBoardVideo(video, 6, 15.0));
-    // Re-write with 20 blank frames appended (OpenCV cannot append: write all again).
-    cv::VideoCapture in(video);
-    std::vector<cv::Mat> frames;
-    cv::Mat f;
-    while (in.read(f)) frames.push_back(f.clone());
-    ASSERT_EQ(frames.size(), 6u);
-    cv::VideoWriter w(video, cv::CAP_OPENCV_MJPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'),
-                      15.0, frames[0].size(), true);
-    for (const auto& m : frames) w.write(m);
-    for (int i = 0; i < 20; ++i)
-      w.write(cv::Mat(frames[0].size(), CV_8UC3, cv::Scalar(90, 90, 90)));
-  }
+// A video alone has no autopilot: heartbeats, no setpoint (the stack's policy).
+TEST(OnboardProgram, NoCommandWithoutTheAutopilot) {
+  const std::string video = Tmp("board_only.avi");
+  ASSERT_TRUE(testing::WriteBoardVideo(video, 20, 15.0));
   testing::UdpReceiver rx;
   const auto r = RunCommand(Onboard() + " --camera file:" + video + Assets() +
-                            " --link udp:127.0.0.1:" + std::to_string(rx.port()) +
-                            " --rate 50 --log " + Tmp("stale_log.csv"));
+                            " --link udp:127.0.0.1:" + std::to_string(rx.port()));
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("ended after 26 frames"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("ended after 20 frames"), std::string::npos) << r.output;
   std::uint64_t bad = 0;
   const auto frames = ParseAll(rx.Drain(200), &bad);
   EXPECT_EQ(bad, 0u);
-  // Ticks between the last board frame (5) and the next frame (6, no board) still use frame
-  // 5's estimate, which is fresh; from frame 6 on the estimate is invalid.
-  const double first_blank_ms = 6.0 / 15.0 * 1000.0;
-  int commands = 0, heartbeats = 0;
+  int heartbeats = 0;
+  for (const auto& f : frames) {
+    EXPECT_FALSE(mavlink::DecodeSetAttitudeTarget(f)) << "a setpoint without the autopilot";
+    EXPECT_FALSE(mavlink::DecodeCommandLong(f));
+    heartbeats += mavlink::DecodeHeartbeat(f) ? 1 : 0;
+  }
+  EXPECT_GE(heartbeats, 1);
+}
+
+// A recorded flight whose autopilot stops talking at 0.6 s: setpoints until max_imu_gap later,
+// none after (nothing is sent on a stale state), heartbeats go on.
+TEST(OnboardProgram, SetpointsStopWhenTheAutopilotFallsSilent) {
+  const std::string video = Tmp("silent.avi"), events = Tmp("silent.csv");
+  ASSERT_TRUE(testing::WriteSyntheticRecording(video, events, 24, 15.0, /*imu_until=*/0.6));
+  testing::UdpReceiver rx;
+  const auto r = RunCommand(Onboard() + " --camera file:" + video + " --events " + events +
+                            Assets() + " --link udp:127.0.0.1:" + std::to_string(rx.port()));
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::uint64_t bad = 0;
+  const auto frames = ParseAll(rx.Drain(200), &bad);
+  EXPECT_EQ(bad, 0u);
+  int setpoints = 0, heartbeats = 0;
   for (const auto& f : frames) {
     if (auto m = mavlink::DecodeSetAttitudeTarget(f)) {
-      ++commands;
-      EXPECT_LT(m->time_boot_ms, first_blank_ms) << "command on an invalid estimate";
+      ++setpoints;
+      EXPECT_LE(m->time_boot_ms, 600u + 250u) << "a setpoint on a stale state";
       EXPECT_GT(m->thrust, 0.0f);
     }
-    if (mavlink::DecodeHeartbeat(f)) ++heartbeats;
-    EXPECT_FALSE(mavlink::DecodeCommandLong(f));
+    heartbeats += mavlink::DecodeHeartbeat(f) ? 1 : 0;
   }
-  EXPECT_GE(commands, 6);
-  EXPECT_GE(heartbeats, 2);  // 1.7 s of video at 1 Hz
+  EXPECT_GE(setpoints, 35);  // 0.85 s at 50 Hz
+  EXPECT_GE(heartbeats, 2);  // 1.65 s at 1 Hz
 }
 
 // Garbage and valid autopilot datagrams hit the program's port while it runs.
@@ -134,6 +150,11 @@ TEST(OnboardProgram, SurvivesFuzzedMavlinkWhileFlying) {
         mavlink::Attitude a{static_cast<std::uint32_t>(i), 0.01f, -0.02f, 1.0f, 0, 0, 0};
         d = ap.Encode(a);
         if (i % 8 == 0) d[5 + rng.Next() % (d.size() - 5)] ^= 0x10;  // corrupted copy
+      } else if (i % 4 == 1) {
+        mavlink::HighresImu m;
+        m.zacc = -9.81f;
+        m.fields_updated = 0x3F;
+        d = ap.Encode(m);
       } else {
         d.resize(1 + rng.Next() % 300);
         for (auto& b : d) b = static_cast<std::uint8_t>(rng.Next());
@@ -147,7 +168,7 @@ TEST(OnboardProgram, SurvivesFuzzedMavlinkWhileFlying) {
   });
   const auto r = RunCommand(Onboard() + " --camera file:" + video + Assets() +
                             " --link udp:127.0.0.1:" + std::to_string(rx.port()) + ":" +
-                            std::to_string(local_port) + " --rate 50");
+                            std::to_string(local_port));
   done = true;
   fuzzer.join();
   ASSERT_EQ(r.status, 0) << r.output;
@@ -158,9 +179,9 @@ TEST(OnboardProgram, SurvivesFuzzedMavlinkWhileFlying) {
   std::uint64_t bad = 0;
   const auto frames = ParseAll(rx.Drain(200), &bad);
   EXPECT_EQ(bad, 0u);
-  int commands = 0;
-  for (const auto& f : frames) commands += mavlink::DecodeSetAttitudeTarget(f) ? 1 : 0;
-  EXPECT_GE(commands, 15) << r.output;
+  int heartbeats = 0;
+  for (const auto& f : frames) heartbeats += mavlink::DecodeHeartbeat(f) ? 1 : 0;
+  EXPECT_GE(heartbeats, 1) << r.output;
 }
 
 }  // namespace

@@ -8,15 +8,22 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iomanip>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "estimator/board.h"
 #include "estimator/camera_model.h"
+#include "onboard/mavlink.h"
 #include "tests/estimator/synthetic_view.h"
 
 namespace quadland::onboard::testing {
@@ -54,6 +61,55 @@ inline bool WriteBoardVideo(const std::string& path, int n, double fps) {
     w.write(bgr);
   }
   return true;
+}
+
+// A made-up recording in the form `quadland land --video` writes (sim/replay_recording.h): the
+// board video of WriteBoardVideo (n frames) and an event log with the autopilot at rest, level
+// (ATTITUDE + HIGHRES_IMU at 200 Hz, from system 1, until imu_until [s]), each frame arriving
+// 30 ms after its capture, and control ticks at 50 Hz.
+inline bool WriteSyntheticRecording(const std::string& video, const std::string& events, int n,
+                                    double fps, double imu_until = INFINITY) {
+  if (!WriteBoardVideo(video, n, fps)) return false;
+  const double end = n / fps + 0.05;
+  // (time, order within a time, line)
+  std::vector<std::tuple<double, int, std::string>> lines;
+  mavlink::Encoder ap(1, 1);
+  auto hex = [](const std::vector<std::uint8_t>& b) {
+    std::string s;
+    char h[3];
+    for (auto x : b) {
+      std::snprintf(h, sizeof h, "%02x", x);
+      s += h;
+    }
+    return s;
+  };
+  auto str = [](double t) {
+    std::ostringstream o;
+    o << std::setprecision(17) << t;
+    return o.str();
+  };
+  for (int k = 0; k * 0.005 < std::min(end, imu_until); ++k) {
+    const double t = k * 0.005;
+    mavlink::Attitude a;
+    a.time_boot_ms = static_cast<std::uint32_t>(k * 5);
+    lines.emplace_back(t, 0, "mav," + str(t) + "," + hex(ap.Encode(a)));
+    mavlink::HighresImu m;
+    m.time_usec = static_cast<std::uint64_t>(k) * 5000;
+    m.zacc = -9.81f;
+    m.fields_updated = 0x3F;
+    lines.emplace_back(t, 1, "mav," + str(t) + "," + hex(ap.Encode(m)));
+  }
+  for (int i = 0; i < n; ++i) {
+    const double tc = i / fps, ta = tc + 0.03;
+    lines.emplace_back(ta, 2, "frame," + str(ta) + "," + str(tc) + "," + str(tc));
+  }
+  for (int k = 0; k * 0.02 < end; ++k) lines.emplace_back(k * 0.02, 3, "tick," + str(k * 0.02));
+  std::stable_sort(lines.begin(), lines.end(), [](const auto& a, const auto& b) {
+    return std::tie(std::get<0>(a), std::get<1>(a)) < std::tie(std::get<0>(b), std::get<1>(b));
+  });
+  std::ofstream out(events);
+  for (const auto& l : lines) out << std::get<2>(l) << "\n";
+  return static_cast<bool>(out);
 }
 
 // A UDP socket on 127.0.0.1, any free port.

@@ -154,6 +154,23 @@ std::vector<Row> ReadTrace(const std::string& path) {
   return rows;
 }
 
+// The scene file with `trial.flight_link: mavlink` set.
+std::string MavlinkScene(const std::string& path) {
+  std::string text = Slurp(path);
+  const std::size_t at = text.find("\ntrial:\n");
+  if (at != std::string::npos) {
+    text.insert(at + 8, "  flight_link: mavlink\n");
+  } else {
+    text += "\ntrial:\n  flight_link: mavlink\n";
+  }
+  const std::string out = fs::path(path).parent_path() / "scene_mavlink.yaml";
+  std::ofstream(out) << text;
+  return out;
+}
+
+// Runs the case twice, with trial.flight_link direct and mavlink: the simulated autopilot and the
+// flight stack's bridge exchange the same messages in memory or as MAVLink 2 bytes, so the two
+// runs must be the same trial, trace byte for byte.
 Case RunCase(const std::string& name, const std::string& extra) {
   const std::string scene_path = WriteScene(name, extra);
   const SampledScene sampled = LoadSampledScene(scene_path, kSeed);
@@ -163,6 +180,18 @@ Case RunCase(const std::string& name, const std::string& extra) {
   c.scene = sampled.scene;
   c.run = RunTrial(sampled, kSeed, opt);
   c.rows = ReadTrace(opt.trace_csv);
+  {
+    const std::string mav_path = MavlinkScene(scene_path);
+    const SampledScene mav = LoadSampledScene(mav_path, kSeed);
+    EXPECT_EQ(mav.scene.trial.flight_link, FlightLink::kMavlink);
+    TrialOptions mopt;
+    mopt.trace_csv = fs::path(scene_path).parent_path() / "trace_mavlink.csv";
+    const TrialRun m = RunTrial(mav, kSeed, mopt);
+    EXPECT_EQ(m.result.outcome, c.run.result.outcome) << name << ": mavlink vs direct";
+    EXPECT_EQ(m.final_state, c.run.final_state) << name;
+    EXPECT_EQ(Slurp(mopt.trace_csv), Slurp(opt.trace_csv))
+        << name << ": the mavlink run's trace differs from the direct run's";
+  }
   for (const Row& r : c.rows) {
     if (c.segments.empty() || c.segments.back().state != r.state) {
       c.segments.push_back({r.state, r.t, r.t});
@@ -235,7 +264,7 @@ void ExpectLandedIntact(const Case& c) {
 }
 
 // Last resort "hover": the controller holds in the air and never cuts the rotors; the trial
-// records aborted_board_lost (sim/trial.cpp ends the trial 2 s into kAbortHover). From t_abort
+// records aborted_board_lost (the trial monitor ends the trial 2 s into kAbortHover). From t_abort
 // on, the CM stays above `z_min` [m] (no descent into anything) and holds its height: within
 // kHoldBand of its height at t_abort, vertical speed under kHoldSpeed (a hover, not a climb
 // away or a sink).

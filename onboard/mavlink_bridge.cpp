@@ -1,0 +1,161 @@
+// The flight stack's MAVLink edge (see mavlink_bridge.h).
+#include "onboard/mavlink_bridge.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "onboard/frames.h"
+
+namespace quadland::onboard {
+namespace {
+
+void Check(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument("mavlink bridge: " + what);
+}
+
+}  // namespace
+
+void ValidateBridgeParams(const BridgeParams& p) {
+  Check(p.heartbeat_period > 0 && p.heartbeat_period <= 10,
+        "heartbeat_period must be in (0, 10] s");
+  Check(p.hover_thrust > 0 && p.hover_thrust < 1, "hover_thrust must be in (0, 1)");
+  Check(p.disarm_period > 0 && p.disarm_period <= 5, "disarm_period must be in (0, 5] s");
+  Check(p.disarm_attempts >= 1 && p.disarm_attempts <= 1000, "disarm_attempts must be 1..1000");
+}
+
+MavlinkBridge::MavlinkBridge(const BridgeParams& params, flight::FlightStack* stack, double t0)
+    : params_(params), stack_(stack), t0_(t0) {
+  ValidateBridgeParams(params_);
+  if (stack_ == nullptr) throw std::invalid_argument("mavlink bridge: a flight stack is required");
+}
+
+void MavlinkBridge::OnMavlink(double t, const mavlink::Frame& frame) {
+  if (frame.system_id != params_.target_system) return;
+  if (auto m = mavlink::DecodeAttitude(frame)) {
+    OnAttitude(t, *m);
+  } else if (auto m = mavlink::DecodeHighresImu(frame)) {
+    OnHighresImu(t, *m);
+  } else if (auto m = mavlink::DecodeExtendedSysState(frame)) {
+    OnExtendedSysState(t, *m);
+  } else if (auto m = mavlink::DecodeCommandAck(frame)) {
+    OnCommandAck(t, *m);
+  }
+}
+
+void MavlinkBridge::OnAttitude(double t, const mavlink::Attitude& m) {
+  if (!std::isfinite(m.roll) || !std::isfinite(m.pitch) || !std::isfinite(m.yaw)) return;
+  ++stats_.attitude_messages;
+  yaw_ned_ = m.yaw;
+  const Euler e = SwapNedNwu(Euler{m.roll, m.pitch, m.yaw});
+  stack_->OnAttitude({t, e.roll, e.pitch});
+}
+
+void MavlinkBridge::OnHighresImu(double t, const mavlink::HighresImu& m) {
+  // Bits 0..5 of fields_updated: accelerometer and gyro are new; a prediction needs both.
+  if ((m.fields_updated & 0x3F) != 0x3F) return;
+  ++stats_.imu_messages;
+  flight::ImuEvent e;
+  e.t = t;
+  e.accel_B = FrdToFlu(Vec3(m.xacc, m.yacc, m.zacc));
+  e.gyro_B = FrdToFlu(Vec3(m.xgyro, m.ygyro, m.zgyro));
+  stack_->OnImu(e);
+}
+
+void MavlinkBridge::OnExtendedSysState(double t, const mavlink::ExtendedSysState& m) {
+  ++stats_.landed_messages;
+  stack_->OnLanded(t, m.landed_state == mavlink::kMavLandedStateOnGround);
+}
+
+void MavlinkBridge::OnCommandAck(double t, const mavlink::CommandAck& m) {
+  if (m.command == mavlink::kMavCmdComponentArmDisarm && cut_ &&
+      m.result == mavlink::kMavResultAccepted) {
+    disarm_acked_ = true;
+  }
+}
+
+const estimator::FrameEstimate& MavlinkBridge::OnFrame(const flight::FrameEvent& frame) {
+  ++stats_.frames;
+  return stack_->OnFrame(frame);
+}
+
+std::uint32_t MavlinkBridge::BootMs(double t) const {
+  const double ms = std::max(0.0, (t - t0_) * 1000.0);
+  return static_cast<std::uint32_t>(std::fmod(ms, 4294967296.0));
+}
+
+mavlink::SetAttitudeTarget MavlinkBridge::AttitudeTarget(double t,
+                                                         const controller::Trpy& u) const {
+  const controller::HoverParams& hover = stack_->config().controller.hover;
+  const Euler ned = SwapNedNwu(Euler{u.roll, u.pitch, 0.0});
+  mavlink::SetAttitudeTarget m;
+  m.time_boot_ms = BootMs(t);
+  m.q = QuaternionFromEulerNed(ned.roll, ned.pitch, yaw_ned_);
+  m.body_yaw_rate = static_cast<float>(-u.yaw_rate);  // FLU -> FRD
+  const double thrust = params_.hover_thrust * u.thrust / (hover.mass * hover.gravity);
+  m.thrust = static_cast<float>(std::clamp(thrust, 0.0, 1.0));
+  m.target_system = params_.target_system;
+  m.target_component = params_.target_component;
+  m.type_mask = mavlink::kIgnoreBodyRollRate | mavlink::kIgnoreBodyPitchRate;
+  return m;
+}
+
+void MavlinkBridge::CutTick(double t, bool first, BridgeOutput* out) {
+  out->attitude_target = AttitudeTarget(t, controller::Trpy{});  // zero thrust, level
+  ++stats_.attitude_targets;
+  if (disarm_sent_ >= params_.disarm_attempts) return;
+  if (!first && t - last_disarm_t_ < params_.disarm_period) return;
+  mavlink::CommandLong cmd;
+  cmd.command = mavlink::kMavCmdComponentArmDisarm;
+  cmd.param[0] = 0.0f;  // 0: disarm
+  cmd.param[1] = params_.force_disarm ? 21196.0f : 0.0f;
+  cmd.target_system = params_.target_system;
+  cmd.target_component = params_.target_component;
+  cmd.confirmation = static_cast<std::uint8_t>(std::min(disarm_sent_, 255));
+  out->command = cmd;
+  ++disarm_sent_;
+  last_disarm_t_ = t;
+  ++stats_.disarm_commands;
+}
+
+BridgeOutput MavlinkBridge::Tick(double t) {
+  ++stats_.ticks;
+  BridgeOutput out;
+  if (!heartbeat_sent_ || t - last_heartbeat_t_ >= params_.heartbeat_period) {
+    mavlink::Heartbeat hb;
+    hb.type = mavlink::kMavTypeOnboardController;
+    hb.autopilot = mavlink::kMavAutopilotInvalid;
+    hb.system_status = cut_ ? mavlink::kMavStateStandby : mavlink::kMavStateActive;
+    out.heartbeat = hb;
+    heartbeat_sent_ = true;
+    last_heartbeat_t_ = t;
+    ++stats_.heartbeats;
+  }
+  if (!stack_->StepDue(t)) return out;
+  ++stats_.steps;
+  const flight::Command& c = stack_->Step(t).command;
+  if (cut_) {
+    if (!disarm_acked_) CutTick(t, /*first=*/false, &out);
+  } else if (!c.valid) {
+    ++stats_.no_command_steps;
+  } else if (!c.motors_on) {
+    cut_ = true;
+    CutTick(t, /*first=*/true, &out);  // the first disarm attempt goes out in this very tick
+  } else {
+    out.attitude_target = AttitudeTarget(t, c.trpy);
+    ++stats_.attitude_targets;
+  }
+  return out;
+}
+
+std::vector<std::vector<std::uint8_t>> MavlinkBridge::Encode(const BridgeOutput& out,
+                                                             mavlink::Encoder* encoder) {
+  std::vector<std::vector<std::uint8_t>> frames;
+  if (out.heartbeat) frames.push_back(encoder->Encode(*out.heartbeat));
+  if (out.attitude_target) frames.push_back(encoder->Encode(*out.attitude_target));
+  if (out.command) frames.push_back(encoder->Encode(*out.command));
+  return frames;
+}
+
+}  // namespace quadland::onboard

@@ -1,0 +1,133 @@
+// The simulated autopilot's link (see autopilot_link.h).
+#include "sim/autopilot_link.h"
+
+#include <cmath>
+
+#include "onboard/frames.h"
+
+namespace quadland::sim {
+namespace mav = onboard::mavlink;
+
+namespace {
+
+constexpr std::uint8_t kAutopilotSystem = 1;
+constexpr std::uint8_t kAutopilotComponent = 1;
+constexpr std::uint8_t kCompanionComponent = 191;  // MAV_COMP_ID_ONBOARD_COMPUTER
+
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::Attitude& m) {
+  bridge->OnAttitude(t, m);
+}
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::HighresImu& m) {
+  bridge->OnHighresImu(t, m);
+}
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::ExtendedSysState& m) {
+  bridge->OnExtendedSysState(t, m);
+}
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::CommandAck& m) {
+  bridge->OnCommandAck(t, m);
+}
+
+}  // namespace
+
+AutopilotLink::AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
+                             double initial_thrust, BridgeInputObserver* observer)
+    : mode_(mode),
+      bridge_(bridge),
+      throttle_scale_(throttle_scale),
+      observer_(observer),
+      autopilot_encoder_(kAutopilotSystem, kAutopilotComponent),
+      companion_encoder_(kAutopilotSystem, kCompanionComponent) {
+  command_.thrust = initial_thrust;
+}
+
+template <typename M>
+void AutopilotLink::ToBridge(double t, const M& m) {
+  if (mode_ == FlightLink::kDirect && observer_ == nullptr) {
+    Dispatch(bridge_, t, m);
+    return;
+  }
+  const std::vector<std::uint8_t> bytes = autopilot_encoder_.Encode(m);
+  if (observer_ != nullptr) observer_->OnMavlink(t, bytes);
+  if (mode_ == FlightLink::kDirect) {
+    Dispatch(bridge_, t, m);
+    return;
+  }
+  for (const mav::Frame& f : to_bridge_.Push(bytes)) bridge_->OnMavlink(t, f);
+}
+
+void AutopilotLink::SendSensors(const TrialWorld::Sensors& s, double t_arrival) {
+  const std::uint64_t usec = static_cast<std::uint64_t>(std::llround(s.t * 1e6));
+  // ATTITUDE: the autopilot's estimate in NED, its rates (the gyro) in FRD.
+  const Euler ned = onboard::SwapNedNwu(s.attitude);
+  const Vec3 rates_frd = onboard::FrdToFlu(s.gyro_B);
+  mav::Attitude a;
+  a.time_boot_ms = static_cast<std::uint32_t>(usec / 1000);
+  a.roll = static_cast<float>(ned.roll);
+  a.pitch = static_cast<float>(ned.pitch);
+  a.yaw = static_cast<float>(ned.yaw);
+  a.rollspeed = static_cast<float>(rates_frd.x());
+  a.pitchspeed = static_cast<float>(rates_frd.y());
+  a.yawspeed = static_cast<float>(rates_frd.z());
+  ToBridge(t_arrival, a);
+  const Vec3 accel_frd = onboard::FrdToFlu(s.accel_B);
+  mav::HighresImu imu;
+  imu.time_usec = usec;
+  imu.xacc = static_cast<float>(accel_frd.x());
+  imu.yacc = static_cast<float>(accel_frd.y());
+  imu.zacc = static_cast<float>(accel_frd.z());
+  imu.xgyro = static_cast<float>(rates_frd.x());
+  imu.ygyro = static_cast<float>(rates_frd.y());
+  imu.zgyro = static_cast<float>(rates_frd.z());
+  imu.fields_updated = 0x3F;  // accelerometer and gyro
+  ToBridge(t_arrival, imu);
+}
+
+void AutopilotLink::SendLanded(double t, bool landed) {
+  mav::ExtendedSysState m;
+  m.landed_state = landed ? mav::kMavLandedStateOnGround : mav::kMavLandedStateInAir;
+  ToBridge(t, m);
+}
+
+void AutopilotLink::SendFrame(double t, const flight::FrameEvent& frame) {
+  if (observer_ != nullptr) observer_->OnFrame(t, frame);
+  bridge_->OnFrame(frame);
+}
+
+void AutopilotLink::Tick(double t) {
+  if (observer_ != nullptr) observer_->OnTick(t);
+  const onboard::BridgeOutput out = bridge_->Tick(t);
+  if (mode_ == FlightLink::kDirect) {
+    Take(t, out);
+    return;
+  }
+  // The bridge's bytes, parsed as the autopilot would.
+  onboard::BridgeOutput parsed;
+  for (const auto& bytes : onboard::MavlinkBridge::Encode(out, &companion_encoder_)) {
+    for (const mav::Frame& f : to_autopilot_.Push(bytes)) {
+      if (auto m = mav::DecodeHeartbeat(f)) parsed.heartbeat = *m;
+      if (auto m = mav::DecodeSetAttitudeTarget(f)) parsed.attitude_target = *m;
+      if (auto m = mav::DecodeCommandLong(f)) parsed.command = *m;
+    }
+  }
+  Take(t, parsed);
+}
+
+void AutopilotLink::Take(double t, const onboard::BridgeOutput& out) {
+  if (const auto& m = out.attitude_target; m && m->target_system == kAutopilotSystem && armed_) {
+    const Euler e = onboard::SwapNedNwu(onboard::EulerNedFromQuaternion(m->q));
+    command_.roll = e.roll;
+    command_.pitch = e.pitch;
+    command_.yaw_rate = -static_cast<double>(m->body_yaw_rate);  // FRD -> FLU
+    command_.thrust = static_cast<double>(m->thrust) * throttle_scale_;
+  }
+  if (const auto& m = out.command;
+      m && m->target_system == kAutopilotSystem && m->command == mav::kMavCmdComponentArmDisarm) {
+    if (m->param[0] == 0.0f) armed_ = false;
+    mav::CommandAck ack;
+    ack.command = m->command;
+    ack.result = mav::kMavResultAccepted;
+    ToBridge(t, ack);
+  }
+}
+
+}  // namespace quadland::sim

@@ -1,0 +1,64 @@
+// The simulated autopilot's side of its link to the flight computer, in lockstep with the world.
+// It streams what PX4 streams to a companion computer - ATTITUDE and HIGHRES_IMU with every IMU
+// sample, EXTENDED_SYS_STATE whenever the land detector changes - and takes what the flight
+// computer's bridge (onboard/mavlink_bridge.h) sends: SET_ATTITUDE_TARGET (held until the next
+// one) and the disarm COMMAND_LONG (rotors off, answered with an accepted COMMAND_ACK).
+// FlightLink::kMavlink encodes every message as MAVLink 2 bytes and parses them on the other side;
+// kDirect hands the same message structs to the bridge's handlers. Message contents are float32
+// in MAVLink's frames either way, so both modes give the same flight.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "controller/types.h"
+#include "onboard/mavlink.h"
+#include "onboard/mavlink_bridge.h"
+#include "sim/trial_params.h"
+#include "sim/trial_world.h"
+
+namespace quadland::sim {
+
+// Everything the bridge is handed, in order (for the replay recording).
+class BridgeInputObserver {
+ public:
+  virtual ~BridgeInputObserver() = default;
+  virtual void OnMavlink(double t, const std::vector<std::uint8_t>& frame) = 0;
+  virtual void OnFrame(double t, const flight::FrameEvent& frame) = 0;
+  virtual void OnTick(double t) = 0;
+};
+
+class AutopilotLink {
+ public:
+  // throttle_scale: newtons per unit of normalised thrust (the controller's m g / hover
+  // throttle), initial_thrust [N]: held until the first setpoint.
+  AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
+                double initial_thrust, BridgeInputObserver* observer = nullptr);
+
+  void SendSensors(const TrialWorld::Sensors& s, double t_arrival);
+  void SendLanded(double t, bool landed);
+  void SendFrame(double t, const flight::FrameEvent& frame);
+  // The bridge's tick at t and the autopilot taking what it sent.
+  void Tick(double t);
+
+  const controller::Trpy& command() const { return command_; }  // the setpoint held
+  bool armed() const { return armed_; }
+
+ private:
+  template <typename M>
+  void ToBridge(double t, const M& m);
+  void Take(double t, const onboard::BridgeOutput& out);
+
+  FlightLink mode_;
+  onboard::MavlinkBridge* bridge_;
+  double throttle_scale_;
+  BridgeInputObserver* observer_;
+  onboard::mavlink::Encoder autopilot_encoder_;  // the autopilot's messages (system 1, comp 1)
+  onboard::mavlink::Encoder companion_encoder_;  // the bridge's
+  onboard::mavlink::Parser to_bridge_, to_autopilot_;
+  controller::Trpy command_;
+  bool armed_ = true;
+};
+
+}  // namespace quadland::sim

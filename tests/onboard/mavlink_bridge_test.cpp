@@ -1,0 +1,158 @@
+// The MAVLink bridge around the real flight stack: the staleness policy (no command without the
+// autopilot's IMU, none once it stops), the conversion of the stack's command to
+// SET_ATTITUDE_TARGET, touchdown from EXTENDED_SYS_STATE as the stack's land detector, and the
+// rotor cut as a disarm command repeated until acknowledged.
+#include "onboard/mavlink_bridge.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "onboard/frames.h"
+#include "tests/onboard/onboard_test_util.h"
+
+namespace quadland::onboard {
+namespace {
+
+class BridgeTest : public ::testing::Test {
+ protected:
+  BridgeTest()
+      : board_(estimator::LoadBoard(testing::BoardFile())),
+        camera_(estimator::LoadCameraModel(testing::CalibrationFile())),
+        stack_(board_, camera_, flight::FlightConfig{}),
+        bridge_(params_, &stack_, 0.0) {}
+
+  // The autopilot's messages at t: level attitude (NED yaw 0.5), at rest (f = -g in FRD).
+  void Autopilot(double t, double roll_ned = 0.0, double pitch_ned = 0.0) {
+    mavlink::Attitude a;
+    a.roll = static_cast<float>(roll_ned);
+    a.pitch = static_cast<float>(pitch_ned);
+    a.yaw = 0.5f;
+    bridge_.OnAttitude(t, a);
+    mavlink::HighresImu m;
+    m.zacc = -9.81f;
+    m.fields_updated = 0x3F;
+    bridge_.OnHighresImu(t, m);
+  }
+  // Ticks every 20 ms over [t0, t1) with the autopilot at 200 Hz; returns the outputs.
+  std::vector<BridgeOutput> Fly(double t0, double t1, bool autopilot = true) {
+    std::vector<BridgeOutput> out;
+    for (double t = t0; t < t1 - 1e-9; t += 0.005) {
+      if (autopilot) Autopilot(t);
+      if (bridge_.StepDue(t)) out.push_back(bridge_.Tick(t));
+    }
+    return out;
+  }
+
+  BridgeParams params_;
+  estimator::Board board_;
+  estimator::CameraModel camera_;
+  flight::FlightStack stack_;
+  MavlinkBridge bridge_;
+};
+
+int Targets(const std::vector<BridgeOutput>& v) {
+  int n = 0;
+  for (const auto& o : v) n += o.attitude_target ? 1 : 0;
+  return n;
+}
+
+TEST_F(BridgeTest, NoCommandWithoutTheAutopilotsImuAndNoneOnceItStops) {
+  auto out = Fly(0.0, 0.5, /*autopilot=*/false);
+  ASSERT_FALSE(out.empty());
+  EXPECT_TRUE(out.front().heartbeat.has_value());
+  EXPECT_EQ(Targets(out), 0) << "no command before the first IMU sample";
+  EXPECT_EQ(bridge_.stats().no_command_steps, out.size());
+  out = Fly(0.5, 1.5);
+  EXPECT_EQ(Targets(out), static_cast<int>(out.size())) << "a command every step with IMU";
+  // The IMU stops: commands go on for max_imu_gap, then stop.
+  out = Fly(1.5, 2.5, /*autopilot=*/false);
+  const int expected = static_cast<int>(std::floor(stack_.config().stack.max_imu_gap / 0.02));
+  EXPECT_NEAR(Targets(out), expected, 1);
+  // It comes back: the fusion restarts, commands resume.
+  out = Fly(2.5, 3.0);
+  EXPECT_EQ(Targets(out), static_cast<int>(out.size()));
+  EXPECT_GE(stack_.resets(), 1);
+}
+
+TEST_F(BridgeTest, TheStacksCommandBecomesSetAttitudeTarget) {
+  const auto out = Fly(0.0, 1.0);
+  ASSERT_TRUE(out.back().attitude_target);
+  const mavlink::SetAttitudeTarget& m = *out.back().attitude_target;
+  const flight::Command& c = stack_.last_step().command;
+  ASSERT_TRUE(c.valid);
+  const Euler ned = EulerNedFromQuaternion(m.q);
+  EXPECT_NEAR(ned.roll, c.trpy.roll, 1e-6);
+  EXPECT_NEAR(ned.pitch, -c.trpy.pitch, 1e-6);  // NWU -> NED
+  EXPECT_NEAR(ned.yaw, 0.5, 1e-6);              // the autopilot's heading
+  EXPECT_NEAR(m.body_yaw_rate, -c.trpy.yaw_rate, 1e-6);
+  const controller::HoverParams& h = stack_.config().controller.hover;
+  EXPECT_NEAR(m.thrust, params_.hover_thrust * c.trpy.thrust / (h.mass * h.gravity), 1e-6);
+  EXPECT_EQ(m.type_mask, mavlink::kIgnoreBodyRollRate | mavlink::kIgnoreBodyPitchRate);
+  EXPECT_EQ(m.target_system, params_.target_system);
+}
+
+TEST_F(BridgeTest, TouchdownCutsTheRotorsAndDisarmsUntilAcknowledged) {
+  Fly(0.0, 1.0);
+  ASSERT_NE(stack_.last_step().landing.state, controller::LandingState::kMotorsOff);
+  mavlink::ExtendedSysState landed;
+  landed.landed_state = mavlink::kMavLandedStateOnGround;
+  bridge_.OnExtendedSysState(1.0, landed);
+  auto out = Fly(1.0, 1.5);
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(stack_.last_step().landing.state, controller::LandingState::kMotorsOff);
+  EXPECT_TRUE(bridge_.motor_cut());
+  ASSERT_TRUE(out.front().command) << "the first disarm goes out in the cut's tick";
+  EXPECT_EQ(out.front().command->command, mavlink::kMavCmdComponentArmDisarm);
+  EXPECT_EQ(out.front().command->param[0], 0.0f);
+  EXPECT_EQ(out.front().attitude_target->thrust, 0.0f);
+  int disarms = 0;
+  for (const auto& o : out) disarms += o.command ? 1 : 0;
+  EXPECT_NEAR(disarms, 0.5 / params_.disarm_period, 1.0) << "repeated every disarm_period";
+  mavlink::CommandAck ack;
+  ack.command = mavlink::kMavCmdComponentArmDisarm;
+  ack.result = mavlink::kMavResultAccepted;
+  bridge_.OnCommandAck(1.5, ack);
+  out = Fly(1.5, 2.0);
+  for (const auto& o : out) {
+    EXPECT_FALSE(o.command);
+    EXPECT_FALSE(o.attitude_target);
+  }
+}
+
+TEST_F(BridgeTest, OtherSystemsAreIgnored) {
+  mavlink::Encoder other(7, 1);
+  mavlink::Parser p;
+  mavlink::HighresImu m;
+  m.zacc = -9.81f;
+  m.fields_updated = 0x3F;
+  for (const auto& f : p.Push(other.Encode(m))) bridge_.OnMavlink(0.0, f);
+  EXPECT_EQ(bridge_.stats().imu_messages, 0u);
+}
+
+TEST(BridgeParamsTest, RejectsOutOfRange) {
+  BridgeParams p;
+  p.hover_thrust = 1.0;
+  EXPECT_THROW(ValidateBridgeParams(p), std::invalid_argument);
+  p = BridgeParams{};
+  p.disarm_attempts = 0;
+  EXPECT_THROW(ValidateBridgeParams(p), std::invalid_argument);
+}
+
+TEST(Frames, NedNwuConversionsAreConsistentWithRotations) {
+  // F R_G_B F with F = diag(1, -1, -1) is the NED/FRD attitude.
+  const Euler e{0.2, -0.3, 1.1};
+  Mat3 F = Vec3(1, -1, -1).asDiagonal();
+  const Mat3 R_ned = F * RotationFromEuler(e) * F;
+  const Euler n = SwapNedNwu(e);
+  EXPECT_LT(RotationDistance(R_ned, RotationFromEuler(n)), 1e-12);
+  const auto q = QuaternionFromEulerNed(n.roll, n.pitch, n.yaw);
+  EXPECT_LT(RotationDistance(Quat(q[0], q[1], q[2], q[3]).toRotationMatrix(), R_ned), 1e-6);
+  const Euler back = EulerNedFromQuaternion(q);
+  EXPECT_NEAR(back.roll, n.roll, 1e-6);
+  EXPECT_NEAR(back.pitch, n.pitch, 1e-6);
+  EXPECT_NEAR(back.yaw, n.yaw, 1e-6);
+}
+
+}  // namespace
+}  // namespace quadland::onboard
