@@ -33,6 +33,9 @@ struct SweepOptions {
   std::string shard;  // "K/M" or empty
   std::string out;
   std::vector<std::string> merge;  // --merge DIR...: merge these sweep directories into out
+  bool require_complete = false;   // with --merge: the inputs are all M shards, each complete
+  std::string status;              // --status DIR: progress of the sweep(s) under DIR
+  bool dry_run = false;            // check the scene and --out, run nothing
 };
 int RunSweep(const SweepOptions& o);
 

@@ -52,8 +52,13 @@ int main(int argc, char** argv) {
   c_sweep->add_option("--jobs", sweep.jobs, "worker processes (default: cores)");
   c_sweep->add_option("--seed", sweep.seed, "base seed");
   c_sweep->add_option("--shard", sweep.shard, "K/M: run the K-th of M shards");
-  c_sweep->add_option("--out", sweep.out, "output directory")->required();
+  c_sweep->add_option("--out", sweep.out, "output directory (required unless --status)");
   c_sweep->add_option("--merge", sweep.merge, "merge these sweep directories (shards) into --out");
+  c_sweep->add_flag("--require-complete", sweep.require_complete,
+                    "with --merge: refuse unless the inputs are all M shards, each complete");
+  c_sweep->add_option("--status", sweep.status, "progress of the sweep or shards under DIR");
+  c_sweep->add_flag("--dry-run", sweep.dry_run,
+                    "check the scene and that --out can run or resume this sweep; run nothing");
 
   EstimateOptions est;
   auto* c_est = app.add_subcommand("estimate", "run the estimator on image files");

@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -40,6 +41,7 @@ constexpr const char* kTrialsFile = "trials.jsonl";
 constexpr const char* kManifestFile = "sweep.json";
 constexpr const char* kSummaryFile = "summary.json";
 constexpr const char* kLockFile = ".lock";
+constexpr const char* kPlanFile = "plan.json";
 constexpr int kManifestFormat = 1;
 // A worker that dies this many times on one trial gets the trial recorded as a crash.
 constexpr int kMaxWorkerDeathsPerTrial = 2;
@@ -140,10 +142,11 @@ struct LoadedRecords {
   std::uint64_t torn_bytes = 0;
 };
 
+enum class TornLine { kCut, kSkip, kSkipQuietly };
+
 // Reads DIR/trials.jsonl (missing file: no records). Checks every complete line against the
-// manifest. A last line without its newline is torn: cut off the file when `truncate_torn`,
-// else only skipped.
-LoadedRecords LoadRecords(const std::string& dir, const SweepManifest& m, bool truncate_torn) {
+// manifest. A last line without its newline is torn: cut off the file (kCut) or only skipped.
+LoadedRecords LoadRecords(const std::string& dir, const SweepManifest& m, TornLine torn) {
   LoadedRecords out;
   const std::string path = JoinPath(dir, kTrialsFile);
   std::string text;
@@ -155,13 +158,13 @@ LoadedRecords LoadRecords(const std::string& dir, const SweepManifest& m, bool t
   const std::size_t complete = last_nl == std::string::npos ? 0 : last_nl + 1;
   if (complete < text.size()) {
     out.torn_bytes = text.size() - complete;
-    if (truncate_torn) {
+    if (torn == TornLine::kCut) {
       if (::truncate(path.c_str(), static_cast<off_t>(complete)) != 0) {
         throw std::runtime_error(path + ": cannot cut off the torn last line: " + Errno());
       }
       std::cerr << "quadland sweep: " << path << ": cut off a torn last line (" << out.torn_bytes
                 << " bytes); that trial runs again\n";
-    } else {
+    } else if (torn == TornLine::kSkip) {
       std::cerr << "quadland sweep: " << path << ": ignoring a torn last line (" << out.torn_bytes
                 << " bytes)\n";
     }
@@ -211,6 +214,50 @@ std::optional<SweepManifest> LoadManifest(const std::string& dir) {
   } catch (const std::exception& e) {
     throw SweepInputError(path + ": not a sweep manifest (" + e.what() + ")");
   }
+}
+
+// What differs between two manifests, as "what (a vs b)" items; the scene path is not compared.
+std::vector<std::string> ManifestDiffs(const SweepManifest& a, const SweepManifest& b,
+                                       bool with_shard) {
+  std::vector<std::string> diffs;
+  if (a.scene_hash != b.scene_hash) {
+    diffs.push_back("scene content (" + a.scene_path + " " + a.scene_hash + " vs " + b.scene_path +
+                    " " + b.scene_hash + ")");
+  }
+  if (a.base_seed != b.base_seed) {
+    diffs.push_back("--seed (" + std::to_string(a.base_seed) + " vs " +
+                    std::to_string(b.base_seed) + ")");
+  }
+  if (a.trials != b.trials) {
+    diffs.push_back("--trials (" + std::to_string(a.trials) + " vs " + std::to_string(b.trials) +
+                    ")");
+  }
+  if (with_shard && !(a.shard == b.shard)) {
+    diffs.push_back("--shard (" + a.shard.ToString() + " vs " + b.shard.ToString() + ")");
+  }
+  return diffs;
+}
+
+std::string JoinDiffs(const std::vector<std::string>& diffs) {
+  std::string out;
+  for (const std::string& d : diffs) out += " " + d + ";";
+  return out;
+}
+
+// Trials of shard K/M of N: the indices K-1, K-1+M, ... below N.
+std::uint64_t TrialsInShard(const SweepManifest& m) {
+  return m.trials > m.shard.k - 1 ? (m.trials - (m.shard.k - 1) + m.shard.m - 1) / m.shard.m : 0;
+}
+
+// Refuses a request whose directory holds records of another sweep.
+void CheckSameSweep(const std::string& dir, const SweepManifest& old, std::size_t records,
+                    const SweepManifest& m) {
+  if (records == 0) return;
+  const std::vector<std::string> diffs = ManifestDiffs(old, m, /*with_shard=*/true);
+  if (diffs.empty()) return;
+  throw SweepInputError("--out " + dir + " holds " + std::to_string(records) +
+                        " trials of a different sweep; differs in:" + JoinDiffs(diffs) +
+                        " use another --out directory");
 }
 
 std::string Dump(const json& j) { return j.dump(2) + "\n"; }
@@ -560,10 +607,7 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
   s["trials_planned"] = manifest.trials;
   s["shard"] = manifest.shard.ToString();
   // Trials of the shard: indices K−1, K−1+M, ... below N.
-  const std::uint64_t in_shard =
-      manifest.trials > manifest.shard.k - 1
-          ? (manifest.trials - (manifest.shard.k - 1) + manifest.shard.m - 1) / manifest.shard.m
-          : 0;
+  const std::uint64_t in_shard = TrialsInShard(manifest);
   s["trials"] = records.size();
   s["complete"] = records.size() == in_shard;
 
@@ -685,32 +729,8 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
   const std::string trials_path = JoinPath(dir, kTrialsFile);
   LoadedRecords loaded;
   if (old) {
-    loaded = LoadRecords(dir, *old, /*truncate_torn=*/true);
-    if (!loaded.records.empty()) {
-      std::vector<std::string> diffs;
-      if (old->scene_hash != m.scene_hash) {
-        diffs.push_back("scene content (" + old->scene_path + " " + old->scene_hash + " vs " +
-                        m.scene_path + " " + m.scene_hash + ")");
-      }
-      if (old->base_seed != m.base_seed) {
-        diffs.push_back("--seed (" + std::to_string(old->base_seed) + " vs " +
-                        std::to_string(m.base_seed) + ")");
-      }
-      if (old->trials != m.trials) {
-        diffs.push_back("--trials (" + std::to_string(old->trials) + " vs " +
-                        std::to_string(m.trials) + ")");
-      }
-      if (!(old->shard == m.shard)) {
-        diffs.push_back("--shard (" + old->shard.ToString() + " vs " + m.shard.ToString() + ")");
-      }
-      if (!diffs.empty()) {
-        std::string msg = "--out " + dir + " holds " + std::to_string(loaded.records.size()) +
-                          " trials of a different sweep; differs in:";
-        for (const std::string& d : diffs) msg += " " + d + ";";
-        msg += " use another --out directory";
-        throw SweepInputError(msg);
-      }
-    }
+    loaded = LoadRecords(dir, *old, TornLine::kCut);
+    CheckSameSweep(dir, *old, loaded.records.size(), m);
   } else {
     std::error_code ec;
     if (fs::exists(trials_path, ec) && fs::file_size(trials_path, ec) > 0) {
@@ -865,25 +885,194 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
   return report;
 }
 
-SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir) {
+namespace {
+
+json ShardStatus(const std::string& name, const std::string& dir, const SweepManifest& m,
+                 bool started) {
+  json j = json::object();
+  j["dir"] = name;
+  j["shard"] = m.shard.ToString();
+  j["planned"] = TrialsInShard(m);
+  std::uint64_t done = 0, success = 0, errors = 0;
+  if (started) {
+    for (const TrialResult& r : LoadRecords(dir, m, TornLine::kSkipQuietly).records) {
+      ++done;
+      if (!r.error.empty()) ++errors;
+      if (r.outcome == Outcome::kLandedOnTarget) ++success;
+    }
+  }
+  j["done"] = done;
+  j["success"] = success;
+  j["errors"] = errors;
+  j["state"] = !started ? "not started" : done == TrialsInShard(m) ? "complete" : "incomplete";
+  return j;
+}
+
+std::uint64_t NaturalKey(const std::string& name, std::string* stem) {
+  std::size_t i = name.size();
+  while (i > 0 && std::isdigit(static_cast<unsigned char>(name[i - 1]))) --i;
+  *stem = name.substr(0, i);
+  return i < name.size() && name.size() - i < 19 ? std::stoull(name.substr(i)) : 0;
+}
+
+}  // namespace
+
+json SweepStatus(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw SweepInputError("--status " + dir + ": not a directory");
+  json shards = json::array();
+  json total = json::object();
+  const std::string plan_path = JoinPath(dir, kPlanFile);
+  std::string plan_text;
+  if (ReadWholeFile(plan_path, &plan_text)) {
+    SweepManifest base;
+    try {
+      const json plan = json::parse(plan_text);
+      base.trials = plan.at("trials").get<std::uint64_t>();
+      base.shard.m = plan.at("shards").get<std::uint64_t>();
+      base.base_seed = plan.at("seed").get<std::uint64_t>();
+      if (base.trials == 0 || base.shard.m == 0) throw std::invalid_argument("zero trials/shards");
+    } catch (const std::exception& e) {
+      throw SweepInputError(plan_path + ": not a sweep plan (" + e.what() + ")");
+    }
+    for (std::uint64_t k = 0; k < base.shard.m; ++k) {
+      const std::string name = "shard-" + std::to_string(k);
+      const std::string sub = JoinPath(dir, name.c_str());
+      SweepManifest m = base;
+      m.shard.k = k + 1;
+      const std::optional<SweepManifest> found = LoadManifest(sub);
+      if (found) {
+        if (found->trials != base.trials || found->base_seed != base.base_seed ||
+            !(found->shard == m.shard)) {
+          throw SweepInputError(sub + ": its sweep.json (trials " + std::to_string(found->trials) +
+                                ", seed " + std::to_string(found->base_seed) + ", shard " +
+                                found->shard.ToString() + ") does not match " + plan_path);
+        }
+        m = *found;
+      }
+      shards.push_back(ShardStatus(name, sub, m, found.has_value()));
+    }
+    total["planned"] = base.trials;
+    std::string summary_text;
+    bool merged = false;
+    if (ReadWholeFile(JoinPath(dir, kSummaryFile), &summary_text)) {
+      try {
+        const json summary = json::parse(summary_text);
+        merged = summary.value("complete", false) && summary.value("shard", "") == "1/1";
+      } catch (const std::exception&) {
+      }
+    }
+    total["merged"] = merged;
+  } else {
+    std::vector<std::pair<std::string, std::string>> found;  // name, path
+    if (LoadManifest(dir)) {
+      found.emplace_back(fs::path(dir).filename().string(), dir);
+    } else {
+      for (const auto& e : fs::directory_iterator(dir, ec)) {
+        if (e.is_directory() && fs::exists(e.path() / kManifestFile)) {
+          found.emplace_back(e.path().filename().string(), e.path().string());
+        }
+      }
+      std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
+        std::string sa, sb;
+        const std::uint64_t ka = NaturalKey(a.first, &sa), kb = NaturalKey(b.first, &sb);
+        return sa != sb ? sa < sb : ka != kb ? ka < kb : a.first < b.first;
+      });
+    }
+    if (found.empty()) {
+      throw SweepInputError("--status " + dir + ": no sweep here (no " + kManifestFile + " in " +
+                            dir + " or its subdirectories, no " + kPlanFile + ")");
+    }
+    std::uint64_t planned = 0;
+    for (const auto& [name, path] : found) {
+      const SweepManifest m = *LoadManifest(path);
+      shards.push_back(ShardStatus(name, path, m, true));
+      planned += TrialsInShard(m);
+    }
+    total["planned"] = planned;
+  }
+  std::uint64_t done = 0, success = 0, errors = 0, complete = 0;
+  for (const json& sh : shards) {
+    done += sh["done"].get<std::uint64_t>();
+    success += sh["success"].get<std::uint64_t>();
+    errors += sh["errors"].get<std::uint64_t>();
+    complete += sh["state"] == "complete" ? 1 : 0;
+  }
+  total["done"] = done;
+  total["success"] = success;
+  total["errors"] = errors;
+  total["shards"] = shards.size();
+  total["shards_complete"] = complete;
+  return json{{"dir", dir}, {"shards", shards}, {"total", total}};
+}
+
+std::uint64_t CheckSweepDir(const SweepManifest& m, const std::string& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) return 0;
+  if (!fs::is_directory(dir, ec)) throw SweepInputError("--out " + dir + ": not a directory");
+  const std::optional<SweepManifest> old = LoadManifest(dir);
+  if (!old) {
+    const std::string trials_path = JoinPath(dir, kTrialsFile);
+    if (fs::exists(trials_path, ec) && fs::file_size(trials_path, ec) > 0) {
+      throw SweepInputError("--out " + dir + ": " + kTrialsFile + " exists but " + kManifestFile +
+                            " does not; not a sweep directory of ours");
+    }
+    return 0;
+  }
+  const LoadedRecords loaded = LoadRecords(dir, *old, TornLine::kSkipQuietly);
+  CheckSameSweep(dir, *old, loaded.records.size(), m);
+  return loaded.records.size();
+}
+
+SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir,
+                        bool require_complete) {
   const auto t0 = std::chrono::steady_clock::now();
   if (dirs.empty()) throw SweepInputError("--merge: no input directories");
   std::optional<SweepManifest> first;
   std::map<std::uint64_t, std::pair<TrialResult, std::string>> all;  // index -> record, dir
+  std::map<std::uint64_t, std::string> shard_dir;                    // K -> dir (complete mode)
   SweepReport report;
   for (const std::string& d : dirs) {
     const std::optional<SweepManifest> m = LoadManifest(d);
-    if (!m)
-      throw SweepInputError("--merge " + d + ": not a sweep directory (no " + kManifestFile + ")");
+    if (!m) {
+      throw SweepInputError("--merge " + d + ": not a sweep directory (no " + kManifestFile +
+                            (require_complete ? "; the shard has not run" : "") + ")");
+    }
     if (!first) {
       first = m;
-    } else if (m->scene_hash != first->scene_hash || m->base_seed != first->base_seed ||
-               m->trials != first->trials) {
-      throw SweepInputError("--merge " + d + ": a different sweep from " + dirs.front() +
-                            " (scene hash, base seed or trials differ)");
+    } else {
+      const std::vector<std::string> diffs = ManifestDiffs(*first, *m, /*with_shard=*/false);
+      if (!diffs.empty()) {
+        std::string what = JoinDiffs(diffs);
+        what.pop_back();  // the last ';'
+        throw SweepInputError("--merge " + d + ": a different sweep from " + dirs.front() +
+                              "; differs in:" + what);
+      }
+      if (require_complete && m->shard.m != first->shard.m) {
+        throw SweepInputError("--merge " + d + ": shard " + m->shard.ToString() +
+                              " is not one of the " + std::to_string(first->shard.m) +
+                              " shards of " + dirs.front() + " (" + first->shard.ToString() + ")");
+      }
     }
-    LoadedRecords loaded = LoadRecords(d, *m, /*truncate_torn=*/false);
+    if (require_complete) {
+      const auto [it, fresh] = shard_dir.emplace(m->shard.k, d);
+      if (!fresh) {
+        throw SweepInputError("--merge: " + it->second + " and " + d + " are both shard " +
+                              m->shard.ToString());
+      }
+    }
+    LoadedRecords loaded = LoadRecords(d, *m, TornLine::kSkip);
     report.torn_bytes += loaded.torn_bytes;
+    if (require_complete && loaded.records.size() != TrialsInShard(*m)) {
+      std::set<std::uint64_t> have;
+      for (const TrialResult& r : loaded.records) have.insert(r.index);
+      std::uint64_t missing = m->shard.k - 1;
+      while (have.count(missing)) missing += m->shard.m;
+      throw SweepInputError("--merge " + d + ": shard " + m->shard.ToString() +
+                            " is incomplete: " + std::to_string(loaded.records.size()) + " of " +
+                            std::to_string(TrialsInShard(*m)) + " trials recorded (trial " +
+                            std::to_string(missing) + " missing); rerun the shard to finish it");
+    }
     for (TrialResult& r : loaded.records) {
       auto it = all.find(r.index);
       if (it != all.end()) {
@@ -895,6 +1084,20 @@ SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string&
       }
       all.emplace(r.index, std::make_pair(std::move(r), d));
     }
+  }
+  if (require_complete && shard_dir.size() != first->shard.m) {
+    std::string missing;
+    int listed = 0;
+    for (std::uint64_t k = 1; k <= first->shard.m && listed < 10; ++k) {
+      if (!shard_dir.count(k)) {
+        missing +=
+            (listed++ ? ", " : "") + std::to_string(k) + "/" + std::to_string(first->shard.m);
+      }
+    }
+    throw SweepInputError("--merge: " + std::to_string(first->shard.m - shard_dir.size()) +
+                          " of the " + std::to_string(first->shard.m) +
+                          " shards are not among the inputs (" + missing +
+                          (first->shard.m - shard_dir.size() > 10 ? ", ..." : "") + ")");
   }
 
   MakeOutDir(out_dir);

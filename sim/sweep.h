@@ -122,11 +122,30 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial);
 // Merges the records of sweep directories (typically the shards 1/M..M/M of one sweep) into
 // `out_dir`: trials.jsonl (sorted by index), sweep.json (shard 1/1, so the result is an ordinary
 // sweep directory that ExecuteSweep can resume to fill in missing trials) and summary.json.
-// All inputs must have the same scene hash, base seed and N. An index found in two inputs must
-// have identical records (else SweepInputError). Inputs are only read (a torn last line in an
-// input is ignored with a warning). out_dir must be one of the inputs or hold no trials.jsonl.
-// The merged summary equals that of one unsharded run.
-SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir);
+// All inputs must have the same scene hash, base seed and N (else SweepInputError naming the
+// input and what differs). An index found in two inputs must have identical records. Inputs are
+// only read (a torn last line in an input is ignored with a warning). out_dir must be one of the
+// inputs or hold no trials.jsonl. The merged summary equals that of one unsharded run.
+// With `require_complete` the inputs must also be exactly the shards 1/M..M/M of one M, each
+// once and each complete; the error names the shard that is missing, repeated or incomplete.
+SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir,
+                        bool require_complete = false);
+
+// Checks, without writing or locking, that a sweep of `manifest` could run or resume in `dir`
+// (as ExecuteSweep would: SweepInputError for a foreign directory or malformed records).
+// Returns the number of trials already recorded there.
+std::uint64_t CheckSweepDir(const SweepManifest& manifest, const std::string& dir);
+
+// Progress of a sweep, read-only and without the lock, so it works while the shards run.
+// `dir` is one sweep directory, or a directory of shard directories: with dir/plan.json
+// ({"trials": N, "shards": M, "seed": S, ...}, written by scripts/slurm-sweep) the shards are
+// dir/shard-0 .. dir/shard-(M-1), those not started yet included; otherwise every
+// subdirectory holding a sweep.json. Returns
+//   {"dir", "shards": [{"dir", "shard", "planned", "done", "success", "errors", "state"}],
+//    "total": {"planned", "done", "success", "errors", "shards", "shards_complete"[, "merged"]}}
+// with state "not started", "incomplete" or "complete"; success counts landed_on_target.
+// Throws SweepInputError when there is no sweep or a record is malformed.
+nlohmann::json SweepStatus(const std::string& dir);
 
 // ---- Statistics (pure functions) ----
 

@@ -47,4 +47,29 @@ if(QUADLAND_BUILD_SIM)
                    --quadland $<TARGET_FILE:quadland> --out ${CMAKE_BINARY_DIR}/regression --jobs 2)
   set_tests_properties(regression_landing PROPERTIES LABELS regression TIMEOUT 900 PROCESSORS 2
                        ENVIRONMENT LP_NUM_THREADS=1)
+  # Sweeps through scripts/slurm-sweep on a private single-node Slurm cluster, started and
+  # stopped by a fixture (tests/slurm/cluster; label slurm, skip with ctest -LE slurm).
+  set(ql_slurm_dir ${CMAKE_BINARY_DIR}/slurm_cluster)
+  set(ql_slurm_test /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_sweep_test.py)
+  add_test(NAME slurm_cluster_start
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm/cluster start ${ql_slurm_dir})
+  add_test(NAME slurm_cluster_stop
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm/cluster stop ${ql_slurm_dir})
+  set_tests_properties(slurm_cluster_start PROPERTIES FIXTURES_SETUP slurm_cluster LABELS slurm
+                       TIMEOUT 120)
+  set_tests_properties(slurm_cluster_stop PROPERTIES FIXTURES_CLEANUP slurm_cluster LABELS slurm
+                       TIMEOUT 120)
+  foreach(mode match cancel)
+    add_test(NAME slurm_sweep_${mode}
+             COMMAND ${ql_slurm_test} ${mode} --quadland $<TARGET_FILE:quadland>
+                     --cluster ${ql_slurm_dir} --work ${CMAKE_BINARY_DIR}/slurm_sweep_${mode})
+    set_tests_properties(slurm_sweep_${mode} PROPERTIES FIXTURES_REQUIRED slurm_cluster
+                         RESOURCE_LOCK slurm_cluster LABELS slurm TIMEOUT 600 PROCESSORS 2
+                         ENVIRONMENT LP_NUM_THREADS=1)
+  endforeach()
+  add_test(NAME slurm_sweep_bad_input
+           COMMAND ${ql_slurm_test} bad-input --quadland $<TARGET_FILE:quadland>
+                   --work ${CMAKE_BINARY_DIR}/slurm_sweep_bad_input)
+  set_tests_properties(slurm_sweep_bad_input PROPERTIES LABELS slurm TIMEOUT 300
+                       ENVIRONMENT LP_NUM_THREADS=1)
 endif()
