@@ -1114,10 +1114,12 @@ SweepReport MergeSweeps(const std::vector<std::string>& dirs, const std::string&
   manifest.shard = Shard{};
   std::vector<TrialResult> records;
   std::string lines;
+  records.reserve(all.size());
   for (auto& [index, rec] : all) {
     lines += ToJson(rec.first).dump() + "\n";
-    records.push_back(rec.first);
+    records.push_back(std::move(rec.first));
   }
+  all.clear();
   // Records first, manifest second: a kill in between leaves records whose manifest check
   // fails loudly rather than records that look like another sweep's.
   WriteFileAtomic(JoinPath(out_dir, kTrialsFile), lines);

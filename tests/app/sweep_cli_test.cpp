@@ -142,6 +142,46 @@ TEST(SweepCli, MergeJoinsShards) {
   ExpectUsageError(kScene + " --merge " + a + " --out " + TempPath("m3"), "--merge");
 }
 
+TEST(SweepCli, StatusAndRequireCompleteMerge) {
+  const std::string d = TempPath("status_dir");
+  fs::remove_all(d);
+  WriteShard(d + "/shard-0", "1/2", {0, 2});
+  WriteShard(d + "/shard-1", "2/2", {});
+  Result r = Sweep("--status " + d);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("shard-0  shard 1/2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2/2 done  success 2/2  errors 0  complete"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("0/1 done  success 0/0  errors 0  incomplete"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("total: 2/3 trials done (66.7 %), success 2/2 (100.0 %), 0 with error, "
+                       "1/2 shards complete"),
+            std::string::npos)
+      << r.out;
+  ExpectUsageError(
+      "--merge " + d + "/shard-0 " + d + "/shard-1 --require-complete --out " + TempPath("rc_m"),
+      d + "/shard-1: shard 2/2 is incomplete: 0 of 1 trials recorded");
+  ExpectUsageError("--status " + TempPath("nowhere"), "not a directory");
+  ExpectUsageError("--status " + d + " --out " + TempPath("x"), "--status DIR takes nothing else");
+  ExpectUsageError(kScene + " --trials 3 --require-complete --out " + TempPath("x"),
+                   "--require-complete goes with --merge");
+}
+
+TEST(SweepCli, DryRunChecksTheSceneAndTheDirectoryAndRunsNothing) {
+  const std::string out = TempPath("dry");
+  fs::remove_all(out);
+  Result r = Sweep(kScene + " --trials 3 --seed 5 --shard 1/2 --dry-run --out " + out);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("ok, shard 1/2 of 3 trials, 0 already recorded"), std::string::npos)
+      << r.out;
+  EXPECT_FALSE(fs::exists(out));
+  // A directory of another sweep (WriteShard's scene hash is not this scene's).
+  WriteShard(out, "1/2", {0});
+  ExpectUsageError(kScene + " --trials 3 --seed 5 --shard 1/2 --dry-run --out " + out,
+                   "differs in: scene content");
+  const std::string bad = TempPath("dry_bad.yaml");
+  std::ofstream(bad) << "no_such_key: 1\n";
+  ExpectUsageError(bad + " --trials 3 --dry-run --out " + TempPath("dry2"), bad);
+}
+
 }  // namespace
 
 // Issue 5 must-show e on real closed-loop trials (Bullet, OSMesa, estimator, controller), not

@@ -364,6 +364,116 @@ TEST(SweepEngine, ShardsMergedEqualUnsharded) {
   EXPECT_THROW(MergeSweeps({TempDir("not_a_sweep")}, TempDir("bad_merge2")), SweepInputError);
 }
 
+// The message of the SweepInputError that `f` throws ("" if none).
+template <typename F>
+std::string InputError(F&& f) {
+  try {
+    f();
+  } catch (const SweepInputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SweepEngine, MergeRequireCompleteRefusesMissingRepeatedIncompleteOrForeignShards) {
+  const json whole = ReferenceSummary(10, "rc_reference");
+  std::vector<std::string> dirs;
+  for (std::uint64_t k = 1; k <= 3; ++k) {
+    dirs.push_back(TempDir("rc_shard" + std::to_string(k)));
+    ExecuteSweep(Config(dirs.back(), 10, 1, Shard{k, 3}), TestTrial(0));
+  }
+  const SweepReport m = MergeSweeps(dirs, TempDir("rc_merged"), /*require_complete=*/true);
+  EXPECT_EQ(m.summary.dump(), whole.dump());
+
+  const auto merge = [&](const std::vector<std::string>& in) {
+    return InputError([&] { MergeSweeps(in, TempDir("rc_out"), true); });
+  };
+  EXPECT_NE(merge({dirs[0], dirs[2]}).find("1 of the 3 shards are not among the inputs (2/3)"),
+            std::string::npos)
+      << merge({dirs[0], dirs[2]});
+  EXPECT_NE(merge({dirs[0], dirs[1], dirs[1]}).find("are both shard 2/3"), std::string::npos);
+  // Shard 2/4 of the same sweep: a different M.
+  const std::string of4 = TempDir("rc_of4");
+  ExecuteSweep(Config(of4, 10, 1, Shard{2, 4}), TestTrial(0));
+  EXPECT_NE(merge({dirs[0], of4, dirs[2]}).find(of4 + ": shard 2/4 is not one of the 3 shards"),
+            std::string::npos);
+  // Another seed: named with both values.
+  const std::string seed = TempDir("rc_seed");
+  SweepConfig c = Config(seed, 10, 1, Shard{2, 3});
+  c.manifest.base_seed = 43;
+  ExecuteSweep(c, TestTrial(0));
+  const std::string e = merge({dirs[0], seed, dirs[2]});
+  EXPECT_NE(e.find(seed + ": a different sweep"), std::string::npos) << e;
+  EXPECT_NE(e.find("--seed (42 vs 43)"), std::string::npos) << e;
+  // Incomplete: a shard that lost its last record; the error names it and the missing trial.
+  const std::string part = TempDir("rc_part");
+  fs::copy(dirs[1], part, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  std::string lines = ReadText(part + "/trials.jsonl");
+  lines.erase(lines.rfind('\n', lines.size() - 2) + 1);
+  std::ofstream(part + "/trials.jsonl", std::ios::trunc) << lines;
+  const std::string inc = merge({dirs[0], part, dirs[2]});
+  EXPECT_NE(inc.find(part + ": shard 2/3 is incomplete: 2 of 3 trials recorded"), std::string::npos)
+      << inc;
+  // Without require_complete the same inputs merge into an incomplete sweep.
+  EXPECT_FALSE(
+      MergeSweeps({dirs[0], part, dirs[2]}, TempDir("rc_lenient")).summary["complete"].get<bool>());
+}
+
+TEST(SweepEngine, CheckSweepDirWritesNothingAndRefusesAnotherSweep) {
+  const std::string dir = TempDir("check");
+  EXPECT_EQ(CheckSweepDir(Config(dir, 10, 1).manifest, dir + "/not_yet"), 0u);
+  EXPECT_FALSE(fs::exists(dir + "/not_yet"));
+  ExecuteSweep(Config(dir, 10, 1, Shard{1, 2}), TestTrial(0));
+  const std::string before = ReadText(dir + "/sweep.json") + ReadText(dir + "/trials.jsonl");
+  EXPECT_EQ(CheckSweepDir(Config(dir, 10, 1, Shard{1, 2}).manifest, dir), 5u);
+  SweepManifest other = Config(dir, 12, 1, Shard{1, 2}).manifest;
+  EXPECT_NE(InputError([&] { CheckSweepDir(other, dir); }).find("--trials (10 vs 12)"),
+            std::string::npos);
+  EXPECT_EQ(ReadText(dir + "/sweep.json") + ReadText(dir + "/trials.jsonl"), before);
+}
+
+TEST(SweepEngine, StatusCountsShardsFromThePlanIncludingThoseNotStarted) {
+  const std::string dir = TempDir("status");
+  std::ofstream(dir + "/plan.json")
+      << R"({"scene": "s.yaml", "trials": 10, "shards": 3, "seed": 42})";
+  ExecuteSweep(Config(dir + "/shard-0", 10, 1, Shard{1, 3}), TestTrial(0));
+  // shard-1: two of its three trials (a run that was stopped).
+  ExecuteSweep(Config(dir + "/shard-1", 10, 1, Shard{2, 3}), TestTrial(0));
+  std::string lines = ReadText(dir + "/shard-1/trials.jsonl");
+  lines.erase(lines.rfind('\n', lines.size() - 2) + 1);
+  std::ofstream(dir + "/shard-1/trials.jsonl", std::ios::trunc) << lines << "{\"torn";
+  const json st = SweepStatus(dir);
+  ASSERT_EQ(st["shards"].size(), 3u);
+  EXPECT_EQ(st["shards"][0]["state"], "complete");
+  EXPECT_EQ(st["shards"][0]["planned"], 4);
+  EXPECT_EQ(st["shards"][1]["state"], "incomplete");
+  EXPECT_EQ(st["shards"][1]["done"], 2);
+  EXPECT_EQ(st["shards"][2]["state"], "not started");
+  EXPECT_EQ(st["shards"][2]["planned"], 3);
+  EXPECT_EQ(st["total"]["planned"], 10);
+  EXPECT_EQ(st["total"]["done"], 6);
+  EXPECT_EQ(st["total"]["shards_complete"], 1);
+  EXPECT_EQ(st["total"]["merged"], false);
+  std::uint64_t ok = 0;
+  for (const auto& [i, line] : RecordsByIndex(dir + "/shard-0")) {
+    ok += json::parse(line)["outcome"] == "landed_on_target" ? 1 : 0;
+  }
+  EXPECT_EQ(st["shards"][0]["success"], ok);
+  // Status only reads: the torn line is still there.
+  EXPECT_NE(ReadText(dir + "/shard-1/trials.jsonl").find("{\"torn"), std::string::npos);
+  // Without a plan: the sweep directories found below.
+  const std::string loose = TempDir("status_loose");
+  ExecuteSweep(Config(loose + "/b10", 10, 1, Shard{2, 2}), TestTrial(0));
+  ExecuteSweep(Config(loose + "/b9", 10, 1, Shard{1, 2}), TestTrial(0));
+  const json st2 = SweepStatus(loose);
+  ASSERT_EQ(st2["shards"].size(), 2u);
+  EXPECT_EQ(st2["shards"][0]["dir"], "b9");
+  EXPECT_EQ(st2["total"]["done"], 10);
+  EXPECT_FALSE(st2["total"].contains("merged"));
+  EXPECT_NE(InputError([&] { SweepStatus(TempDir("status_empty")); }).find("no sweep here"),
+            std::string::npos);
+}
+
 TEST(SweepEngine, SigkillHalfwayThenResumeRecordsEveryTrialOnce) {
   constexpr std::uint64_t kTrials = 40;
   const json whole = ReferenceSummary(kTrials, "kill_reference");
