@@ -137,6 +137,20 @@ def test_match(a):
           "quadland sweep --status reads the finished sweep")
     print(so)
 
+    # A task that fails at run time: shard-1's output path is a file.
+    bad = os.path.join(a.work, "slurm_failing")
+    shutil.rmtree(bad, ignore_errors=True)
+    os.makedirs(bad)
+    with open(os.path.join(bad, "shard-1"), "w") as f:
+        f.write("not a directory\n")
+    rc, so, se, wall = run([SLURM_SWEEP, SCENE, "--trials", str(trials), "--shards", "4",
+                            "--seed", str(seed), "--out", bad, "--wait",
+                            "--quadland", a.quadland], env=env)
+    print(so + se)
+    check(rc == 1 and "shard-1: FAILED (exit 2:0)" in se and "cannot create directory" in se and
+          not os.path.exists(os.path.join(bad, "summary.json")),
+          f"--wait exits 1 naming the failed shard-1 and its error, nothing merged ({wall:.1f} s)")
+
 
 def test_cancel(a):
     env = cluster_env(a.cluster)
@@ -259,6 +273,12 @@ def test_bad_input(a):
     with open(os.path.join(out, "plan.json"), "w") as f:
         f.write(json.dumps({"scene": SCENE, "trials": 8, "shards": 2, "seed": 1}) + "\n")
     expect(["--trials", "8", "--shards", "4", "--out", out], "holds another sweep")
+    # A shard directory of another sweep (seed 2) is refused before anything is submitted.
+    rc = run([a.quadland, "sweep", SCENE, "--trials", "8", "--seed", "2", "--shard", "2/2",
+              "--jobs", "1", "--out", os.path.join(out, "shard-1")])[0]
+    check(rc == 0, "a foreign shard-1 prepared")
+    expect(["--trials", "8", "--shards", "2", "--out", out],
+           "shard-1: its sweep.json (trials 8, seed 2, shard 2/2) does not match")
 
     # The merge refuses mismatched or incomplete shards, naming the shard.
     q = a.quadland
