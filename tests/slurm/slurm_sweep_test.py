@@ -137,6 +137,12 @@ def test_match(a):
           "quadland sweep --status reads the finished sweep")
     print(so)
 
+    # More shards than the cluster's MaxArraySize (1001 by default).
+    rc, _, se, _ = run([SLURM_SWEEP, SCENE, "--trials", "2000", "--shards", "1002", "--out",
+                        os.path.join(a.work, "too_many"), "--quadland", a.quadland], env=env)
+    check(rc == 2 and "more than this cluster's MaxArraySize (1001)" in se,
+          "--shards 1002 -> exit 2: " + se.strip())
+
     # A task that fails at run time: shard-1's output path is a file.
     bad = os.path.join(a.work, "slurm_failing")
     shutil.rmtree(bad, ignore_errors=True)
