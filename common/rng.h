@@ -23,6 +23,7 @@ enum class Stream : std::uint64_t {
   kFrameDrop = 6,
   kMotor = 7,
   kEstimator = 8,
+  kBarometer = 9,
 };
 
 // SplitMix64 finaliser: a bijective 64-bit mix.

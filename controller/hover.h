@@ -111,6 +111,12 @@ class HoverController {
                      double a_z_max = std::numeric_limits<double>::infinity());
   // roll [rad], pitch [rad], a_z [m/s^2] trims used by Blind().
   Eigen::Vector3d trim() const { return Eigen::Vector3d(trim_roll_, trim_pitch_, trim_a_z_); }
+  // Sets the roll/pitch trim [rad] (the attitude that holds the vehicle still, before any was
+  // learnt).
+  void SeedTrim(double roll, double pitch) {
+    trim_roll_ = roll;
+    trim_pitch_ = pitch;
+  }
 
   // Clears integrators, velocity estimates and history.
   void Reset();

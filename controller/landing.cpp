@@ -112,6 +112,11 @@ void ValidateLandingParams(const LandingParams& p) {
   Require(InOpenClosed(p.land_speed, 0, 2), "land_speed in (0, 2] m/s");
   Require(InOpenClosed(p.land_accel, 0, 5), "land_accel in (0, 5] m/s^2");
   Require(InClosed(p.blind_land_margin, 0, 2), "blind_land_margin in [0, 2] m/s^2");
+  Require(p.blind_land_speed > 0 && p.blind_land_speed <= 2, "blind_land_speed in (0, 2] m/s");
+  Require(p.blind_altitude_gain > 0 && p.blind_altitude_gain <= 10,
+          "blind_altitude_gain in (0, 10] 1/s");
+  Require(p.max_blind_excursion > 0 && p.max_blind_excursion <= 100,
+          "max_blind_excursion in (0, 100] m");
 }
 
 LandingParams ParseLandingParams(config::Map& m) {
@@ -192,6 +197,11 @@ LandingParams ParseLandingParams(config::Map& m) {
   p.land_speed = m.Number("land_speed", p.land_speed, oc(0, 2));
   p.land_accel = m.Number("land_accel", p.land_accel, oc(0, 5));
   p.blind_land_margin = m.Number("blind_land_margin", p.blind_land_margin, Range::Closed(0, 2));
+  p.blind_land_speed = m.Number("blind_land_speed", p.blind_land_speed, Range{0, 2, true, false});
+  p.blind_altitude_gain =
+      m.Number("blind_altitude_gain", p.blind_altitude_gain, Range{0, 10, true, false});
+  p.max_blind_excursion =
+      m.Number("max_blind_excursion", p.max_blind_excursion, Range{0, 100, true, false});
   // The one rule spanning keys that the ranges above do not already express.
   if (!(p.gear_below_cm() >= 0.0 && p.gear_below_cm() < p.min_height)) {
     m.Fail(m.Has("gear_below_camera") ? "gear_below_camera" : "camera_position_B",
@@ -225,10 +235,43 @@ bool LandingController::VelocityUsable(double t, const LandingInputs& in) const 
          t - pose.t <= params_.max_pose_age;
 }
 
-Trpy LandingController::BlindStep(double t, const LandingInputs& in, double v_z_d, double a_z_ff,
-                                  double a_z_max) {
-  if (!VelocityUsable(t, in)) return hover_.Blind(t, a_z_ff);
-  return hover_.BlindVertical(t, in.pose.v_G_B.z(), v_z_d, a_z_ff, a_z_max);
+Trpy LandingController::BlindStep(double t, const LandingInputs& in, double climb, double v_max,
+                                  double v_z_d, double a_z_ff) {
+  Trpy cmd;
+  // Before the board was ever seen there is no fusion: the autopilot's altitude is the only
+  // vertical reference. Once seen, the fusion's propagated velocity serves (failsafe tests).
+  const bool altitude = in.has_altitude && !have_seen_p_;
+  if (altitude && climb > 0.0) {
+    if (std::isnan(blind_alt_ref_)) blind_alt_ref_ = in.altitude;
+    const double error = blind_alt_ref_ + climb - in.altitude;
+    cmd = hover_.BlindVertical(t, in.climb_rate,
+                               std::clamp(params_.blind_altitude_gain * error, -v_max, v_max));
+  } else if (altitude) {
+    cmd = hover_.BlindVertical(t, in.climb_rate, 0.0);  // a hold: stop, do not spring back
+  } else if (VelocityUsable(t, in)) {
+    cmd = hover_.BlindVertical(t, in.pose.v_G_B.z(), v_z_d, a_z_ff);
+  } else {
+    cmd = hover_.Blind(t, a_z_ff);
+  }
+  HoldBlindHeading(in, &cmd);
+  return cmd;
+}
+
+void LandingController::HoldBlindHeading(const LandingInputs& in, Trpy* cmd) {
+  blind_step_ = true;
+  if (!in.has_attitude) return;
+  if (std::isnan(blind_yaw0_)) blind_yaw0_ = in.attitude_yaw;
+  // In the heading frame a tilt (pitch, roll) accelerates along (g pitch, -g roll); turned by d
+  // since the blind start, the same acceleration in the start's frame needs R(-d) of it.
+  const double d = WrapAngle(in.attitude_yaw - blind_yaw0_);
+  const double ax = cmd->pitch, ay = -cmd->roll;
+  cmd->pitch = std::cos(d) * ax + std::sin(d) * ay;
+  cmd->roll = -(-std::sin(d) * ax + std::cos(d) * ay);
+}
+
+double LandingController::BlindExcursion(double t, const LandingInputs& in) const {
+  if (!have_seen_p_ || !in.pose.valid || !in.pose.p_G_B.allFinite()) return 0.0;
+  return (PositionNow(t, in.pose).head<2>() - seen_p_G_.head<2>()).norm();
 }
 
 bool LandingController::BoardVisible(double t, const LandingInputs& in) const {
@@ -343,6 +386,7 @@ void LandingController::Transition(LandingState next, double t, const char* reas
   state_entry_t_ = t;
   reason_ = reason;
   changed_ = true;
+  blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();
   if (!run_entry) return;
   const bool usable = PoseUsable(t, in);
   const double z_now = usable ? PositionNow(t, in.pose).z() : (have_last_p_ ? last_p_G_.z() : z_d_);
@@ -439,7 +483,10 @@ void LandingController::StepAcquire(double t, double dt, const LandingInputs& in
   }
   const double tau = t - state_entry_t_;
   const double a = params_.acquire_climb_accel, v_max = params_.acquire_climb_speed;
-  cmd_ = BlindStep(t, in, ClimbSpeed(tau, params_.acquire_climb, a, v_max),
+  // On the autopilot's altitude the climb starts after lost_timeout, as the turn below does: a
+  // start with the board in view sees it first.
+  const double climb = tau >= params_.lost_timeout ? params_.acquire_climb : 0.0;
+  cmd_ = BlindStep(t, in, climb, v_max, ClimbSpeed(tau, params_.acquire_climb, a, v_max),
                    ClimbProfile(tau, params_.acquire_climb, a, v_max));
   // Search by turning (header): not in the first lost_timeout, in which the first frames of a
   // start with the board in view arrive (no blur, no turn to undo).
@@ -602,7 +649,11 @@ void LandingController::StepHoldLost(double t, double dt, const LandingInputs& i
     }
     return EnterLastResort(t, "board lost: retries exhausted", in);
   }
-  cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose) : BlindStep(t, in, 0.0, 0.0);
+  if (BlindExcursion(t, in) > params_.max_blind_excursion) {
+    return EnterLastResort(t, "board lost: max_blind_excursion", in);
+  }
+  cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose)
+                           : BlindStep(t, in, 0.0, params_.climb_speed, 0.0, 0.0);
 }
 
 void LandingController::StepClimbSearch(double t, double dt, const LandingInputs& in) {
@@ -610,6 +661,9 @@ void LandingController::StepClimbSearch(double t, double dt, const LandingInputs
     return Transition(LandingState::kAlign, t, "board reacquired: retry", in);
   if (t - state_entry_t_ >= params_.search_timeout) {
     return EnterLastResort(t, "board not found: search_timeout", in);
+  }
+  if (BlindExcursion(t, in) > params_.max_blind_excursion) {
+    return EnterLastResort(t, "board not found: max_blind_excursion", in);
   }
   if (PoseUsable(t, in)) {
     // The blind climb, if the pose goes, covers what is left from here.
@@ -620,7 +674,7 @@ void LandingController::StepClimbSearch(double t, double dt, const LandingInputs
   }
   const double tau = t - blind_since_;
   const double a = params_.search_climb_accel, v_max = params_.climb_speed;
-  cmd_ = BlindStep(t, in, ClimbSpeed(tau, blind_climb_, a, v_max),
+  cmd_ = BlindStep(t, in, blind_climb_, v_max, ClimbSpeed(tau, blind_climb_, a, v_max),
                    ClimbProfile(tau, blind_climb_, a, v_max));
 }
 
@@ -651,19 +705,32 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     cmd_ = hover_.Step(t, dt, target, in.pose);
     return;
   }
-  if (VelocityUsable(t, in)) {
-    // Blind on the propagated velocity: descend at land_speed; below the learnt hover thrust
-    // (by blind_land_margin) until the estimate says we do, so the descent cannot stall.
-    const double v_z = in.pose.v_G_B.z();
-    const double a_z_max = v_z > -params_.land_speed ? hover_.trim().z() - params_.blind_land_margin
-                                                     : std::numeric_limits<double>::infinity();
-    cmd_ = hover_.BlindVertical(t, v_z, -params_.land_speed, 0.0, a_z_max);
+  // Never seen: no fusion, the autopilot's climb rate is the vertical reference, nothing is
+  // below that the descent could hurt, and the drift grows with time.
+  const bool never_seen = !have_seen_p_;
+  const bool altitude = in.has_altitude && never_seen;
+  if (altitude || VelocityUsable(t, in)) {
+    // Blind on the autopilot's climb rate (else the propagated velocity): descend at
+    // land_speed; below the learnt hover thrust (by blind_land_margin) until the estimate says
+    // we do, so the descent cannot stall.
+    const double v_z = altitude ? in.climb_rate : in.pose.v_G_B.z();
+    const double v_d = altitude ? params_.blind_land_speed : params_.land_speed;
+    const double a_z_max = v_z > -v_d ? hover_.trim().z() - params_.blind_land_margin
+                                      : std::numeric_limits<double>::infinity();
+    cmd_ = hover_.BlindVertical(t, v_z, -v_d, 0.0, a_z_max);
+    HoldBlindHeading(in, &cmd_);
+    // Turning, faster than kAcquire's sweep (no image to blur): the autopilot's body-fixed
+    // attitude drift averages out instead of carrying the blind vehicle one way.
+    if (never_seen) {
+      cmd_.yaw_rate = std::min(2.0 * params_.acquire_yaw_rate, hover_params_.max_yaw_rate);
+    }
     return;
   }
   // Blind open loop: accelerate down to land_speed, then coast at constant speed until
   // touchdown.
   const double tau = t - blind_since_;
   cmd_ = hover_.Blind(t, tau < params_.land_speed / params_.land_accel ? -params_.land_accel : 0.0);
+  HoldBlindHeading(in, &cmd_);
 }
 
 void LandingController::StepAbortHover(double t, double dt, const LandingInputs& in) {
@@ -673,7 +740,7 @@ void LandingController::StepAbortHover(double t, double dt, const LandingInputs&
     target.yaw_d = in.pose.yaw;
     cmd_ = hover_.Step(t, dt, target, in.pose);
   } else {
-    cmd_ = BlindStep(t, in, 0.0, 0.0);
+    cmd_ = BlindStep(t, in, 0.0, params_.climb_speed, 0.0, 0.0);
   }
 }
 
@@ -687,8 +754,11 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
     started_ = true;
     state_entry_t_ = t;
     reason_ = "start";
+    // At the start the vehicle holds still: the attitude it holds is the trim of blind flight.
+    if (in.has_attitude) hover_.SeedTrim(in.attitude_roll, in.attitude_pitch);
   }
   changed_ = false;
+  blind_step_ = false;
   lowered_ = 0.0;
   UpdatePerception(t, dt, in);
   if (in.touchdown_detected && state_ != LandingState::kMotorsOff) {
@@ -746,6 +816,11 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
   } else {
     const double tau = std::max(2.0 * params_.step_period, 0.2);
     z_d_rate_ += Alpha(dt, tau) * (-lowered_ / dt - z_d_rate_);
+  }
+
+  if (!blind_step_) {
+    blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();
+    blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();
   }
 
   LandingOutputs out;

@@ -224,7 +224,10 @@ struct LandingParams {
   // [s] a pose is used for at most this long after the latest detection (the dead reckoning
   // of an IMU-propagating fusion drifts), [lost_timeout, 600]
   double max_dead_reckoning = 3.0;
-  double acquire_timeout = 10.0;  // [s] board never seen => last resort, (0, 600]
+  // [s] board never seen => last resort, (0, 600]: long enough for the acquire climb and a turn
+  // of the view, short because blind flight drifts with the autopilot's unobserved attitude
+  // error (~0.5 g b t^2).
+  double acquire_timeout = 6.0;
   // [m] longest blind climb in kAcquire (it stops when the board is seen): from 1 m up, 0.5 m
   // off in X and Y and any yaw, a marker is in view by ~2.4 m. [0, 5]
   double acquire_climb = 1.5;
@@ -245,10 +248,22 @@ struct LandingParams {
   int max_retries = 3;              // climb-and-search attempts (PLND_RET_MAX), [0, 100]
   LastResort last_resort = LastResort::kLand;
   double land_speed = 0.3;  // [m/s] kLandInPlace descent speed, (0, 2]
+  // [m/s] kLandInPlace descent speed when the board was never seen, on the autopilot's climb
+  // rate (turning at acquire_yaw_rate), (0, 2]
+  double blind_land_speed = 0.5;
   double land_accel = 0.5;  // [m/s^2] blind descent profile, (0, 5]
   // [m/s^2] blind kLandInPlace on a propagated velocity: while that velocity is slower than
   // land_speed downward, a_z <= trim - blind_land_margin (see "Blind flight" above), [0, 2]
   double blind_land_margin = 0.2;
+  // [1/s] blind flight with the autopilot's altitude (LandingInputs::has_altitude): the climbs
+  // and holds track an altitude, v_z_d = clamp(gain (alt_target - alt), +-climb speed), on its
+  // climb rate, (0, 10]
+  double blind_altitude_gain = 1.0;
+  // [m] a blind excursion, dead-reckoned from where the board was last seen, beyond which the
+  // search gives up for the last resort, (0, 100]. Before the board was ever seen there is no
+  // position to reckon from: acquire_timeout bounds that flight (measured: 2.3 m in a 3 m/s wind
+  // with gusts, tests/sim/failsafe_test.cpp).
+  double max_blind_excursion = 3.0;
 
   double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
   // Fills the camera geometry used by condition (b) from the calibration and the mount (the
@@ -293,6 +308,15 @@ struct LandingInputs {
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();
   // Land detector (contact with the surface), when available.
   bool touchdown_detected = false;
+  // The autopilot's vertical estimate (barometer): altitude on an unknown datum [m, up] and
+  // climb rate [m/s, up], when fresh. Blind flight closes its vertical loops on it.
+  bool has_altitude = false;
+  double altitude = 0.0;
+  double climb_rate = 0.0;
+  // The attitude the autopilot holds [rad] (roll, pitch) and its heading [rad] (its own
+  // reference): the blind trim at the start, and the heading blind flight keeps its tilt in.
+  bool has_attitude = false;
+  double attitude_roll = 0.0, attitude_pitch = 0.0, attitude_yaw = 0.0;
 };
 
 struct DescentConditions {
@@ -384,9 +408,18 @@ class LandingController {
   static double ClimbSpeed(double tau, double climb, double a, double v_max);
   // A fresh, finite velocity for blind flight (see "Blind flight with a propagated velocity").
   bool VelocityUsable(double t, const LandingInputs& in) const;
-  // Blind command: vertical-velocity loop when VelocityUsable, else open loop.
-  Trpy BlindStep(double t, const LandingInputs& in, double v_z_d, double a_z_ff,
-                 double a_z_max = std::numeric_limits<double>::infinity());
+  // Blind command: with the autopilot's altitude, a climb of `climb` [m] above the altitude at
+  // the start of this blind phase at up to v_max [m/s] (climb 0: a stop on its climb rate);
+  // else a vertical-velocity loop when
+  // VelocityUsable, else open loop (v_z_d, a_z_ff: the open-loop profile's speed and
+  // acceleration). Its tilt is kept in the heading the blind phase started in.
+  Trpy BlindStep(double t, const LandingInputs& in, double climb, double v_max, double v_z_d,
+                 double a_z_ff);
+  // Keeps a blind tilt command fixed in the frame of the heading at the start of the blind
+  // phase while the vehicle turns (the trim cancels a wind fixed in G).
+  void HoldBlindHeading(const LandingInputs& in, Trpy* cmd);
+  // The dead-reckoned distance [m] from where the board was last seen (0 without a pose).
+  double BlindExcursion(double t, const LandingInputs& in) const;
 
   HoverParams hover_params_;
   LandingParams params_;
@@ -419,6 +452,9 @@ class LandingController {
   double blind_climb_ = 0.0;  // [m] open-loop climb still to do in kClimbSearch
   double blind_since_ = 0.0;  // [s] start of the blind part of kClimbSearch / kLandInPlace
   int retries_used_ = 0;
+  double blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();  // [m] altitude, blind start
+  double blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();     // [rad] heading, blind start
+  bool blind_step_ = false;  // this step's command was a blind one
 
   // Perception filters.
   Eigen::Vector2d cmd_mean_ = Eigen::Vector2d::Zero();

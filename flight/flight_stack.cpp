@@ -138,6 +138,10 @@ const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& e) {
 
 void FlightStack::OnLanded(double t, bool landed) { landed_ = landed; }
 
+void FlightStack::OnAltitude(const AltitudeEvent& e) {
+  if (std::isfinite(e.t) && std::isfinite(e.alt) && std::isfinite(e.climb)) altitude_ = e;
+}
+
 const StepRecord& FlightStack::Step(double t) {
   next_step_ += control_period_;
   if (next_step_ <= t) next_step_ = t + control_period_;  // a late caller: no burst of steps
@@ -169,6 +173,20 @@ const StepRecord& FlightStack::Step(double t) {
     in.has_ref_pixel = ref_pixel_.has_value();
     if (ref_pixel_) in.ref_pixel = *ref_pixel_;
     in.touchdown_detected = landed_;
+    if (altitude_ && t - altitude_->t <= config_.stack.max_imu_gap && t >= altitude_->t - 1e-9) {
+      in.has_altitude = true;
+      in.altitude = altitude_->alt;
+      in.climb_rate = altitude_->climb;
+    }
+    if (attitude_) {
+      // The attitude the autopilot holds now (for the blind trim and heading).
+      const Euler a = attitude_filter_.initialized() ? attitude_filter_.attitude()
+                                                     : Euler{attitude_->roll, attitude_->pitch, 0};
+      in.has_attitude = true;
+      in.attitude_roll = a.roll;
+      in.attitude_pitch = a.pitch;
+      in.attitude_yaw = attitude_->yaw;
+    }
     r.landing = controller_.Step(t, dt, in);
     r.stepped = true;
     controller::Trpy u = r.landing.trpy;

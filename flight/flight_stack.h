@@ -14,6 +14,8 @@
 //               short history is kept, so the prior does not depend on the latency). A frame with
 //               a pose updates the fusion at its capture time and becomes the latest detection
 //               (time and reference-point pixel) for the controller.
+//   OnAltitude  the autopilot's altitude and climb rate (its barometer): the vertical reference of
+//               flight without the board.
 //   OnLanded    the land detector (the gear's contact switch in the simulator, the autopilot's
 //               landed state on the vehicle).
 // Step(t) runs the landing controller when StepDue(t) (control_rate, scheduled by the stack) and
@@ -81,6 +83,14 @@ struct ImuEvent {
 struct AttitudeEvent {
   double t = 0.0;                  // [s]
   double roll = 0.0, pitch = 0.0;  // [rad] the autopilot's estimate, B in G
+  double yaw = 0.0;                // [rad] its heading (its own reference, not the board's)
+};
+
+// The autopilot's own vertical estimate (baro-aided): altitude on an unknown datum, climb rate.
+struct AltitudeEvent {
+  double t = 0.0;      // [s]
+  double alt = 0.0;    // [m] up
+  double climb = 0.0;  // [m/s] up
 };
 
 struct FrameEvent {
@@ -122,6 +132,7 @@ class FlightStack {
   // Returns the frame's estimate (also kept for the next step's record).
   const estimator::FrameEstimate& OnFrame(const FrameEvent& e);
   void OnLanded(double t, bool landed);
+  void OnAltitude(const AltitudeEvent& e);
 
   bool StepDue(double t) const { return t + 1e-12 >= next_step_; }
   double NextStepTime() const { return next_step_; }
@@ -157,6 +168,7 @@ class FlightStack {
   std::optional<Eigen::Vector2d> ref_pixel_;
   std::int64_t frames_used_ = 0;
   bool landed_ = false;
+  std::optional<AltitudeEvent> altitude_;
   double next_step_ = 0.0;
   std::optional<double> last_step_t_;
   int resets_ = 0;

@@ -105,6 +105,16 @@ const std::vector<MessageInfo>& Table() {
         {"float", "temperature", 0, false},
         {"uint16_t", "fields_updated", 0, false},
         {"uint8_t", "id", 0, true}}},
+      {VfrHud::kId,
+       "VFR_HUD",
+       20,
+       20,
+       {{"float", "airspeed", 0, false},
+        {"float", "groundspeed", 0, false},
+        {"float", "alt", 0, false},
+        {"float", "climb", 0, false},
+        {"int16_t", "heading", 0, false},
+        {"uint16_t", "throttle", 0, false}}},
       {ExtendedSysState::kId,
        "EXTENDED_SYS_STATE",
        130,
@@ -281,6 +291,14 @@ std::vector<std::uint8_t> Pack(const ExtendedSysState& m) {
   return w.Take();
 }
 
+std::vector<std::uint8_t> Pack(const VfrHud& m) {
+  Writer w(LengthOf(VfrHud::kId));
+  for (float v : {m.airspeed, m.groundspeed, m.alt, m.climb}) w.F32(v);
+  w.U16(static_cast<std::uint16_t>(m.heading));
+  w.U16(m.throttle);
+  return w.Take();
+}
+
 // ---- Decode -----------------------------------------------------------------------------
 
 std::optional<Heartbeat> DecodeHeartbeat(const Frame& f) {
@@ -372,6 +390,19 @@ std::optional<ExtendedSysState> DecodeExtendedSysState(const Frame& f) {
   ExtendedSysState m;
   m.vtol_state = r.U8();
   m.landed_state = r.U8();
+  return m;
+}
+
+std::optional<VfrHud> DecodeVfrHud(const Frame& f) {
+  if (f.message_id != VfrHud::kId) return std::nullopt;
+  Reader r(f.payload);
+  VfrHud m;
+  m.airspeed = r.F32();
+  m.groundspeed = r.F32();
+  m.alt = r.F32();
+  m.climb = r.F32();
+  m.heading = static_cast<std::int16_t>(r.U16());
+  m.throttle = r.U16();
   return m;
 }
 

@@ -151,6 +151,17 @@ struct HighresImu {
   std::uint8_t id = 0;                        // extension
 };
 
+// VFR_HUD (#74): the autopilot's altitude and climb rate (its baro-aided vertical estimate; PX4
+// and ArduPilot both stream it). Only alt and climb are used.
+struct VfrHud {
+  static constexpr std::uint32_t kId = 74;
+  float airspeed = 0, groundspeed = 0;  // [m/s]
+  float alt = 0;                        // [m] altitude (MSL), positive up
+  float climb = 0;                      // [m/s] climb rate, positive up
+  std::int16_t heading = 0;             // [deg] 0..360
+  std::uint16_t throttle = 0;           // [%]
+};
+
 // EXTENDED_SYS_STATE (#245): the autopilot's land detector (PX4 and ArduPilot both send it).
 struct ExtendedSysState {
   static constexpr std::uint32_t kId = 245;
@@ -185,6 +196,7 @@ std::vector<std::uint8_t> Pack(const CommandAck& m);
 std::vector<std::uint8_t> Pack(const SetAttitudeTarget& m);
 std::vector<std::uint8_t> Pack(const HighresImu& m);
 std::vector<std::uint8_t> Pack(const ExtendedSysState& m);
+std::vector<std::uint8_t> Pack(const VfrHud& m);
 
 // ---- Frames -----------------------------------------------------------------------------
 
@@ -208,6 +220,7 @@ std::optional<CommandAck> DecodeCommandAck(const Frame& f);
 std::optional<SetAttitudeTarget> DecodeSetAttitudeTarget(const Frame& f);
 std::optional<HighresImu> DecodeHighresImu(const Frame& f);
 std::optional<ExtendedSysState> DecodeExtendedSysState(const Frame& f);
+std::optional<VfrHud> DecodeVfrHud(const Frame& f);
 
 // Builds unsigned MAVLink 2 frames for one sender (system id, component id), counting the
 // sequence number. Not thread-safe.

@@ -37,6 +37,8 @@ void MavlinkBridge::OnMavlink(double t, const mavlink::Frame& frame) {
     OnAttitude(t, *m);
   } else if (auto m = mavlink::DecodeHighresImu(frame)) {
     OnHighresImu(t, *m);
+  } else if (auto m = mavlink::DecodeVfrHud(frame)) {
+    OnVfrHud(t, *m);
   } else if (auto m = mavlink::DecodeExtendedSysState(frame)) {
     OnExtendedSysState(t, *m);
   } else if (auto m = mavlink::DecodeCommandAck(frame)) {
@@ -49,7 +51,7 @@ void MavlinkBridge::OnAttitude(double t, const mavlink::Attitude& m) {
   ++stats_.attitude_messages;
   yaw_ned_ = m.yaw;
   const Euler e = SwapNedNwu(Euler{m.roll, m.pitch, m.yaw});
-  stack_->OnAttitude({t, e.roll, e.pitch});
+  stack_->OnAttitude({t, e.roll, e.pitch, e.yaw});
 }
 
 void MavlinkBridge::OnHighresImu(double t, const mavlink::HighresImu& m) {
@@ -66,6 +68,12 @@ void MavlinkBridge::OnHighresImu(double t, const mavlink::HighresImu& m) {
 void MavlinkBridge::OnExtendedSysState(double t, const mavlink::ExtendedSysState& m) {
   ++stats_.landed_messages;
   stack_->OnLanded(t, m.landed_state == mavlink::kMavLandedStateOnGround);
+}
+
+void MavlinkBridge::OnVfrHud(double t, const mavlink::VfrHud& m) {
+  if (!std::isfinite(m.alt) || !std::isfinite(m.climb)) return;
+  ++stats_.altitude_messages;
+  stack_->OnAltitude({t, m.alt, m.climb});
 }
 
 void MavlinkBridge::OnCommandAck(double t, const mavlink::CommandAck& m) {

@@ -9,6 +9,8 @@
 //   ATTITUDE            roll/pitch: the attitude filter's reference; yaw: kept for the command's
 //                       quaternion (the autopilot's heading, not the board's).
 //   HIGHRES_IMU         gyro + accelerometer (fields_updated bits 0..5), one IMU event each.
+//   VFR_HUD             alt and climb: the autopilot's baro-aided vertical estimate, for flight
+//                       without the board (PX4's VFR_HUD stream and ArduPilot's send_vfr_hud).
 //   EXTENDED_SYS_STATE  landed_state ON_GROUND: the land detector (PX4 commander and ArduPilot
 //                       GCS_MAVLINK both send it; see the README).
 //   COMMAND_ACK         for the disarm command.
@@ -63,6 +65,7 @@ class MavlinkBridge {
     std::uint64_t attitude_messages = 0;
     std::uint64_t imu_messages = 0;
     std::uint64_t landed_messages = 0;
+    std::uint64_t altitude_messages = 0;
   };
 
   // stack must outlive the bridge. t0: the clock's value at boot (for time_boot_ms).
@@ -73,6 +76,7 @@ class MavlinkBridge {
   void OnAttitude(double t, const mavlink::Attitude& m);
   void OnHighresImu(double t, const mavlink::HighresImu& m);
   void OnExtendedSysState(double t, const mavlink::ExtendedSysState& m);
+  void OnVfrHud(double t, const mavlink::VfrHud& m);
   void OnCommandAck(double t, const mavlink::CommandAck& m);
 
   // A camera frame (timestamps on the same clock as t).

@@ -135,4 +135,14 @@ void Autopilot::Tick(double t, const TrpyCommand& cmd, const Mat3& R_G_B, const 
   out_.pitch_bias = bias;
 }
 
+void Autopilot::PrimeEstimate(const Mat3& R_G_B) {
+  const AutopilotNoiseParams& n = p_.noise;
+  const Euler truth = EulerFromRotation(R_G_B);
+  out_.estimate.roll = truth.roll + att_err_roll_;
+  out_.estimate.pitch =
+      truth.pitch + att_err_pitch_ + std::clamp(pitch_bias0_, -n.drift_limit, n.drift_limit);
+  out_.estimate.yaw = truth.yaw;
+  out_.pitch_bias = std::clamp(pitch_bias0_, -n.drift_limit, n.drift_limit);
+}
+
 }  // namespace quadland::sim

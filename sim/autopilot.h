@@ -124,6 +124,9 @@ class Autopilot {
                               const Vec3& omega_B);
 
   const AutopilotOutput& output() const { return out_; }
+  // The estimate the autopilot has before its first tick, of a vehicle at attitude R_G_B at
+  // t = 0 (what it reports before it has flown a step).
+  void PrimeEstimate(const Mat3& R_G_B);
   const AutopilotParams& params() const { return p_; }
   // Number of loop ticks run so far.
   std::int64_t ticks() const { return ticks_; }

@@ -23,6 +23,9 @@ void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::HighresImu& m
 void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::ExtendedSysState& m) {
   bridge->OnExtendedSysState(t, m);
 }
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::VfrHud& m) {
+  bridge->OnVfrHud(t, m);
+}
 void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::CommandAck& m) {
   bridge->OnCommandAck(t, m);
 }
@@ -30,14 +33,14 @@ void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::CommandAck& m
 }  // namespace
 
 AutopilotLink::AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
-                             double initial_thrust, BridgeInputObserver* observer)
+                             const controller::Trpy& initial, BridgeInputObserver* observer)
     : mode_(mode),
       bridge_(bridge),
       throttle_scale_(throttle_scale),
       observer_(observer),
       autopilot_encoder_(kAutopilotSystem, kAutopilotComponent),
       companion_encoder_(kAutopilotSystem, kCompanionComponent) {
-  command_.thrust = initial_thrust;
+  command_ = initial;
 }
 
 template <typename M>
@@ -80,6 +83,13 @@ void AutopilotLink::SendSensors(const TrialWorld::Sensors& s, double t_arrival) 
   imu.zgyro = static_cast<float>(rates_frd.z());
   imu.fields_updated = 0x3F;  // accelerometer and gyro
   ToBridge(t_arrival, imu);
+}
+
+void AutopilotLink::SendAltitude(const BarometerSample& s, double t_arrival) {
+  mav::VfrHud m;
+  m.alt = static_cast<float>(s.alt);
+  m.climb = static_cast<float>(s.climb);
+  ToBridge(t_arrival, m);
 }
 
 void AutopilotLink::SendLanded(double t, bool landed) {

@@ -1,6 +1,7 @@
 // The simulated autopilot's side of its link to the flight computer, in lockstep with the world.
 // It streams what PX4 streams to a companion computer - ATTITUDE and HIGHRES_IMU with every IMU
-// sample, EXTENDED_SYS_STATE whenever the land detector changes - and takes what the flight
+// sample, VFR_HUD (altitude and climb) at the barometer's rate, EXTENDED_SYS_STATE whenever the
+// land detector changes - and takes what the flight
 // computer's bridge (onboard/mavlink_bridge.h) sends: SET_ATTITUDE_TARGET (held until the next
 // one) and the disarm COMMAND_LONG (rotors off, answered with an accepted COMMAND_ACK).
 // FlightLink::kMavlink encodes every message as MAVLink 2 bytes and parses them on the other side;
@@ -32,11 +33,12 @@ class BridgeInputObserver {
 class AutopilotLink {
  public:
   // throttle_scale: newtons per unit of normalised thrust (the controller's m g / hover
-  // throttle), initial_thrust [N]: held until the first setpoint.
+  // throttle); initial: the setpoint held until the first one arrives.
   AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
-                double initial_thrust, BridgeInputObserver* observer = nullptr);
+                const controller::Trpy& initial, BridgeInputObserver* observer = nullptr);
 
   void SendSensors(const TrialWorld::Sensors& s, double t_arrival);
+  void SendAltitude(const BarometerSample& s, double t_arrival);  // VFR_HUD
   void SendLanded(double t, bool landed);
   void SendFrame(double t, const flight::FrameEvent& frame);
   // The bridge's tick at t and the autopilot taking what it sent.

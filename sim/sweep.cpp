@@ -613,7 +613,7 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
 
   std::map<Outcome, std::uint64_t> counts;
   std::uint64_t errors = 0;
-  std::vector<double> td, tx, ty, ttl, yaw, vv, vh, tilt, frames;
+  std::vector<double> td, tx, ty, ttl, yaw, vv, vh, tilt, excursion, frames;
   bool all_xy = true;
   for (const TrialResult& r : records) {
     ++counts[r.outcome];
@@ -635,6 +635,7 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
     if (r.v_vertical_contact_mps) vv.push_back(*r.v_vertical_contact_mps);
     if (r.v_horizontal_contact_mps) vh.push_back(*r.v_horizontal_contact_mps);
     tilt.push_back(r.max_tilt_rad);
+    excursion.push_back(r.max_excursion_m);
     frames.push_back(static_cast<double>(r.frames_used));
   }
   json outcomes = json::object();
@@ -678,6 +679,7 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
   s["v_vertical_contact_mps"] = Stats(vv, {{"p50", 0.50}, {"p95", 0.95}}, true);
   s["v_horizontal_contact_mps"] = Stats(vh, {{"p50", 0.50}, {"p95", 0.95}}, true);
   s["max_tilt_rad"] = Stats(tilt, {{"p50", 0.50}, {"p95", 0.95}}, true);
+  s["max_excursion_m"] = Stats(excursion, {{"p50", 0.50}, {"p99", 0.99}}, true);
   s["frames_used"] = Stats(frames, {{"p50", 0.50}}, false);
   return s;
 }

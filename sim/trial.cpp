@@ -80,9 +80,13 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
                    fps);
   }
   const controller::HoverParams& hover = flight_config.controller.hover;
+  controller::Trpy initial_setpoint;  // what holds the vehicle at rest at the start
+  initial_setpoint.roll = world.initial_attitude().roll;
+  initial_setpoint.pitch = world.initial_attitude().pitch;
+  initial_setpoint.thrust = world.initial_thrust();
   AutopilotLink link(scene.trial.flight_link, &bridge,
-                     hover.mass * hover.gravity / scene.trial.hover_throttle,
-                     scene.vehicle.mass * scene.physics.gravity, replay ? &*replay : nullptr);
+                     hover.mass * hover.gravity / scene.trial.hover_throttle, initial_setpoint,
+                     replay ? &*replay : nullptr);
 
   const double dt = world.dt();
   bool landed = false;
@@ -106,6 +110,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
 
     t0 = Clock::now();
     if (const auto s = world.SampleImu(t)) link.SendSensors(*s, t);
+    if (const auto s = world.SampleAltitude(t)) link.SendAltitude(*s, t);
     timing.fusion += Since(t0);
 
     if (bridge.StepDue(t)) {

@@ -6,7 +6,9 @@
 namespace quadland::sim {
 
 TrialMonitor::TrialMonitor(const Scene& scene)
-    : scene_(scene), hover_mode_(scene.controller.landing.mode == controller::Mode::kHover) {}
+    : scene_(scene),
+      hover_mode_(scene.controller.landing.mode == controller::Mode::kHover),
+      start_xy_(scene.initial.position.head<2>()) {}
 
 void TrialMonitor::OnControl(double t, const controller::LandingOutputs& landing, bool motors_on) {
   if (motors_on_ && !motors_on) t_cut_ = t;
@@ -18,6 +20,7 @@ void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const
   const TrialParams& p = scene_.trial;
   const double tilt = TiltAngle(now.R_G_B);
   res_.max_tilt_rad = std::max(res_.max_tilt_rad, tilt);
+  res_.max_excursion_m = std::max(res_.max_excursion_m, (now.p_G_B.head<2>() - start_xy_).norm());
   if (now.in_contact) {
     contact_time_ += dt;
     if (!had_contact_) {
@@ -68,6 +71,7 @@ void TrialMonitor::Finish(const VehicleState& fin, TrialRun* run) const {
   const TrialParams& p = scene_.trial;
   TrialResult& res = run->result;
   res.max_tilt_rad = res_.max_tilt_rad;
+  res.max_excursion_m = res_.max_excursion_m;
   res.v_vertical_contact_mps = res_.v_vertical_contact_mps;
   res.v_horizontal_contact_mps = res_.v_horizontal_contact_mps;
   const double rest_tilt = TiltAngle(fin.R_G_B);

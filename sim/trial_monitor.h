@@ -47,6 +47,7 @@ class TrialMonitor {
   Vec3 hover_max_abs_error_ = Vec3::Zero();
   double hover_time_ = 0.0;
   double simulated_ = 0.0;
+  Eigen::Vector2d start_xy_;  // [m] where the CM started
 };
 
 }  // namespace quadland::sim

@@ -18,6 +18,7 @@ constexpr const char* kKeys[] = {"index",
                                  "v_vertical_contact_mps",
                                  "v_horizontal_contact_mps",
                                  "max_tilt_rad",
+                                 "max_excursion_m",
                                  "frames_used",
                                  "sampled",
                                  "error"};
@@ -106,6 +107,7 @@ json ToJson(const TrialResult& r) {
   j["v_vertical_contact_mps"] = Opt(r.v_vertical_contact_mps, "v_vertical_contact_mps");
   j["v_horizontal_contact_mps"] = Opt(r.v_horizontal_contact_mps, "v_horizontal_contact_mps");
   j["max_tilt_rad"] = Finite(r.max_tilt_rad, "max_tilt_rad");
+  j["max_excursion_m"] = Finite(r.max_excursion_m, "max_excursion_m");
   j["frames_used"] = r.frames_used;
   if (!r.sampled.is_object()) {
     throw std::invalid_argument("trial result: 'sampled' must be a JSON object");
@@ -143,6 +145,10 @@ TrialResult TrialResultFromJson(const json& j) {
   r.v_vertical_contact_mps = ReadOpt(j, "v_vertical_contact_mps");
   r.v_horizontal_contact_mps = ReadOpt(j, "v_horizontal_contact_mps");
   r.max_tilt_rad = ReadNumber(Need(j, "max_tilt_rad"), "max_tilt_rad");
+  // Absent in records of older sweeps (resumed or merged): 0.
+  if (auto it = j.find("max_excursion_m"); it != j.end()) {
+    r.max_excursion_m = ReadNumber(*it, "max_excursion_m");
+  }
   const json& frames = Need(j, "frames_used");
   if (!frames.is_number_integer()) Bad("frames_used", "not an integer");
   r.frames_used = frames.get<std::int64_t>();

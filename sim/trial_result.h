@@ -63,7 +63,9 @@ struct TrialResult {
   std::optional<double> v_horizontal_contact_mps;
 
   // Figures of every trial that ran:
-  double max_tilt_rad = 0.0;     // largest angle between Z_B and Z_G during the trial [rad]
+  double max_tilt_rad = 0.0;  // largest angle between Z_B and Z_G during the trial [rad]
+  // largest horizontal distance of the CM from where it started [m]
+  double max_excursion_m = 0.0;
   std::int64_t frames_used = 0;  // camera frames the estimator took a board pose from
 
   // The trial's sampled parameters (initial pose, wind, noise levels, ...), free form, as the

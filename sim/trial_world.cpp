@@ -16,10 +16,21 @@ bool InIntervals(double t, const std::vector<std::pair<double, double>>& ivs) {
   return false;
 }
 
-// Rotor speed that holds U1 = m g level.
-RotorSpeeds HoverOmega(const VehicleParams& v, double g) {
-  const double w = std::sqrt(v.mass * g / (4.0 * v.rotors.b));
+// Rotor speed that gives a collective thrust [N].
+RotorSpeeds HoverOmega(const VehicleParams& v, double thrust) {
+  const double w = std::sqrt(thrust / (4.0 * v.rotors.b));
   return {w, w, w, w};
+}
+
+// The tilt (Z-Y-X Euler angles at heading yaw) whose thrust m g / cos holds the vehicle at rest
+// against the drag c w of a steady wind w: the thrust vector is (-c w_x, -c w_y, m g) in G.
+Euler RestAttitude(const Vec3& thrust_G, double yaw) {
+  const Vec3 z_H = Eigen::AngleAxisd(-yaw, Vec3::UnitZ()) * thrust_G.normalized();
+  Euler e;
+  e.yaw = yaw;
+  e.roll = std::asin(std::clamp(-z_H.y(), -1.0, 1.0));
+  e.pitch = std::atan2(z_H.x(), z_H.z());
+  return e;
 }
 
 // One camera simulation per thread, reset for each trial: a sweep worker runs its trials in
@@ -53,10 +64,19 @@ TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::
       vehicle_(scene.vehicle, scene.World()),
       autopilot_(scene.vehicle.autopilot, scene.vehicle.rotors, scene.vehicle.inertia, seed),
       imu_(scene.vehicle.imu, seed),
+      barometer_(scene.vehicle.barometer, seed),
       wind_(scene.wind, seed) {
+  // The vehicle starts at rest, hovering: tilted against the mean wind.
   InitialState init = scene.Initial();
-  init.omega = HoverOmega(scene.vehicle, scene.physics.gravity);
+  const double c = scene.vehicle.linear_drag;
+  const Vec3 thrust_G(-c * scene.wind.mean_G.x(), -c * scene.wind.mean_G.y(),
+                      scene.vehicle.mass * scene.physics.gravity);
+  initial_attitude_ = RestAttitude(thrust_G, scene.initial.yaw);
+  initial_thrust_ = thrust_G.norm();
+  init.R_G_B = RotationFromEuler(initial_attitude_);
+  init.omega = HoverOmega(scene.vehicle, initial_thrust_);
   vehicle_.SetState(init);
+  autopilot_.PrimeEstimate(init.R_G_B);
   v_before_G_ = init.v_G;
   estimator::Board drawn = board;
   if (scene.faults.board_absent) drawn.markers.clear();
@@ -109,6 +129,11 @@ std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
   out.gyro_B = s->gyro_B;
   out.accel_B = s->accel_B;
   return out;
+}
+
+std::optional<BarometerSample> TrialWorld::SampleAltitude(double t) {
+  const VehicleState& st = vehicle_.state();
+  return barometer_.Step(t, st.p_G_B.z(), st.v_G.z());
 }
 
 RotorSpeeds TrialWorld::AutopilotStep(double t, double dt, const controller::Trpy& command,

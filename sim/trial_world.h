@@ -13,6 +13,7 @@
 #include "estimator/camera_model.h"
 #include "flight/flight_stack.h"
 #include "sim/autopilot.h"
+#include "sim/barometer.h"
 #include "sim/camera_sim.h"
 #include "sim/dynamics.h"
 #include "sim/imu.h"
@@ -46,6 +47,12 @@ class TrialWorld {
     Vec3 accel_B = Vec3::Zero();  // [m/s^2] specific force
   };
   std::optional<Sensors> SampleImu(double t);
+  // The autopilot's altitude and climb rate (sim/barometer.h), when a sample is due.
+  std::optional<BarometerSample> SampleAltitude(double t);
+  // The attitude and thrust [N] that hold the vehicle at rest at the start (against the mean
+  // wind): the autopilot's setpoint before the flight computer's first.
+  const Euler& initial_attitude() const { return initial_attitude_; }
+  double initial_thrust() const { return initial_thrust_; }
   // The autopilot's rotor commands for one step dt flying `command` (all zero when !motors_on).
   RotorSpeeds AutopilotStep(double t, double dt, const controller::Trpy& command, bool motors_on);
   // Wind and Bullet over one step dt with those rotor commands.
@@ -62,12 +69,15 @@ class TrialWorld {
   VehicleSim vehicle_;
   Autopilot autopilot_;
   Imu imu_;
+  Barometer barometer_;
   Wind wind_;
   CameraSim* camera_sim_;
   std::deque<DeliveredFrame> pending_;
   std::int64_t next_frame_ = 0;         // index of the next frame to expose
   std::optional<Pose> exposure_start_;  // T_G_C at the start of the current exposure
   Vec3 v_before_G_ = Vec3::Zero();
+  Euler initial_attitude_;
+  double initial_thrust_ = 0.0;
 };
 
 }  // namespace quadland::sim

@@ -48,6 +48,7 @@ VehicleParams ParseVehicle(config::Map& m) {
   v.autopilot = ParseAutopilotParams(ap);
   config::Map imu = m.SubMap("imu");
   v.imu = ParseImuParams(imu);
+  if (auto b = m.OptionalSubMap("barometer")) v.barometer = ParseBarometerParams(*b);
   m.Finish();
   return v;
 }

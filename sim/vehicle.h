@@ -14,6 +14,7 @@
 #include "common/config.h"
 #include "common/geometry.h"
 #include "sim/autopilot.h"
+#include "sim/barometer.h"
 #include "sim/imu.h"
 #include "sim/mixer.h"
 
@@ -40,7 +41,8 @@ struct VehicleParams {
   Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);  // [m] camera position in B; z < 0 (below the CM)
   LandingGearParams gear;
   AutopilotParams autopilot;  // sim/autopilot.h (helper B)
-  ImuParams imu;              // sim/imu.h (helper B)
+  ImuParams imu;              // sim/imu.h
+  BarometerParams barometer;  // sim/barometer.h: the autopilot's altitude and climb (optional)
 };
 
 // The lowest point of the landing gear in B [m] (negative): p_B_C.z - gear.drop.

@@ -54,3 +54,11 @@ imu:                             # gyro + accelerometer at the CM (sim/imu.h; Ro
   accel_bias_random_walk: 6.0e-3 # [m/s^3/sqrt(Hz)] bias diffusion, [0, 10]
   accel_bias_correlation_time: 300.0  # [s] bias Gauss-Markov time, (0, 1e9]
   accel_turn_on_bias_sigma: 0.196     # [m/s^2] per-trial constant bias sigma, [0, 10]
+barometer:                       # the autopilot's vertical estimate, sent as VFR_HUD (sim/barometer.h)
+  rate: 50.0                     # [Hz] (0, 1000]
+  datum: 100.0                   # [m] altitude of the board's top face, [-1000, 10000]
+  alt_noise: 0.05                # [m] white noise of the altitude, [0, 10] (a baro-aided EKF, ~MS5611 class)
+  alt_bias_sigma: 0.5            # [m] turn-on offset, [0, 100]
+  alt_bias_random_walk: 0.01     # [m/sqrt(s)] slow drift (weather, temperature), [0, 10]
+  climb_noise: 0.05              # [m/s] error of the climb rate, [0, 10]
+  climb_correlation_time: 0.5    # [s] its correlation time, (0, 100]

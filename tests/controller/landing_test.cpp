@@ -163,8 +163,8 @@ TEST(Landing, AcquireTurnsToSearchOnceTheBoardIsNotSeenForLostTimeout) {
   Driver d;
   // The first lost_timeout (0.5 s): no turn (the first frames of a start in view arrive).
   while (d.t < 0.5 - 1e-9) EXPECT_EQ(d.NoPose().trpy.yaw_rate, 0.0) << d.t;
-  // Then acquire_yaw_rate (0.5 rad/s), for as long as kAcquire lasts.
-  for (int i = 0; i < 300; ++i) ASSERT_DOUBLE_EQ(d.NoPose().trpy.yaw_rate, 0.5) << d.t;
+  // Then acquire_yaw_rate (0.5 rad/s), for as long as kAcquire lasts (acquire_timeout, 6 s).
+  for (int i = 0; i < 250; ++i) ASSERT_DOUBLE_EQ(d.NoPose().trpy.yaw_rate, 0.5) << d.t;
   EXPECT_EQ(d.out.state, LandingState::kAcquire);
   // Seen: kAlign holds the heading it has (no demand to turn further).
   const LandingOutputs o = d.Seen(kAbove);

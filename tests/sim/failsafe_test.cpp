@@ -75,7 +75,7 @@ std::string WriteScene(const std::string& name, const std::string& extra) {
 
 // One control step of trace.csv (the columns the tests use).
 struct Row {
-  double t, z, vz, roll, pitch;
+  double t, x, y, z, vz, roll, pitch;
   std::string state;
   bool motors_on, in_contact;
 };
@@ -142,6 +142,8 @@ std::vector<Row> ReadTrace(const std::string& path) {
     if (f.size() < col.size()) continue;
     Row r;
     r.t = std::stod(f[col["t"]]);
+    r.x = std::stod(f[col["x"]]);
+    r.y = std::stod(f[col["y"]]);
     r.z = std::stod(f[col["z"]]);
     r.vz = std::stod(f[col["vz"]]);
     r.roll = std::stod(f[col["roll"]]);
@@ -498,6 +500,46 @@ TEST(FailsafeClosedLoop, CameraDeadMidDescentSearchesThenHovers) {
     }
   }
   ExpectAbortHover(c, *abort, z_at_loss - 0.15);
+}
+
+// Blind flight from the start (the board is not there at all) in a steady 3 m/s wind with
+// gusts: the acquire climb closes on the autopilot's altitude and climb rate (VFR_HUD) and
+// climbs at least 1 m in 3 s; the trim it starts from is the attitude that held the vehicle
+// still, so it does not drift off downwind; after acquire_timeout it lands in place, descending
+// at blind_land_speed, within max_blind_excursion of where it started.
+TEST(FailsafeClosedLoop, NoVisionFromTheStartClimbsAndStaysWithinTheExcursionBoundInWind) {
+  const Case c = RunCase("blind_wind",
+                         "faults: {board_absent: true}\n"
+                         "wind: {mean: [3.0, 0.0, 0.0], w20: 1.0}\n");
+  ExpectSafe(c);
+  EXPECT_EQ(Join(c.States()), "acquire -> land_in_place -> motors_off") << c.Describe();
+  const double z0 = c.rows.front().z;
+  double z_at_3s = NAN, max_excursion = 0.0, x0 = c.rows.front().x, y0 = c.rows.front().y;
+  for (const Row& r : c.rows) {
+    if (std::isnan(z_at_3s) && r.t >= 3.0) z_at_3s = r.z;
+    max_excursion = std::max(max_excursion, std::hypot(r.x - x0, r.y - y0));
+  }
+  EXPECT_GE(z_at_3s - z0, 1.0) << "the blind climb must climb: " << c.Describe();
+  EXPECT_LT(max_excursion, kDefaults.max_blind_excursion) << c.Describe();
+  EXPECT_NEAR(c.run.result.max_excursion_m, max_excursion, 0.05);
+  // The last resort is quick: from ~2.5 m at land_speed, not a crawl.
+  const auto land = c.Entry("land_in_place");
+  ASSERT_TRUE(land && c.run.result.time_to_land_s) << c.Describe();
+  EXPECT_NEAR(*land, kDefaults.acquire_timeout, 0.05);
+  EXPECT_LT(*c.run.result.time_to_land_s - *land, 2.6 / kDefaults.blind_land_speed + 2.0)
+      << c.Describe();
+}
+
+// The windy-sweep trial that flew away (started 1.05 m high and 0.5 m off, the board out of
+// view; the blind climb did not climb and land_in_place drifted 26.8 m downwind): it climbs
+// until the board is in view and lands on target.
+TEST(FailsafeClosedLoop, TheWindyTrialThatFlewAwayLandsOnTarget) {
+  const std::uint64_t seed = 2771008807169010850ull;
+  const SampledScene s = LoadSampledScene(kRoot + "/scenes/sweep_windy.yaml", seed);
+  const TrialRun run = RunTrial(s, seed, {});
+  EXPECT_EQ(run.result.outcome, Outcome::kLandedOnTarget)
+      << OutcomeName(run.result.outcome) << ", " << run.end_reason;
+  EXPECT_LT(run.result.max_excursion_m, 1.0);
 }
 
 }  // namespace
