@@ -1,5 +1,8 @@
 #include "common/config.h"
 
+#include <yaml-cpp/depthguard.h>
+#include <yaml-cpp/eventhandler.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -276,28 +279,188 @@ std::string ResolveRelative(const std::string& base_file, const std::string& rel
   return (fs::path(base_file).parent_path() / rel).lexically_normal().string();
 }
 
-YAML::Node LoadYamlNode(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(path, 0, "", "cannot open file");
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  const std::string text = buf.str();
-  if (text.size() > (16u << 20)) throw ConfigError(path, 0, "", "file larger than 16 MiB");
+namespace {
+
+// First pass over the parser's events: rejects what yaml-cpp 0.7 accepts silently or handles
+// badly (content after the first document, as in a stray ","; anchors and aliases, which can
+// make a node contain itself; explicit tags such as !!binary, which the loaders would ignore;
+// duplicate keys; non-scalar keys; nesting deeper than kMaxDepth), naming the dotted key.
+class YamlChecker : public YAML::EventHandler {
+ public:
+  static constexpr int kMaxDepth = 64;
+
+  explicit YamlChecker(const std::string& file) : file_(file) {}
+
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    start_line_ = mark.is_null() ? 0 : mark.line + 1;
+  }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t anchor) override {
+    Node(mark, "", anchor, nullptr);
+  }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override {
+    Fail(mark, Path(), "aliases (*name) are not supported: write the value out");
+  }
+  void OnScalar(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor,
+                const std::string& value) override {
+    Node(mark, tag, anchor, &value);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor,
+                       YAML::EmitterStyle::value) override {
+    Open(mark, tag, anchor, false);
+  }
+  void OnSequenceEnd() override { Close(); }
+  void OnMapStart(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor,
+                  YAML::EmitterStyle::value) override {
+    Open(mark, tag, anchor, true);
+  }
+  void OnMapEnd() override { Close(); }
+  void OnAnchor(const YAML::Mark& mark, const std::string&) override { AnchorError(mark); }
+
+ private:
+  struct Frame {
+    bool map = false;
+    bool want_key = true;   // map: the next node is a key
+    std::string key;        // map: the current key
+    std::size_t index = 0;  // sequence: the current element
+    std::set<std::string> keys;
+  };
+
+  [[noreturn]] void Fail(const YAML::Mark& mark, const std::string& key,
+                         const std::string& rule) const {
+    throw ConfigError(file_, mark.is_null() ? 0 : mark.line + 1, key, rule);
+  }
+  [[noreturn]] void AnchorError(const YAML::Mark& mark) const {
+    Fail(mark, Path(), "anchors (&name) are not supported: write the value out");
+  }
+
+  // Dotted key of the node being read ("a.b[2]").
+  std::string Path() const {
+    std::string p;
+    for (const Frame& f : stack_) {
+      if (f.map) {
+        if (f.want_key) break;
+        p += (p.empty() ? "" : ".") + f.key;
+      } else {
+        p += "[" + std::to_string(f.index) + "]";
+      }
+    }
+    return p;
+  }
+
+  void CheckProperties(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor) {
+    if (anchor != YAML::NullAnchor) AnchorError(mark);
+    if (!tag.empty() && tag != "?" && tag != "!") {
+      Fail(mark, Path(), "YAML tags (" + tag + ") are not supported: write a plain value");
+    }
+  }
+
+  // A scalar or null (value == nullptr) node.
+  void Node(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor,
+            const std::string* value) {
+    CheckProperties(mark, tag, anchor);
+    if (!stack_.empty() && stack_.back().map && stack_.back().want_key) {
+      Frame& f = stack_.back();
+      if (value == nullptr) Fail(mark, Path(), "keys must be plain strings, got null");
+      if (!f.keys.insert(*value).second) {
+        f.key = *value;
+        f.want_key = false;
+        Fail(mark, Path(), "duplicate key");
+      }
+      f.key = *value;
+      f.want_key = false;
+      return;
+    }
+    Advance();
+  }
+
+  void Open(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor, bool map) {
+    CheckProperties(mark, tag, anchor);
+    if (!stack_.empty() && stack_.back().map && stack_.back().want_key) {
+      Fail(mark, Path(),
+           "keys must be plain strings, got a " + std::string(map ? "mapping" : "sequence"));
+    }
+    if (static_cast<int>(stack_.size()) >= kMaxDepth) {
+      Fail(mark, Path(), "nested deeper than " + std::to_string(kMaxDepth) + " levels");
+    }
+    stack_.push_back(Frame{map, true, "", 0, {}});
+  }
+
+  void Close() {
+    stack_.pop_back();
+    Advance();
+  }
+
+  // The current node of the innermost collection is complete.
+  void Advance() {
+    if (stack_.empty()) return;
+    Frame& f = stack_.back();
+    if (f.map) {
+      f.want_key = true;
+    } else {
+      ++f.index;
+    }
+  }
+
+  const std::string& file_;
+  std::vector<Frame> stack_;
+  int start_line_ = 0;
+
+ public:
+  int start_line() const { return start_line_; }
+};
+
+}  // namespace
+
+YAML::Node ParseYaml(const std::string& text, const std::string& file) {
+  if (text.size() > (16u << 20)) throw ConfigError(file, 0, "", "file larger than 16 MiB");
   if (const std::size_t nul = text.find('\0'); nul != std::string::npos) {
     const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + nul, '\n'));
-    throw ConfigError(path, line, "", "binary data (NUL byte) in a YAML file");
+    throw ConfigError(file, line, "", "binary data (NUL byte) in a YAML file");
+  }
+  const auto syntax = [&](const YAML::Exception& e) {
+    const int line = e.mark.is_null() ? 0 : e.mark.line + 1;
+    // yaml-cpp 0.7 reports its own recursion limit as "bad file".
+    const std::string msg =
+        dynamic_cast<const YAML::DeepRecursion*>(&e) != nullptr ? "nested too deeply" : e.msg;
+    return ConfigError(file, line, "", "YAML syntax error: " + msg);
+  };
+  try {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    YamlChecker checker(file);
+    if (!parser.HandleNextDocument(checker)) {
+      throw ConfigError(file, 1, "", "file is empty: expected a mapping of key: value");
+    }
+    // yaml-cpp ends the first document early at some stray characters (a "," at the top
+    // level) and would yield empty documents for ever; one document is all a config has.
+    YamlChecker rest(file);
+    if (parser.HandleNextDocument(rest)) {
+      throw ConfigError(file, rest.start_line(), "",
+                        "content after the end of the YAML document (a stray ',', ']' or "
+                        "'---'?): a config file holds one document");
+    }
+  } catch (const YAML::Exception& e) {
+    throw syntax(e);
   }
   YAML::Node root;
   try {
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    const int line = e.mark.is_null() ? 0 : e.mark.line + 1;
-    throw ConfigError(path, line, "", "YAML syntax error: " + e.msg);
+    throw syntax(e);
   }
   if (!root.IsDefined() || root.IsNull()) {
-    throw ConfigError(path, 1, "", "file is empty: expected a mapping of key: value");
+    throw ConfigError(file, 1, "", "file is empty: expected a mapping of key: value");
   }
   return root;
+}
+
+YAML::Node LoadYamlNode(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path, 0, "", "cannot open file");
+  std::ostringstream buf;
+  buf << in.rdbuf();
+  return ParseYaml(buf.str(), path);
 }
 
 Map LoadYamlFile(const std::string& path) { return Map(LoadYamlNode(path), path, ""); }

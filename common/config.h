@@ -122,8 +122,13 @@ class Map {
 // 1-based line of a node, 0 when yaml-cpp has no mark for it.
 int LineOf(const YAML::Node& node);
 
-// Reads and parses a YAML file whose root must be a mapping. Errors (unreadable, empty, syntax,
-// too deeply nested, not a mapping) are ConfigErrors naming the file and line.
+// Parses YAML text (`file` names it in errors). Errors are ConfigErrors with the line and, where
+// there is one, the dotted key: empty, syntax, NUL bytes, over 16 MiB, nested deeper than 64,
+// more than one document (or content after it), anchors/aliases, explicit tags (!!binary, ...),
+// duplicate keys, keys that are not scalars.
+YAML::Node ParseYaml(const std::string& text, const std::string& file);
+// Reads and parses a YAML file whose root must be a mapping. Errors (unreadable, ParseYaml's,
+// not a mapping) are ConfigErrors naming the file and line.
 Map LoadYamlFile(const std::string& path);
 // The same checks, returning the root node (a mapping or not) for loaders that rewrite it.
 YAML::Node LoadYamlNode(const std::string& path);

@@ -74,6 +74,10 @@ Eigen::Vector2d CameraModel::Undistort(const Eigen::Vector2d& pixel) const {
 
 CameraModel LoadCameraModel(const std::string& path) {
   config::Map m = config::LoadYamlFile(path);
+  return ParseCameraModel(m);
+}
+
+CameraModel ParseCameraModel(config::Map& m) {
   CameraModel cam;
   cam.width = m.Integer("image_width", Range::Closed(16, 16384));
   cam.height = m.Integer("image_height", Range::Closed(16, 16384));

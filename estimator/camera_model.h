@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/config.h"
 #include "common/geometry.h"
 
 namespace quadland::estimator {
@@ -40,5 +41,7 @@ struct CameraModel {
 // dimensions, fx/fy <= 0, skew != 0 (OpenCV ignores it), principal point outside the image,
 // non-finite numbers, unknown keys, distortion_model other than plumb_bob.
 CameraModel LoadCameraModel(const std::string& path);
+// The same from an opened calibration mapping (errors name m.file()).
+CameraModel ParseCameraModel(config::Map& m);
 
 }  // namespace quadland::estimator
