@@ -1,0 +1,2 @@
+image_width: 640
+image_height: [480

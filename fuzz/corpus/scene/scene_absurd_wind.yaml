@@ -1,0 +1,8 @@
+vehicle: ../../../assets/vehicles/ux4001.yaml
+camera: ../../../assets/cameras/quickcam_messenger.yaml
+board: ../../../assets/boards/default.board
+initial:
+  position: [0, 0, 1]
+wind:
+  mean: [1000, 0, 0]
+duration: 10

@@ -1,0 +1,7 @@
+vehicle: ../../../assets/vehicles/ux4001.yaml
+camera: ../../../assets/cameras/quickcam_messenger.yaml
+board: ../../../assets/boards/default.board
+initial:
+  position: [0, 0, 1]
+gravity: 9.81
+duration: 10

@@ -1,0 +1,59 @@
+# Monte Carlo sweep, adverse conditions (issue 5): Dryden gusts, light at 30-100 %, 10 % dropped
+# frames, 50-100 ms latency, calibration error; start as in sweep_nominal.
+# Paths are relative to this file; see scenes/landing.yaml for every key's unit and range.
+
+vehicle: ../assets/vehicles/ux4001.yaml
+camera: ../assets/cameras/quickcam_messenger.yaml
+board: ../assets/boards/default.board
+
+physics:
+  rate: 1000.0               # [Hz]
+  gravity: 9.81              # [m/s^2]
+
+dock:
+  size: [0.5, 0.5, 0.3]      # [m]
+  centre: [0.09, 0.05]       # [m]
+
+initial:
+  position: [0.0, 0.0, 1.5]  # [m] nominal; randomised below
+  yaw: 0.0                   # [rad]
+
+wind:
+  mean: [0.0, 0.0, 0.0]      # [m/s] randomised below
+  w20: 3.0                   # [m/s] moderate Dryden turbulence (randomised below)
+
+camera_sim:
+  drop_probability: 0.1      # [-] 10 % of frames lost
+  latency: 0.075             # [s] randomised below
+  lighting:
+    ambient: 0.45            # [-] randomised below (30-100 % of nominal)
+    sun: 0.55                # [-]
+
+trial:
+  calib_focal_error: 0.0     # [-] randomised below
+  calib_cx_error: 0.0        # [px]
+  calib_cy_error: 0.0        # [px]
+
+duration: 120.0              # [s]
+
+randomize:
+  initial.position[0]: {uniform: [-0.5, 0.5]}     # [m]
+  initial.position[1]: {uniform: [-0.5, 0.5]}     # [m]
+  initial.position[2]: {uniform: [1.0, 2.5]}      # [m]
+  initial.yaw: {uniform: [-3.14159, 3.14159]}     # [rad]
+  wind.mean[0]: {uniform: [-2.0, 2.0]}            # [m/s]
+  wind.mean[1]: {uniform: [-2.0, 2.0]}            # [m/s]
+  wind.w20: {uniform: [1.0, 4.0]}                 # [m/s] gust intensity
+  camera_sim.latency: {uniform: [0.05, 0.1]}      # [s]
+  camera_sim.lighting.ambient: {uniform: [0.135, 0.45]}  # [-] 30-100 % light
+  camera_sim.lighting.sun: {uniform: [0.165, 0.55]}      # [-]
+  camera_sim.gain: {uniform: [0.8, 1.2]}          # [-]
+  trial.calib_focal_error: {normal: [0.0, 0.01], clip: [-0.03, 0.03]}  # [-] 1 % sigma
+  trial.calib_cx_error: {normal: [0.0, 2.0], clip: [-6, 6]}            # [px]
+  trial.calib_cy_error: {normal: [0.0, 2.0], clip: [-6, 6]}            # [px]
+
+# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+# on the fused estimate being IMU-propagated to the present (no latency left).
+controller:
+  hover:
+    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]

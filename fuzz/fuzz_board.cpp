@@ -1,0 +1,20 @@
+// Board files (estimator/board.h): any text is a Board or a ConfigError.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "common/config.h"
+#include "estimator/board.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  try {
+    const quadland::estimator::Board b = quadland::estimator::ParseBoard(text, "fuzz.board");
+    if (b.markers.empty()) __builtin_trap();  // the parser promises at least one marker
+    for (const auto& m : b.markers) {
+      if (m.p_G) (void)m.CornersG();
+    }
+  } catch (const quadland::config::ConfigError&) {
+  }
+  return 0;
+}
