@@ -10,6 +10,7 @@
 
 #include "app/commands.h"
 #include "common/config.h"
+#include "common/output_file.h"
 #include "sim/randomize.h"
 #include "sim/trial.h"
 
@@ -85,11 +86,8 @@ int RunLand(const LandOptions& o) {
                   run.hover_time, 1000 * scene.scene.trial.hover_tolerance,
                   static_cast<long long>(r.frames_used));
   }
-  {
-    std::ofstream out(fs::path(o.out) / "summary.json");
-    out << j.dump(2) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.json");
-  }
+  // Atomic: a crash or a full disk leaves the previous summary.json or none, never half of one.
+  WriteFileAtomic((fs::path(o.out) / "summary.json").string(), j.dump(2) + "\n");
   std::cout << line << "\n";
   if (run.hover_mode) return run.hover_ok ? 0 : 1;
   return r.outcome == sim::Outcome::kLandedOnTarget ? 0 : 1;

@@ -1,6 +1,7 @@
 // quadland: the command line of SPEC §7. Exit 0 on success, 1 when a run fails, 2 for bad input.
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <csignal>
 #include <iostream>
 #include <sstream>
 
@@ -35,6 +36,9 @@ std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
 
 int main(int argc, char** argv) {
   using namespace quadland::app;
+  // Over a file size limit (ulimit -f) write() fails with EFBIG, reported like a full disk,
+  // instead of the signal killing the run with no message.
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{"quadland: vision-based quadcopter landing simulator and flight library"};
   app.require_subcommand(1);
 

@@ -29,6 +29,7 @@
 #include <thread>
 
 #include "common/config.h"
+#include "common/output_file.h"
 #include "common/rng.h"
 
 namespace quadland::sim {
@@ -69,6 +70,9 @@ void MakeOutDir(const std::string& dir) {
   // Permission bits do not tell (root ignores them, read-only mounts do not show): try.
   const std::string probe = JoinPath(dir, ".write_test");
   const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0 && (errno == ENOSPC || errno == EIO || errno == EDQUOT)) {
+    throw OutputError("--out " + dir, "cannot create a file", errno);  // a failure, not bad input
+  }
   if (fd < 0) throw SweepInputError("--out " + dir + ": not writable: " + Errno());
   ::close(fd);
   ::unlink(probe.c_str());
@@ -81,37 +85,6 @@ bool ReadWholeFile(const std::string& path, std::string* out) {
   ss << in.rdbuf();
   *out = ss.str();
   return true;
-}
-
-void WriteAll(int fd, const std::string& data, const std::string& what) {
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw std::runtime_error("writing " + what + ": " + Errno());
-    }
-    done += static_cast<std::size_t>(n);
-  }
-}
-
-// Writes `content` to path through a temporary file and rename(), so a reader (or a kill)
-// never sees half a file.
-void WriteFileAtomic(const std::string& path, const std::string& content) {
-  const std::string tmp = path + ".tmp";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw SweepInputError(tmp + ": cannot write: " + Errno());
-  try {
-    WriteAll(fd, content, tmp);
-  } catch (...) {
-    ::close(fd);
-    throw;
-  }
-  ::fsync(fd);
-  ::close(fd);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    throw std::runtime_error("rename " + tmp + " -> " + path + ": " + Errno());
-  }
 }
 
 // Exclusive lock on DIR/.lock for the lifetime of the object.
@@ -760,6 +733,9 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
   if (!todo.empty()) {
     const int trials_fd =
         ::open(trials_path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+    if (trials_fd < 0 && (errno == ENOSPC || errno == EIO || errno == EDQUOT)) {
+      throw OutputError(trials_path, "cannot open", errno);
+    }
     if (trials_fd < 0) throw SweepInputError(trials_path + ": cannot open: " + Errno());
     struct FdCloser {
       int fd;
@@ -775,8 +751,17 @@ SweepReport ExecuteSweep(const SweepConfig& config, const TrialFunction& trial) 
     bar.Update(0, true);
 
     const auto record = [&](TrialResult r) {
-      WriteAll(trials_fd, ToJson(r).dump() + "\n", trials_path);
-      if (config.fsync_each_trial) ::fsync(trials_fd);
+      try {
+        AppendRecord(trials_fd, ToJson(r).dump() + "\n", trials_path, config.fsync_each_trial);
+      } catch (const OutputError& e) {
+        // Stop: the records written so far stay whole; this trial and those still running
+        // are not recorded and run again when the same command is repeated.
+        throw OutputError(trials_path,
+                          "cannot record trial " + std::to_string(r.index) + " (" +
+                              std::to_string(records.size()) +
+                              " trials recorded and kept; rerun the same command to resume)",
+                          e.error_number());
+      }
       records.push_back(std::move(r));
       ++report.ran;
       bar.Update(report.ran);

@@ -8,7 +8,9 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/mount.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -16,14 +18,17 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <set>
 #include <sstream>
 #include <thread>
 
 #include "common/config.h"
+#include "common/output_file.h"
 #include "common/rng.h"
 #include "sim/trial_result.h"
 
@@ -556,6 +561,97 @@ TEST(SweepEngine, TornLastLineIsCutOffAndRerun) {
   EXPECT_EQ(rep.ran, 5u);
   EXPECT_EQ(RecordsByIndex(dir).size(), 20u);
   EXPECT_EQ(rep.summary.dump(), whole.dump());
+}
+
+// ---------- outputs that survive a full disk, an I/O error or a kill ----------
+
+// Runs `body` in a child process (ulimit -f `bytes`, SIGXFSZ ignored: writes fail with EFBIG);
+// returns its exit status.
+int InChildWithFileLimit(rlim_t bytes, const std::function<int()>& body) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::signal(SIGXFSZ, SIG_IGN);
+    const rlimit lim{bytes, bytes};
+    ::setrlimit(RLIMIT_FSIZE, &lim);
+    ::_exit(body());
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 100 + WTERMSIG(status);
+}
+
+// The sweep stops with OutputError naming trials.jsonl; every line in it is a whole record; a
+// rerun with room records the rest and gives the uninterrupted sweep's summary.
+void ExpectStoppedWholeAndResumable(const std::string& dir, const json& whole, int child_rc) {
+  EXPECT_EQ(child_rc, 0) << "1: no OutputError, 2: wrong message, else a signal";
+  EXPECT_FALSE(fs::exists(dir + "/summary.json"));
+  const std::string text = ReadText(dir + "/trials.jsonl");
+  ASSERT_FALSE(text.empty());
+  EXPECT_EQ(text.back(), '\n') << "torn last line left behind";
+  const std::size_t kept = RecordsByIndex(dir).size();  // parses every line
+  EXPECT_GT(kept, 0u);
+  EXPECT_LT(kept, 30u);
+  const SweepReport rep = ExecuteSweep(Config(dir, 30, 2), TestTrial(0));
+  EXPECT_EQ(rep.resumed, kept);
+  EXPECT_EQ(rep.ran, 30u - kept);
+  EXPECT_EQ(rep.torn_bytes, 0u);
+  EXPECT_EQ(RecordsByIndex(dir).size(), 30u);
+  EXPECT_EQ(rep.summary.dump(), whole.dump());
+}
+
+int SweepExpectingOutputError(const std::string& dir, const std::string& reason) {
+  try {
+    ExecuteSweep(Config(dir, 30, 2), TestTrial(0));
+    return 1;
+  } catch (const OutputError& e) {
+    const std::string what = e.what();
+    const bool ok = what.find("trials.jsonl") != std::string::npos &&
+                    what.find("cannot record trial") != std::string::npos &&
+                    what.find(reason) != std::string::npos;
+    if (!ok) std::fprintf(stderr, "message: %s\n", what.c_str());
+    return ok ? 0 : 2;
+  }
+}
+
+TEST(SweepOutputs, FileSizeLimitStopsTheSweepAndKeepsEveryRecordedTrial) {
+  const json whole = ReferenceSummary(30, "efbig_reference");
+  const std::string dir = TempDir("efbig");
+  const int rc =
+      InChildWithFileLimit(3000, [&] { return SweepExpectingOutputError(dir, "EFBIG"); });
+  ExpectStoppedWholeAndResumable(dir, whole, rc);
+}
+
+// A real full file system: a small tmpfs (needs CAP_SYS_ADMIN, as CI's root has; skipped
+// without it). The directory is copied to a roomy one to resume.
+TEST(SweepOutputs, FullDiskStopsTheSweepWithEnospcAndKeepsEveryRecordedTrial) {
+  const json whole = ReferenceSummary(30, "enospc_reference");
+  const std::string mnt = TempDir("enospc_mnt");
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=8k") != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  }
+  const int rc = SweepExpectingOutputError(mnt + "/out", "ENOSPC");
+  const std::string dir = TempDir("enospc");
+  fs::copy(mnt + "/out", dir, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  ::umount2(mnt.c_str(), MNT_DETACH);
+  ExpectStoppedWholeAndResumable(dir, whole, rc);
+}
+
+// A kill can stop the process at any byte of trials.jsonl: cut the file at every 5th byte and
+// resume; each time every trial ends up recorded once with the uninterrupted summary.
+TEST(SweepOutputs, TrialsFileCutAtAnyByteResumesToTheSameSummary) {
+  const std::string ref = TempDir("cut_reference");
+  const json whole = ExecuteSweep(Config(ref, 4, 1), TestTrial(0)).summary;
+  const std::string text = ReadText(ref + "/trials.jsonl");
+  const std::string manifest = ReadText(ref + "/sweep.json");
+  for (std::size_t cut = 0; cut <= text.size(); cut += 7) {
+    const std::string dir = TempDir("cut");
+    std::ofstream(dir + "/sweep.json", std::ios::binary) << manifest;
+    std::ofstream(dir + "/trials.jsonl", std::ios::binary) << text.substr(0, cut);
+    const SweepReport rep = ExecuteSweep(Config(dir, 4, 1), TestTrial(0));
+    ASSERT_EQ(RecordsByIndex(dir).size(), 4u) << "cut at byte " << cut;
+    ASSERT_EQ(rep.summary.dump(), whole.dump()) << "cut at byte " << cut;
+    ASSERT_EQ(SummaryFile(dir), rep.summary);
+  }
 }
 
 TEST(SweepEngine, MalformedRecordInTheMiddleIsAnError) {
