@@ -20,6 +20,10 @@
 //    (sim/trial_result.h), appended with a single write() as soon as the trial ends (so it is in
 //    the kernel when the next trial starts; `fsync_each_trial` also forces it to disk). Lines are
 //    in completion order; every figure derived from them sorts by index first.
+//    A write that fails (ENOSPC, EIO, a file size limit) stops the sweep with OutputError
+//    (common/output_file.h; the CLI exits 1): the half-written line is cut off again, so every
+//    line in the file is a whole record; the trial whose record failed and those still running
+//    are not recorded and run when the same command is repeated.
 //  - Failures of a trial:
 //      * the trial function throws std::exception (other than the two kinds below): recorded at
 //        once as outcome kCrash with `error` = "exception: <what>" (deterministic, so no retry);

@@ -636,7 +636,7 @@ TEST(SweepOutputs, FullDiskStopsTheSweepWithEnospcAndKeepsEveryRecordedTrial) {
   ExpectStoppedWholeAndResumable(dir, whole, rc);
 }
 
-// A kill can stop the process at any byte of trials.jsonl: cut the file at every 5th byte and
+// A kill can stop the process at any byte of trials.jsonl: cut the file at every 7th byte and
 // resume; each time every trial ends up recorded once with the uninterrupted summary.
 TEST(SweepOutputs, TrialsFileCutAtAnyByteResumesToTheSameSummary) {
   const std::string ref = TempDir("cut_reference");
