@@ -1,0 +1,1 @@
+randomize: &r {x: *r}

@@ -1,0 +1,5 @@
+vehicle: ../assets/vehicles/ux4001.yaml
+camera: ../assets/cameras/quickcam_messenger.yaml
+board: ../assets/boards/default.board
+initial: {position: [0, 0, !!binary AAAA]}
+duration: 5
