@@ -145,7 +145,7 @@ TEST(OutputFull, LandOnAFullTmpfsExits1WithoutAHalfSummary) {
   EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
   // Either no summary.json or a whole one, never a part.
   if (fs::exists(out + "/summary.json")) {
-    EXPECT_NO_THROW((void)nlohmann::json::parse(ReadText(out + "/summary.json")));
+    EXPECT_TRUE(nlohmann::json::accept(ReadText(out + "/summary.json")));
   }
   EXPECT_FALSE(fs::exists(out + "/summary.json.tmp"));
 }

@@ -2,18 +2,16 @@
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
-#include <signal.h>
 #include <sys/mount.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <functional>
 #include <sstream>
+
+#include "tests/common/file_size_limit.h"
 
 namespace quadland {
 namespace {
@@ -35,21 +33,6 @@ std::string Read(const std::string& path) {
   return ss.str();
 }
 
-// Runs body in a child process limited to `bytes` per file (ulimit -f, SIGXFSZ ignored so the
-// write fails with EFBIG) and returns its exit status (0: every expectation inside held).
-int WithFileSizeLimit(rlim_t bytes, const std::function<bool()>& body) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    ::signal(SIGXFSZ, SIG_IGN);
-    const rlimit lim{bytes, bytes};
-    ::setrlimit(RLIMIT_FSIZE, &lim);
-    ::_exit(body() ? 0 : 1);
-  }
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 100 + WTERMSIG(status);
-}
-
 TEST(WriteFileAtomic, ReplacesTheWholeFileAndLeavesNoTemporary) {
   const std::string dir = TempDir("replace");
   const std::string path = dir + "/summary.json";
@@ -64,14 +47,16 @@ TEST(WriteFileAtomic, AFailedWriteKeepsThePreviousFile) {
   const std::string dir = TempDir("efbig");
   const std::string path = dir + "/summary.json";
   WriteFileAtomic(path, "previous\n");
-  const int rc = WithFileSizeLimit(1000, [&] {
+  const int rc = testing::InChildWithFileLimit(1000, [&]() -> int {
     try {
       WriteFileAtomic(path, std::string(5000, 'x'));
-      return false;
+      return 1;
     } catch (const OutputError& e) {
       const std::string what = e.what();
       return e.error_number() == EFBIG && what.find(path) != std::string::npos &&
-             what.find("EFBIG") != std::string::npos;
+                     what.find("EFBIG") != std::string::npos
+                 ? 0
+                 : 2;
     }
   });
   EXPECT_EQ(rc, 0);
@@ -82,15 +67,15 @@ TEST(WriteFileAtomic, AFailedWriteKeepsThePreviousFile) {
 TEST(AppendRecord, AHalfWrittenRecordIsCutOff) {
   const std::string dir = TempDir("append");
   const std::string path = dir + "/trials.jsonl";
-  const int rc = WithFileSizeLimit(250, [&] {
+  const int rc = testing::InChildWithFileLimit(250, [&]() -> int {
     const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT, 0644);
     int written = 0;
     try {
       for (; written < 100; ++written) AppendRecord(fd, std::string(59, 'r') + "\n", path, true);
     } catch (const OutputError& e) {
-      return written == 4 && e.error_number() == EFBIG;  // 4 x 60 bytes fit in 250
+      return written == 4 && e.error_number() == EFBIG ? 0 : 2;  // 4 x 60 bytes fit in 250
     }
-    return false;
+    return 1;
   });
   EXPECT_EQ(rc, 0);
   EXPECT_EQ(Read(path).size(), 240u);  // four whole records, not the 10 bytes of the fifth

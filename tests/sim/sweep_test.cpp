@@ -31,6 +31,7 @@
 #include "common/output_file.h"
 #include "common/rng.h"
 #include "sim/trial_result.h"
+#include "tests/common/file_size_limit.h"
 
 namespace quadland::sim {
 namespace {
@@ -565,21 +566,6 @@ TEST(SweepEngine, TornLastLineIsCutOffAndRerun) {
 
 // ---------- outputs that survive a full disk, an I/O error or a kill ----------
 
-// Runs `body` in a child process (ulimit -f `bytes`, SIGXFSZ ignored: writes fail with EFBIG);
-// returns its exit status.
-int InChildWithFileLimit(rlim_t bytes, const std::function<int()>& body) {
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    ::signal(SIGXFSZ, SIG_IGN);
-    const rlimit lim{bytes, bytes};
-    ::setrlimit(RLIMIT_FSIZE, &lim);
-    ::_exit(body());
-  }
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 100 + WTERMSIG(status);
-}
-
 // The sweep stops with OutputError naming trials.jsonl; every line in it is a whole record; a
 // rerun with room records the rest and gives the uninterrupted sweep's summary.
 void ExpectStoppedWholeAndResumable(const std::string& dir, const json& whole, int child_rc) {
@@ -617,7 +603,7 @@ TEST(SweepOutputs, FileSizeLimitStopsTheSweepAndKeepsEveryRecordedTrial) {
   const json whole = ReferenceSummary(30, "efbig_reference");
   const std::string dir = TempDir("efbig");
   const int rc =
-      InChildWithFileLimit(3000, [&] { return SweepExpectingOutputError(dir, "EFBIG"); });
+      testing::InChildWithFileLimit(3000, [&] { return SweepExpectingOutputError(dir, "EFBIG"); });
   ExpectStoppedWholeAndResumable(dir, whole, rc);
 }
 
