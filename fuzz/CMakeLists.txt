@@ -4,7 +4,7 @@
 #  - QUADLAND_BUILD_FUZZ (clang): fuzz_<name>, libFuzzer executables (scripts/run-fuzz).
 #  - QUADLAND_BUILD_TESTS: fuzz_<name>_replay runs the entry point on the seeds and on the
 #    regression inputs tests/fuzz_regression/<name>/ (each crash found, kept) as a ctest test.
-set(QL_FUZZ_NAMES board camera mavlink replay_log estimate_image)
+set(QL_FUZZ_NAMES board camera mavlink replay_events estimate_image)
 if(QUADLAND_BUILD_SIM)
   list(APPEND QL_FUZZ_NAMES scene randomize)
 endif()
@@ -12,7 +12,7 @@ set(QL_FUZZ_LIBS_board quadland_estimator)
 set(QL_FUZZ_LIBS_camera quadland_estimator)
 set(QL_FUZZ_LIBS_estimate_image quadland_estimator)
 set(QL_FUZZ_LIBS_mavlink quadland_onboard)
-set(QL_FUZZ_LIBS_replay_log quadland_onboard)
+set(QL_FUZZ_LIBS_replay_events quadland_onboard)
 set(QL_FUZZ_LIBS_scene quadland_sim)
 set(QL_FUZZ_LIBS_randomize quadland_sim)
 

@@ -1,4 +1,4 @@
-// The replay's frames.csv reader (onboard/replay_log.h, LoadAttitudeLog): rows or
+// The replay's event log reader (onboard/replay_events.h, LoadReplayEvents): events or
 // std::invalid_argument. The reader takes a path, so the input goes through a file.
 #include <unistd.h>
 
@@ -9,9 +9,10 @@
 #include <stdexcept>
 #include <string>
 
-#include "onboard/replay_log.h"
+#include "onboard/replay_events.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  using quadland::onboard::ReplayEvent;
   static const std::string path =
       "/tmp/quadland_fuzz_replay_" + std::to_string(::getpid()) + ".csv";
   std::FILE* f = std::fopen(path.c_str(), "wb");
@@ -19,12 +20,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::fwrite(data, 1, size, f);
   std::fclose(f);
   try {
-    const auto rows = quadland::onboard::LoadAttitudeLog(path);
-    if (rows.empty()) __builtin_trap();
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      const auto& r = rows[i];
-      if (!std::isfinite(r.t_capture) || !(r.t_deliver >= r.t_capture)) __builtin_trap();
-      if (i > 0 && r.t_capture < rows[i - 1].t_capture) __builtin_trap();
+    const auto events = quadland::onboard::LoadReplayEvents(path);
+    if (events.empty()) __builtin_trap();
+    for (std::size_t i = 0; i < events.size(); ++i) {
+      const ReplayEvent& e = events[i];
+      if (!std::isfinite(e.t) || (i > 0 && e.t < events[i - 1].t)) __builtin_trap();
+      if (e.kind == ReplayEvent::Kind::kFrame &&
+          !(e.t_capture <= e.t_exposure_end && e.t_exposure_end <= e.t)) {
+        __builtin_trap();
+      }
     }
   } catch (const std::invalid_argument&) {
   }
