@@ -3,7 +3,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iomanip>
 #include <stdexcept>
@@ -109,7 +111,9 @@ ReplayRecorder::ReplayRecorder(const std::string& dir, const SampledScene& scene
 }
 
 void ReplayRecorder::Check() {
-  if (!events_) throw std::runtime_error("cannot write " + dir_ + "/events.csv");
+  if (!events_) {
+    throw std::runtime_error("cannot write " + dir_ + "/events.csv: " + std::strerror(errno));
+  }
 }
 
 void ReplayRecorder::OnMavlink(double t, const std::vector<std::uint8_t>& frame) {
@@ -128,6 +132,12 @@ void ReplayRecorder::OnFrame(double t, const flight::FrameEvent& frame) {
     throw std::runtime_error("replay recording: frame is not grey");
   video_.write(frame.image);
   events_ << "frame," << t << ',' << frame.t_capture << ',' << frame.t_exposure_end << '\n';
+  Check();
+}
+
+void ReplayRecorder::Finish() {
+  video_.release();
+  events_.close();
   Check();
 }
 

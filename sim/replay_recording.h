@@ -38,6 +38,8 @@ class ReplayRecorder : public BridgeInputObserver {
   void OnMavlink(double t, const std::vector<std::uint8_t>& frame) override;
   void OnFrame(double t, const flight::FrameEvent& frame) override;
   void OnTick(double t) override;
+  // Closes the files; throws std::runtime_error when anything failed to reach them.
+  void Finish();
 
  private:
   void Check();

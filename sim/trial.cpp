@@ -136,6 +136,8 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     }
   }
 
+  trace.Finish();
+  if (replay) replay->Finish();
   monitor.Finish(world.state(), &run);
   run.result.frames_used = stack.frames_used();
   timing.total = Since(t_wall0);

@@ -1,7 +1,9 @@
 // Trial observers (see trial_observers.h).
 #include "sim/trial_observers.h"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <iomanip>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -46,7 +48,7 @@ const std::vector<flight::CsvColumn<Truth>>& TruthColumns() {
 
 }  // namespace
 
-TraceWriter::TraceWriter(const std::string& path) {
+TraceWriter::TraceWriter(const std::string& path) : path_(path) {
   if (path.empty()) return;
   out_.open(path);
   if (!out_) throw std::runtime_error("cannot write " + path);
@@ -62,6 +64,18 @@ void TraceWriter::Write(const VehicleState& truth, const AutopilotOutput& autopi
   flight::WriteCsvRow(out_, flight::StepColumns(), step, true);
   flight::WriteCsvRow(out_, TruthColumns(), Truth{truth, autopilot}, false);
   out_ << '\n';
+  if (!out_) Fail();
+}
+
+void TraceWriter::Finish() {
+  if (!enabled()) return;
+  out_.close();
+  if (!out_) Fail();
+}
+
+void TraceWriter::Fail() const {
+  // errno still holds the failed write's reason (ENOSPC, EIO, EFBIG).
+  throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
 }
 
 VideoWriter::VideoWriter(const std::string& path, double fps, int width, int height) {

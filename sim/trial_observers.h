@@ -22,8 +22,12 @@ class TraceWriter {
   bool enabled() const { return out_.is_open(); }
   void Write(const VehicleState& truth, const AutopilotOutput& autopilot,
              const flight::StepRecord& step);
+  // Closes the file; throws std::runtime_error when anything failed to reach it (a full disk).
+  void Finish();
 
  private:
+  [[noreturn]] void Fail() const;
+  std::string path_;
   std::ofstream out_;
 };
 
