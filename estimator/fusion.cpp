@@ -140,7 +140,8 @@ namespace {
 // Drops the cross-covariances of the states [i, i + n) with all others.
 template <typename Mat>
 void Decorrelate(Mat* P, int i, int n) {
-  const Mat keep = P->block(i, i, n, n);
+  // The n x n block itself (a fixed-size Mat would read past it: ASan found it).
+  const Eigen::MatrixXd keep = P->block(i, i, n, n);
   P->block(i, 0, n, P->cols()).setZero();
   P->block(0, i, P->rows(), n).setZero();
   P->block(i, i, n, n) = keep;
