@@ -1,5 +1,6 @@
 #include "estimator/attitude_filter.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace quadland::estimator {
@@ -10,11 +11,27 @@ AttitudeFilterConfig ParseAttitudeFilterConfig(config::Map& m) {
   c.enabled = m.Boolean("enabled", c.enabled);
   c.crossover_tau = m.Number("crossover_tau", c.crossover_tau, Range{0.0, 100.0, true, false});
   c.command_offset = m.Boolean("command_offset", c.command_offset);
+  c.max_reference_step =
+      m.Number("max_reference_step", c.max_reference_step, Range{0.0, 10.0, true, false});
   m.Finish();
   return c;
 }
 
 void AttitudeFilter::Step(double dt, const Vec3& gyro_B, const Euler& reference) {
+  if (initialized_ && dt > 0.0 && config_.enabled) {
+    // A reference step the gyro did not see (over max_reference_step in one sample) is the
+    // autopilot's estimate jumping: keep it as an offset of the reference.
+    const double s = std::sin(roll_), c = std::cos(roll_);
+    const double p = gyro_B.x() - bias_p_, q = gyro_B.y() - bias_q_, r = gyro_B.z();
+    const double step_roll =
+        WrapAngle(reference.roll - ref_roll_) - dt * (p + std::tan(pitch_) * (q * s + r * c));
+    const double step_pitch = WrapAngle(reference.pitch - ref_pitch_) - dt * (q * c - r * s);
+    if (std::max(std::abs(step_roll), std::abs(step_pitch)) > config_.max_reference_step) {
+      offset_roll_ += step_roll;
+      offset_pitch_ += step_pitch;
+      ++reference_steps_;
+    }
+  }
   ref_roll_ = reference.roll;
   ref_pitch_ = reference.pitch;
   if (!initialized_) {
@@ -27,8 +44,8 @@ void AttitudeFilter::Step(double dt, const Vec3& gyro_B, const Euler& reference)
   if (!(dt > 0.0) || !config_.enabled) return;
   const double kp = 1.0 / config_.crossover_tau;
   const double ki = 0.25 * kp * kp;
-  const double e_roll = WrapAngle(reference.roll - roll_);
-  const double e_pitch = WrapAngle(reference.pitch - pitch_);
+  const double e_roll = WrapAngle(reference.roll - offset_roll_ - roll_);
+  const double e_pitch = WrapAngle(reference.pitch - offset_pitch_ - pitch_);
   const double p = gyro_B.x() - bias_p_, q = gyro_B.y() - bias_q_, r = gyro_B.z();
   const double s = std::sin(roll_), c = std::cos(roll_);
   const double roll_dot = p + std::tan(pitch_) * (q * s + r * c) + kp * e_roll;

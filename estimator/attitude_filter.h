@@ -31,9 +31,14 @@ struct AttitudeFilterConfig {
   // Off: AutopilotCommandOffset() is zero (the flight stack adds it to the roll/pitch commands
   // sent to the autopilot).
   bool command_offset = true;
+  // [rad] (0, 10]: a change of the reference in one sample, beyond what the gyro explains, over
+  // this is a jump of the autopilot's estimate (an estimator reset); the filter keeps it as a
+  // reference offset (so it stays in AutopilotCommandOffset() and out of attitude()).
+  double max_reference_step = 0.01;
 };
 
-// Reads {enabled, crossover_tau, command_offset} (all optional); rejects unknown keys.
+// Reads {enabled, crossover_tau, command_offset, max_reference_step} (all optional); rejects
+// unknown keys.
 AttitudeFilterConfig ParseAttitudeFilterConfig(config::Map& m);
 
 class AttitudeFilter {
@@ -44,7 +49,10 @@ class AttitudeFilter {
   // sample only sets the reference), with the reference roll/pitch [rad] of the same instant
   // (yaw unused). The first call initialises the output to the reference.
   void Step(double dt, const Vec3& gyro_B, const Euler& reference);
-  void Reset() { initialized_ = false; }
+  void Reset() {
+    initialized_ = false;
+    offset_roll_ = offset_pitch_ = 0.0;
+  }
 
   bool initialized() const { return initialized_; }
   // Filtered roll/pitch [rad] (yaw 0); the last reference itself when disabled.
@@ -53,13 +61,16 @@ class AttitudeFilter {
   // initialised).
   Euler AutopilotCommandOffset() const;
   Vec3 gyro_bias() const { return Vec3(bias_p_, bias_q_, 0.0); }  // [rad/s]
+  int reference_steps() const { return reference_steps_; }        // jumps taken as offsets so far
 
  private:
   AttitudeFilterConfig config_;
   bool initialized_ = false;
-  double roll_ = 0.0, pitch_ = 0.0;          // [rad]
-  double ref_roll_ = 0.0, ref_pitch_ = 0.0;  // [rad] last reference
-  double bias_p_ = 0.0, bias_q_ = 0.0;       // [rad/s]
+  double roll_ = 0.0, pitch_ = 0.0;                // [rad]
+  double ref_roll_ = 0.0, ref_pitch_ = 0.0;        // [rad] last reference
+  double bias_p_ = 0.0, bias_q_ = 0.0;             // [rad/s]
+  double offset_roll_ = 0.0, offset_pitch_ = 0.0;  // [rad] reference jumps (max_reference_step)
+  int reference_steps_ = 0;
 };
 
 }  // namespace quadland::estimator

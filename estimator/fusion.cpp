@@ -37,6 +37,9 @@ FusionConfig ParseFusionConfig(config::Map& m) {
   c.reset_after_rejections =
       m.Integer("reset_after_rejections", c.reset_after_rejections, Range::Closed(1, 1000));
   c.history = m.Number("history", c.history, Range{0.0, 10.0, true, false});
+  c.init_fixes = m.Integer("init_fixes", c.init_fixes, Range::Closed(1, 10));
+  c.init_gate_chi2 = m.Number("init_gate_chi2", c.init_gate_chi2, Range::Positive(1e6));
+  c.init_max_speed = m.Number("init_max_speed", c.init_max_speed, Range::Positive(100));
   m.Finish();
   return c;
 }
@@ -55,6 +58,8 @@ const char* ToString(UpdateStatus s) {
       return "too_old";
     case UpdateStatus::kInvalid:
       return "invalid";
+    case UpdateStatus::kPending:
+      return "pending";
   }
   return "?";
 }
@@ -242,6 +247,36 @@ void PoseFusion::Predict(double t, double dt, const ImuSample& imu) {
   Publish();
 }
 
+bool PoseFusion::ContinuesStartRun(const VisionMeasurement& z) const {
+  const std::size_t n = start_run_.size();
+  if (n == 0) return true;
+  const VisionMeasurement& b = start_run_[n - 1];
+  const double dt = z.t_capture - b.t_capture;
+  if (!(dt > 0.0) || dt > config_.history) return false;
+  Vec3 e = z.p_G_B - b.p_G_B;
+  double e_yaw = WrapAngle(z.yaw - b.yaw);
+  Eigen::Matrix4d S = z.covariance + b.covariance;
+  if (n >= 2) {
+    // The constant-velocity line through the last two fixes, extrapolated to z.
+    const VisionMeasurement& a = start_run_[n - 2];
+    const double r = dt / (b.t_capture - a.t_capture);
+    e -= r * (b.p_G_B - a.p_G_B);
+    e_yaw -= r * WrapAngle(b.yaw - a.yaw);
+    S = z.covariance + (1.0 + r) * (1.0 + r) * b.covariance + r * r * a.covariance;
+  } else {
+    // Motion up to init_max_speed is not an inconsistency.
+    const double allowed = config_.init_max_speed * dt;
+    const double norm = e.norm();
+    e *= norm > allowed ? 1.0 - allowed / norm : 0.0;
+  }
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(S.topLeftCorner<3, 3>());
+  if (ldlt.info() != Eigen::Success || !(S(3, 3) > 0.0)) return false;
+  const double d2_p = e.dot(ldlt.solve(e));
+  const double d2_yaw = e_yaw * e_yaw / S(3, 3);
+  return std::isfinite(d2_p) && d2_p <= config_.init_gate_chi2 && std::isfinite(d2_yaw) &&
+         d2_yaw <= config_.gate_chi2_yaw;
+}
+
 UpdateStatus PoseFusion::UpdateVision(const VisionMeasurement& z) {
   if (!z.p_G_B.allFinite() || !std::isfinite(z.yaw) || !z.covariance.allFinite() ||
       !std::isfinite(z.t_capture)) {
@@ -252,7 +287,27 @@ UpdateStatus PoseFusion::UpdateVision(const VisionMeasurement& z) {
     last_parts_ = {UpdateStatus::kTooOld, UpdateStatus::kTooOld};
     return UpdateStatus::kTooOld;
   }
+  if (initialized_) return Apply(z);
+  if (!ContinuesStartRun(z)) start_run_.clear();
+  start_run_.push_back(z);
+  if (static_cast<int>(start_run_.size()) < config_.init_fixes) {
+    last_parts_ = {UpdateStatus::kPending, UpdateStatus::kPending};
+    return UpdateStatus::kPending;
+  }
+  // Start at the run's first fix still in the history; the rest are updates.
+  const std::vector<VisionMeasurement> run = std::move(start_run_);
+  start_run_.clear();
+  UpdateStatus st = UpdateStatus::kPending;
+  for (const VisionMeasurement& m : run) {
+    if (has_time_ && m.t_capture < now_ - config_.history) continue;
+    const UpdateStatus s = Apply(m);
+    if (s == UpdateStatus::kInitialized || st == UpdateStatus::kPending) st = s;
+  }
+  last_parts_ = {st, st};
+  return st;
+}
 
+UpdateStatus PoseFusion::Apply(const VisionMeasurement& z) {
   // The stored step whose start is nearest the capture time (or "now" when none is later).
   std::size_t k = history_.size();  // index of the step to restart from; size() = now
   double best = has_time_ ? std::abs(now_ - z.t_capture) : 0.0;

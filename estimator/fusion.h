@@ -47,14 +47,23 @@
 // be credible: finite and within 3 initial sigmas (initial_*_bias_sigma) per component;
 // otherwise it restarts at 0 with its initial sigma. (The previous filter reset everything
 // with v = 0 and b_a = 0, which threw away seconds of learnt bias at each reset.)
-// Before the first vision measurement the filter only records IMU steps; the first measurement
-// initialises p and psi (v = 0, b_a = 0, b_gz = 0, initial covariance from the config).
+// Start: before it is initialised the filter only records IMU steps, and it starts only on
+// `init_fixes` consecutive fixes that agree with each other, so one bad fix (a single marker read
+// 12 cm high) cannot become a climb rate. From the third fix on, each must continue the
+// constant-velocity line through the previous two (velocity-free: p_k - p_{k-1} - a (p_{k-1} -
+// p_{k-2}), a = (t_k - t_{k-1}) / (t_{k-1} - t_{k-2}), gated with init_gate_chi2 on its
+// covariance); the second must be within init_max_speed of the first (two fixes cannot tell motion
+// from an outlier without a speed bound). A fix that disagrees starts a new run. The filter then
+// initialises at the first fix of the run (p and psi from it, v = 0, b_a = 0, b_gz = 0, initial
+// covariance from the config) and applies the others as updates, so the velocity comes from the
+// whole run. Before that, UpdateVision answers kPending.
 // Pure: no clock, no files; time enters only as the arguments.
 #pragma once
 
 #include <Eigen/Core>
 #include <deque>
 #include <optional>
+#include <vector>
 
 #include "common/config.h"
 #include "common/geometry.h"
@@ -80,6 +89,9 @@ struct FusionConfig {
   double gate_chi2_yaw = 10.83;       // [-] (0, 1e6], 1 dof
   int reset_after_rejections = 8;     // [-] 1..1000, consecutive, per part (position, yaw)
   double history = 0.5;               // [s] (0, 10] longest latency accepted
+  int init_fixes = 3;                 // [-] 1..10 consistent fixes the start needs
+  double init_gate_chi2 = 7.81;       // [-] (0, 1e6] start consistency, 3 dof (p = 0.95)
+  double init_max_speed = 1.0;        // [m/s] (0, 100] speed bound between the first two fixes
 };
 
 // Reads the fusion section (keys as the fields above); rejects unknown keys.
@@ -101,9 +113,9 @@ struct VisionMeasurement {
 
 // What UpdateVision did. The returned value summarises the two parts: kInitialized on the
 // first measurement; kReset if either part was re-initialised; otherwise the position part's
-// outcome (kAccepted or kRejected), since position is what the controller needs. The parts
-// are in PoseFusion::last_update().
-enum class UpdateStatus { kAccepted, kInitialized, kRejected, kReset, kTooOld, kInvalid };
+// outcome (kAccepted or kRejected), since position is what the controller needs; kPending
+// while a start run is being collected. The parts are in PoseFusion::last_update().
+enum class UpdateStatus { kAccepted, kInitialized, kRejected, kReset, kTooOld, kInvalid, kPending };
 const char* ToString(UpdateStatus s);
 
 struct UpdateParts {
@@ -171,6 +183,11 @@ class PoseFusion {
   void ResetPosition(VecN* x, MatN* P, const VisionMeasurement& z, double window) const;
   void ResetYaw(VecN* x, MatN* P, const VisionMeasurement& z, double window) const;
   void KeepCredibleBiases(VecN* x, MatN* P) const;
+  // Whether z continues the start run (see the header comment).
+  bool ContinuesStartRun(const VisionMeasurement& z) const;
+  // Applies one measurement at its capture time (initialising if the filter was not yet) and
+  // re-applies the IMU steps after it.
+  UpdateStatus Apply(const VisionMeasurement& z);
   void Publish();
 
   FusionConfig config_;
@@ -183,6 +200,7 @@ class PoseFusion {
   ImuSample last_imu_;
   Rejections rejections_p_, rejections_yaw_;
   UpdateParts last_parts_;
+  std::vector<VisionMeasurement> start_run_;  // consistent fixes before the start
   FusionState state_;
 };
 

@@ -2,6 +2,7 @@
 #include "flight/flight_stack.h"
 
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace quadland::flight {
@@ -36,6 +37,9 @@ StackParams ParseStackParams(config::Map& m) {
   p.control_rate = m.Number("control_rate", p.control_rate, Range::Positive(1000));
   p.imu_rate = m.Number("imu_rate", p.imu_rate, Range::Positive(10000));
   p.max_imu_gap = m.Number("max_imu_gap", p.max_imu_gap, Range::Positive(5));
+  p.max_frame_lead = m.Number("max_frame_lead", p.max_frame_lead, Range::Closed(0, 5));
+  p.max_specific_force =
+      m.Number("max_specific_force", p.max_specific_force, Range::Positive(1000));
   m.Finish();
   return p;
 }
@@ -67,6 +71,12 @@ FlightStack::FlightStack(const estimator::Board& board, const estimator::CameraM
   }
   if (!(s.max_imu_gap > 0 && s.max_imu_gap <= 5)) {
     throw std::invalid_argument("flight stack: max_imu_gap must be in (0, 5] s");
+  }
+  if (!(s.max_frame_lead >= 0 && s.max_frame_lead <= 5)) {
+    throw std::invalid_argument("flight stack: max_frame_lead must be in [0, 5] s");
+  }
+  if (!(s.max_specific_force > 0 && s.max_specific_force <= 1000)) {
+    throw std::invalid_argument("flight stack: max_specific_force must be in (0, 1000] m/s^2");
   }
   record_.fusion = &fusion_.state();
   record_.frame = &last_frame_;
@@ -100,7 +110,12 @@ void FlightStack::OnImu(const ImuEvent& e) {
   const Euler attitude = estimator_.CorrectedAttitude(attitude_filter_.attitude());
   estimator::ImuSample in;
   in.gyro_B = e.gyro_B;
-  in.accel_B = e.accel_B;
+  if (e.accel_B.norm() <= config_.stack.max_specific_force || !last_accel_B_) {
+    last_accel_B_ = e.accel_B;
+  } else {
+    ++implausible_imu_;
+  }
+  in.accel_B = *last_accel_B_;
   in.roll = attitude.roll;
   in.pitch = attitude.pitch;
   fusion_.Predict(e.t, dt, in);
@@ -119,7 +134,30 @@ std::optional<Euler> FlightStack::PriorBefore(double t) const {
   return std::nullopt;
 }
 
+bool FlightStack::Stale(const FrameEvent& e) {
+  if (!std::isfinite(e.t_capture) || (last_frame_t_ && e.t_capture <= *last_frame_t_)) return true;
+  if (last_imu_t_ && (e.t_capture > *last_imu_t_ + config_.stack.max_frame_lead ||
+                      e.t_capture < *last_imu_t_ - config_.fusion.history)) {
+    return true;
+  }
+  const cv::Mat& a = e.image;
+  const cv::Mat& b = last_image_;
+  if (a.size == b.size && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
+      std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0) {
+    return true;
+  }
+  last_frame_t_ = e.t_capture;
+  a.copyTo(last_image_);
+  return false;
+}
+
 const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& e) {
+  if (Stale(e)) {
+    ++stale_frames_;
+    last_frame_ = estimator::FrameEstimate{};
+    last_frame_.vbpea.reason = "stale frame";
+    return last_frame_;
+  }
   last_prior_ = PriorBefore(e.t_exposure_end);
   if (last_prior_) last_prior_->yaw = 0.0;
   last_frame_ = estimator_.Process(e.image, last_prior_);

@@ -26,7 +26,13 @@
 // than max_imu_gap, Step returns an invalid command (send nothing: the autopilot's own offboard
 // failsafe takes over) and the controller is not stepped. An IMU gap longer than max_imu_gap (or a
 // clock that runs back) resets the fusion and the attitude filter; the fusion then re-initialises
-// on the next vision fix. Everything else - a board that is lost, a pose that ages, the first
+// on the next vision fix. A stale frame is never used: one whose capture time is not after the
+// previous frame's (a clock that jumped back), lies more than max_frame_lead ahead of the latest
+// IMU sample (a clock that jumped forward) or further behind it than the fusion's history, or
+// whose pixels equal the previous frame's (a frozen
+// camera repeating its buffer: a live sensor's noise never repeats a frame exactly); it is
+// counted and otherwise ignored, so to the controller it is a frame without the board.
+// Everything else - a board that is lost, a pose that ages, the first
 // pose - is the landing state machine's (controller/landing.h), which runs the same way in the
 // simulator and on the vehicle. A non-finite command is never valid.
 //
@@ -55,6 +61,10 @@ struct StackParams {
   double control_rate = 50.0;  // [Hz] controller steps, (0, 1000]
   double imu_rate = 200.0;     // [Hz] nominal IMU rate (the first sample's interval), (0, 10000]
   double max_imu_gap = 0.25;   // [s] IMU silence that stops commands and resets the fusion, (0, 5]
+  double max_frame_lead = 0.05;  // [s] capture time past the latest IMU sample, [0, 5]
+  // [m/s^2] (0, 1000]: a specific force above it is not flight (a spike, a knock); the fusion
+  // predicts that sample with the last plausible one.
+  double max_specific_force = 20.0;
 };
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
@@ -146,10 +156,14 @@ class FlightStack {
   // The attitude prior the last frame was given (nullopt: none).
   const std::optional<Euler>& last_prior() const { return last_prior_; }
   int resets() const { return resets_; }
-  std::int64_t frames_used() const { return frames_used_; }  // frames with a pose so far
+  std::int64_t frames_used() const { return frames_used_; }          // frames with a pose so far
+  std::int64_t stale_frames() const { return stale_frames_; }        // frames refused as stale
+  std::int64_t implausible_imu() const { return implausible_imu_; }  // specific forces held
 
  private:
   void ResetInertial();
+  // Whether e is stale (see the header comment); remembers it as the previous frame if not.
+  bool Stale(const FrameEvent& e);
   std::optional<Euler> PriorBefore(double t) const;
 
   FlightConfig config_;
@@ -159,14 +173,19 @@ class FlightStack {
   controller::LandingController controller_;
   double control_period_;
 
-  std::optional<AttitudeEvent> attitude_;          // latest autopilot attitude
-  std::optional<double> last_imu_t_;               // [s]
+  std::optional<AttitudeEvent> attitude_;  // latest autopilot attitude
+  std::optional<double> last_imu_t_;       // [s]
+  std::optional<Vec3> last_accel_B_;       // [m/s^2] last plausible specific force
+  std::int64_t implausible_imu_ = 0;
   std::deque<std::pair<double, Euler>> filtered_;  // (IMU sample time, filtered attitude)
   estimator::FrameEstimate last_frame_;
   std::optional<Euler> last_prior_;
   double t_detection_ = -std::numeric_limits<double>::infinity();
   std::optional<Eigen::Vector2d> ref_pixel_;
   std::int64_t frames_used_ = 0;
+  std::int64_t stale_frames_ = 0;
+  std::optional<double> last_frame_t_;  // [s] capture time of the last frame taken
+  cv::Mat last_image_;                  // its pixels
   bool landed_ = false;
   std::optional<AltitudeEvent> altitude_;
   double next_step_ = 0.0;

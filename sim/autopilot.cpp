@@ -101,9 +101,9 @@ void Autopilot::Tick(double t, const TrpyCommand& cmd, const Mat3& R_G_B, const 
 
   const Euler truth = EulerFromRotation(R_G_B);
   Euler est;
-  est.roll = truth.roll + att_err_roll_;
-  est.pitch = truth.pitch + att_err_pitch_ + bias;
-  est.yaw = truth.yaw;
+  est.roll = truth.roll + att_err_roll_ + estimate_offset_.roll;
+  est.pitch = truth.pitch + att_err_pitch_ + bias + estimate_offset_.pitch;
+  est.yaw = estimate_offset_.yaw == 0.0 ? truth.yaw : WrapAngle(truth.yaw + estimate_offset_.yaw);
   const Vec3 omega_hat = omega_B + n.rate_sigma * rate_noise;
 
   // Roll and pitch: PID, derivative on the measured body rate (no derivative kick on a step).

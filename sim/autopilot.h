@@ -127,6 +127,8 @@ class Autopilot {
   // The estimate the autopilot has before its first tick, of a vehicle at attitude R_G_B at
   // t = 0 (what it reports before it has flown a step).
   void PrimeEstimate(const Mat3& R_G_B);
+  // An error added to the attitude estimate from the next tick on (an estimator that jumped).
+  void SetEstimateOffset(const Euler& offset) { estimate_offset_ = offset; }
   const AutopilotParams& params() const { return p_; }
   // Number of loop ticks run so far.
   std::int64_t ticks() const { return ticks_; }
@@ -146,6 +148,7 @@ class Autopilot {
   double att_err_roll_ = 0.0;   // [rad] Gauss-Markov estimate errors
   double att_err_pitch_ = 0.0;  // [rad]
   double pitch_bias0_ = 0.0;    // [rad] b0 of the drift
+  Euler estimate_offset_;       // [rad] SetEstimateOffset
   AutopilotOutput out_;
 };
 

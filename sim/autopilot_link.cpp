@@ -1,6 +1,7 @@
 // The simulated autopilot's link (see autopilot_link.h).
 #include "sim/autopilot_link.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "onboard/frames.h"
@@ -32,11 +33,10 @@ void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::CommandAck& m
 
 }  // namespace
 
-AutopilotLink::AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
+AutopilotLink::AutopilotLink(const AutopilotLinkParams& params, onboard::MavlinkBridge* bridge,
                              const controller::Trpy& initial, BridgeInputObserver* observer)
-    : mode_(mode),
+    : p_(params),
       bridge_(bridge),
-      throttle_scale_(throttle_scale),
       observer_(observer),
       autopilot_encoder_(kAutopilotSystem, kAutopilotComponent),
       companion_encoder_(kAutopilotSystem, kCompanionComponent) {
@@ -45,13 +45,14 @@ AutopilotLink::AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, do
 
 template <typename M>
 void AutopilotLink::ToBridge(double t, const M& m) {
-  if (mode_ == FlightLink::kDirect && observer_ == nullptr) {
+  if (p_.link_loss.Active(t)) return;
+  if (p_.mode == FlightLink::kDirect && observer_ == nullptr) {
     Dispatch(bridge_, t, m);
     return;
   }
   const std::vector<std::uint8_t> bytes = autopilot_encoder_.Encode(m);
   if (observer_ != nullptr) observer_->OnMavlink(t, bytes);
-  if (mode_ == FlightLink::kDirect) {
+  if (p_.mode == FlightLink::kDirect) {
     Dispatch(bridge_, t, m);
     return;
   }
@@ -86,6 +87,7 @@ void AutopilotLink::SendSensors(const TrialWorld::Sensors& s, double t_arrival) 
 }
 
 void AutopilotLink::SendAltitude(const BarometerSample& s, double t_arrival) {
+  climb_ = s.climb;
   mav::VfrHud m;
   m.alt = static_cast<float>(s.alt);
   m.climb = static_cast<float>(s.climb);
@@ -93,6 +95,7 @@ void AutopilotLink::SendAltitude(const BarometerSample& s, double t_arrival) {
 }
 
 void AutopilotLink::SendLanded(double t, bool landed) {
+  if (failsafe_land_ && landed) armed_ = false;  // the autopilot's own land detector disarms
   mav::ExtendedSysState m;
   m.landed_state = landed ? mav::kMavLandedStateOnGround : mav::kMavLandedStateInAir;
   ToBridge(t, m);
@@ -106,7 +109,8 @@ void AutopilotLink::SendFrame(double t, const flight::FrameEvent& frame) {
 void AutopilotLink::Tick(double t) {
   if (observer_ != nullptr) observer_->OnTick(t);
   const onboard::BridgeOutput out = bridge_->Tick(t);
-  if (mode_ == FlightLink::kDirect) {
+  if (p_.link_loss.Active(t)) return;
+  if (p_.mode == FlightLink::kDirect) {
     Take(t, out);
     return;
   }
@@ -123,12 +127,14 @@ void AutopilotLink::Tick(double t) {
 }
 
 void AutopilotLink::Take(double t, const onboard::BridgeOutput& out) {
-  if (const auto& m = out.attitude_target; m && m->target_system == kAutopilotSystem && armed_) {
+  if (const auto& m = out.attitude_target;
+      m && m->target_system == kAutopilotSystem && armed_ && !failsafe_land_) {
     const Euler e = onboard::SwapNedNwu(onboard::EulerNedFromQuaternion(m->q));
     command_.roll = e.roll;
     command_.pitch = e.pitch;
     command_.yaw_rate = -static_cast<double>(m->body_yaw_rate);  // FRD -> FLU
-    command_.thrust = static_cast<double>(m->thrust) * throttle_scale_;
+    command_.thrust = static_cast<double>(m->thrust) * p_.throttle_scale;
+    last_setpoint_t_ = t;
   }
   if (const auto& m = out.command;
       m && m->target_system == kAutopilotSystem && m->command == mav::kMavCmdComponentArmDisarm) {
@@ -138,6 +144,20 @@ void AutopilotLink::Take(double t, const onboard::BridgeOutput& out) {
     ack.result = mav::kMavResultAccepted;
     ToBridge(t, ack);
   }
+}
+
+const controller::Trpy& AutopilotLink::Command(double t) {
+  const double silent = t - last_setpoint_t_;
+  if (!armed_ || silent <= p_.offboard_timeout) return command_;
+  failsafe_ = true;
+  if (silent > p_.failsafe_land_after) failsafe_land_ = true;
+  // Level, on a vertical-speed loop (1 / 0.5 s) around the believed hover thrust.
+  constexpr double kG = 9.81, kGain = 2.0;  // [m/s^2], [1/s]
+  const double climb_d = failsafe_land_ ? -p_.failsafe_descent_speed : 0.0;
+  failsafe_command_ = controller::Trpy{};
+  failsafe_command_.thrust =
+      p_.hover_thrust * std::clamp(1.0 + kGain * (climb_d - climb_) / kG, 0.5, 1.5);
+  return failsafe_command_;
 }
 
 }  // namespace quadland::sim

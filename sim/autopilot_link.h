@@ -7,6 +7,10 @@
 // FlightLink::kMavlink encodes every message as MAVLink 2 bytes and parses them on the other side;
 // kDirect hands the same message structs to the bridge's handlers. Message contents are float32
 // in MAVLink's frames either way, so both modes give the same flight.
+// Faults of the link: over faults.link_loss nothing passes either way. The autopilot's offboard
+// failsafe (TrialParams: offboard_timeout, failsafe_land_after): without setpoints it first holds
+// level at zero climb rate on its own climb estimate (VFR_HUD's source) and takes the next
+// setpoint, then descends level and disarms when its land detector reports ground.
 #pragma once
 
 #include <cstdint>
@@ -30,11 +34,20 @@ class BridgeInputObserver {
   virtual void OnTick(double t) = 0;
 };
 
+struct AutopilotLinkParams {
+  FlightLink mode = FlightLink::kDirect;
+  double throttle_scale = 1.0;          // [N] per unit of normalised thrust (m g / hover throttle)
+  double hover_thrust = 1.0;            // [N] the thrust the autopilot believes holds hover
+  double offboard_timeout = 1.0;        // [s] (TrialParams)
+  double failsafe_land_after = 5.0;     // [s]
+  double failsafe_descent_speed = 0.7;  // [m/s]
+  FaultWindow link_loss;
+};
+
 class AutopilotLink {
  public:
-  // throttle_scale: newtons per unit of normalised thrust (the controller's m g / hover
-  // throttle); initial: the setpoint held until the first one arrives.
-  AutopilotLink(FlightLink mode, onboard::MavlinkBridge* bridge, double throttle_scale,
+  // initial: the setpoint held until the first one arrives.
+  AutopilotLink(const AutopilotLinkParams& params, onboard::MavlinkBridge* bridge,
                 const controller::Trpy& initial, BridgeInputObserver* observer = nullptr);
 
   void SendSensors(const TrialWorld::Sensors& s, double t_arrival);
@@ -44,23 +57,29 @@ class AutopilotLink {
   // The bridge's tick at t and the autopilot taking what it sent.
   void Tick(double t);
 
-  const controller::Trpy& command() const { return command_; }  // the setpoint held
+  // The setpoint the autopilot flies at t: the flight computer's last, or its failsafe's.
+  const controller::Trpy& Command(double t);
   bool armed() const { return armed_; }
+  bool failsafe() const { return failsafe_; }  // the offboard failsafe has held or landed
 
  private:
   template <typename M>
   void ToBridge(double t, const M& m);
   void Take(double t, const onboard::BridgeOutput& out);
 
-  FlightLink mode_;
+  AutopilotLinkParams p_;
   onboard::MavlinkBridge* bridge_;
-  double throttle_scale_;
   BridgeInputObserver* observer_;
   onboard::mavlink::Encoder autopilot_encoder_;  // the autopilot's messages (system 1, comp 1)
   onboard::mavlink::Encoder companion_encoder_;  // the bridge's
   onboard::mavlink::Parser to_bridge_, to_autopilot_;
   controller::Trpy command_;
   bool armed_ = true;
+  double last_setpoint_t_ = 0.0;  // [s]
+  double climb_ = 0.0;            // [m/s] the autopilot's climb estimate
+  bool failsafe_ = false;         // ever engaged
+  bool failsafe_land_ = false;
+  controller::Trpy failsafe_command_;
 };
 
 }  // namespace quadland::sim

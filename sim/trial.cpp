@@ -84,9 +84,15 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   initial_setpoint.roll = world.initial_attitude().roll;
   initial_setpoint.pitch = world.initial_attitude().pitch;
   initial_setpoint.thrust = world.initial_thrust();
-  AutopilotLink link(scene.trial.flight_link, &bridge,
-                     hover.mass * hover.gravity / scene.trial.hover_throttle, initial_setpoint,
-                     replay ? &*replay : nullptr);
+  AutopilotLinkParams link_params;
+  link_params.mode = scene.trial.flight_link;
+  link_params.hover_thrust = hover.mass * hover.gravity;
+  link_params.throttle_scale = link_params.hover_thrust / scene.trial.hover_throttle;
+  link_params.offboard_timeout = scene.trial.offboard_timeout;
+  link_params.failsafe_land_after = scene.trial.failsafe_land_after;
+  link_params.failsafe_descent_speed = scene.trial.failsafe_descent_speed;
+  link_params.link_loss = scene.faults.link_loss;
+  AutopilotLink link(link_params, &bridge, initial_setpoint, replay ? &*replay : nullptr);
 
   const double dt = world.dt();
   bool landed = false;
@@ -123,7 +129,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     }
 
     t0 = Clock::now();
-    const RotorSpeeds omega = world.AutopilotStep(t, dt, link.command(), link.armed());
+    const RotorSpeeds omega = world.AutopilotStep(t, dt, link.Command(t), link.armed());
     timing.autopilot += Since(t0);
     t0 = Clock::now();
     world.Physics(dt, omega);
@@ -140,6 +146,8 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   if (replay) replay->Finish();
   monitor.Finish(world.state(), &run);
   run.result.frames_used = stack.frames_used();
+  run.result.stale_frames = stack.stale_frames();
+  run.result.autopilot_failsafe = link.failsafe();
   timing.total = Since(t_wall0);
   return run;
 }

@@ -20,6 +20,8 @@ constexpr const char* kKeys[] = {"index",
                                  "max_tilt_rad",
                                  "max_excursion_m",
                                  "frames_used",
+                                 "stale_frames",
+                                 "autopilot_failsafe",
                                  "sampled",
                                  "error"};
 
@@ -109,6 +111,8 @@ json ToJson(const TrialResult& r) {
   j["max_tilt_rad"] = Finite(r.max_tilt_rad, "max_tilt_rad");
   j["max_excursion_m"] = Finite(r.max_excursion_m, "max_excursion_m");
   j["frames_used"] = r.frames_used;
+  j["stale_frames"] = r.stale_frames;
+  j["autopilot_failsafe"] = r.autopilot_failsafe;
   if (!r.sampled.is_object()) {
     throw std::invalid_argument("trial result: 'sampled' must be a JSON object");
   }
@@ -152,6 +156,15 @@ TrialResult TrialResultFromJson(const json& j) {
   const json& frames = Need(j, "frames_used");
   if (!frames.is_number_integer()) Bad("frames_used", "not an integer");
   r.frames_used = frames.get<std::int64_t>();
+  // Absent in records of older sweeps: 0 and false.
+  if (auto it = j.find("stale_frames"); it != j.end()) {
+    if (!it->is_number_integer()) Bad("stale_frames", "not an integer");
+    r.stale_frames = it->get<std::int64_t>();
+  }
+  if (auto it = j.find("autopilot_failsafe"); it != j.end()) {
+    if (!it->is_boolean()) Bad("autopilot_failsafe", "not a boolean");
+    r.autopilot_failsafe = it->get<bool>();
+  }
   const json& sampled = Need(j, "sampled");
   if (!sampled.is_object()) Bad("sampled", "not an object");
   r.sampled = sampled;

@@ -66,7 +66,10 @@ struct TrialResult {
   double max_tilt_rad = 0.0;  // largest angle between Z_B and Z_G during the trial [rad]
   // largest horizontal distance of the CM from where it started [m]
   double max_excursion_m = 0.0;
-  std::int64_t frames_used = 0;  // camera frames the estimator took a board pose from
+  std::int64_t frames_used = 0;   // camera frames the estimator took a board pose from
+  std::int64_t stale_frames = 0;  // frames the flight stack refused as stale (flight_stack.h)
+  // the autopilot's offboard failsafe took over (no setpoint for trial.offboard_timeout)
+  bool autopilot_failsafe = false;
 
   // The trial's sampled parameters (initial pose, wind, noise levels, ...), free form, as the
   // trial runner drew them from the trial's seed. An object (possibly empty).

@@ -101,9 +101,21 @@ void TrialWorld::Capture(double t) {
     f.event.t_exposure_end = cam.ExposureEnd(k);
     f.event.t_capture = 0.5 * (t_start + f.event.t_exposure_end);
     f.t_deliver = cam.DeliveryTime(k) + scene_.trial.estimator_delay;
-    if (InIntervals(f.event.t_capture, scene_.faults.board_hidden)) {
+    const FaultParams& faults = scene_.faults;
+    if (InIntervals(f.event.t_capture, faults.board_hidden)) {
       // Occluded view: the frame arrives but shows nothing to detect.
       f.event.image.setTo(cv::Scalar(cv::mean(f.event.image)[0]));
+    }
+    if (faults.camera_frozen.at < kNever) {
+      if (faults.camera_frozen.Active(t_start) && !last_image_.empty()) {
+        last_image_.copyTo(f.event.image);
+      } else {
+        f.event.image.copyTo(last_image_);
+      }
+    }
+    if (f.event.t_capture >= faults.frame_time_jump.at) {
+      f.event.t_capture += faults.frame_time_jump.offset;
+      f.event.t_exposure_end += faults.frame_time_jump.offset;
     }
     pending_.push_back(std::move(f));
   }
@@ -123,11 +135,15 @@ std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
   const VehicleState& st = vehicle_.state();
   const auto s = imu_.Step(t, dt_, st.w_B, st.f_B);
   if (!s) return std::nullopt;
+  const FaultParams& faults = scene_.faults;
+  if (faults.imu_stop.Active(s->t)) return std::nullopt;
   Sensors out;
   out.t = s->t;
   out.attitude = autopilot_.output().estimate;
   out.gyro_B = s->gyro_B;
   out.accel_B = s->accel_B;
+  if (s->t >= faults.gyro_bias_step.at) out.gyro_B += faults.gyro_bias_step.rate_B;
+  if (faults.accel_spike.window.Active(s->t)) out.accel_B += faults.accel_spike.accel_B;
   return out;
 }
 
@@ -145,7 +161,14 @@ RotorSpeeds TrialWorld::AutopilotStep(double t, double dt, const controller::Trp
   cmd.roll = command.roll;
   cmd.pitch = command.pitch;
   cmd.yaw_rate = command.yaw_rate;
-  return autopilot_.Step(t, dt, cmd, st.R_G_B, st.w_B).omega;
+  const FaultParams& faults = scene_.faults;
+  if (t >= faults.attitude_jump.at) autopilot_.SetEstimateOffset(faults.attitude_jump.offset);
+  RotorSpeeds omega = autopilot_.Step(t, dt, cmd, st.R_G_B, st.w_B).omega;
+  // Thrust goes with the square of the rotor speed.
+  if (t >= faults.rotor_loss.at) {
+    omega[faults.rotor_loss.rotor] *= std::sqrt(1.0 - faults.rotor_loss.fraction);
+  }
+  return omega;
 }
 
 void TrialWorld::Physics(double dt, const RotorSpeeds& omega_cmd) {

@@ -1,5 +1,6 @@
 // The simulated world of a landing trial: the vehicle (Bullet), its motors and autopilot, the
-// IMU, the wind and the camera, with the scene's camera faults. It knows nothing of the flight
+// IMU, the wind and the camera, with the scene's faults of the world (faults:, sim/trial_params.h;
+// the link's are the autopilot link's). It knows nothing of the flight
 // code: it emits sensor events (flight/flight_stack.h) and takes the autopilot command.
 #pragma once
 
@@ -76,6 +77,7 @@ class TrialWorld {
   std::int64_t next_frame_ = 0;         // index of the next frame to expose
   std::optional<Pose> exposure_start_;  // T_G_C at the start of the current exposure
   Vec3 v_before_G_ = Vec3::Zero();
+  cv::Mat last_image_;  // the last frame's pixels (faults.camera_frozen)
   Euler initial_attitude_;
   double initial_thrust_ = 0.0;
 };

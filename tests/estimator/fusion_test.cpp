@@ -353,8 +353,12 @@ TEST(Fusion, RejectsInvalidAndTooOldMeasurements) {
   hover.accel_B = Vec3(0, 0, kG);
   for (int k = 0; k < 200; ++k) f.Predict(k * 0.005, 0.005, hover);
   VisionMeasurement z;
-  z.t_capture = 0.9;
   z.p_G_B = Vec3(0, 0, 1);
+  z.t_capture = 0.8;
+  EXPECT_EQ(f.UpdateVision(z), UpdateStatus::kPending);
+  z.t_capture = 0.85;
+  EXPECT_EQ(f.UpdateVision(z), UpdateStatus::kPending);
+  z.t_capture = 0.9;
   EXPECT_EQ(f.UpdateVision(z), UpdateStatus::kInitialized);
   z.p_G_B.x() = std::nan("");
   EXPECT_EQ(f.UpdateVision(z), UpdateStatus::kInvalid);
@@ -362,6 +366,76 @@ TEST(Fusion, RejectsInvalidAndTooOldMeasurements) {
   z.t_capture = 0.1;  // older than the 0.5 s history
   EXPECT_EQ(f.UpdateVision(z), UpdateStatus::kTooOld);
   EXPECT_TRUE(f.state().covariance.allFinite());
+}
+
+// The start: a vehicle hovering at rest at (0, 0, 1) m, IMU at 200 Hz, fixes at 15 fps; the
+// first fix is a single-marker outlier read `outlier_z` high with its inflated sigma (5 x the
+// multi-marker 5.8 mm at 1.2 m). Returns the largest vertical speed over the 0.5 s after it.
+double StartVelocityAfterOutlier(int init_fixes, double outlier_z, int* pending) {
+  FusionConfig cfg;
+  cfg.init_fixes = init_fixes;
+  PoseFusion f(cfg);
+  ImuSample hover;
+  hover.accel_B = Vec3(0, 0, kG);
+  const double dt = 0.005;
+  *pending = 0;
+  int frame = 0;
+  double v_max = 0.0;
+  for (int k = 0; k < 400; ++k) {
+    const double t = k * dt;
+    f.Predict(t, dt, hover);
+    if (f.state().initialized) v_max = std::max(v_max, std::abs(f.state().v_G.z()));
+    if (t < 1.0 || std::fmod(t - 1.0 + 1e-9, 1.0 / 15.0) > dt) continue;
+    VisionMeasurement z;
+    z.t_capture = t;
+    z.p_G_B = Vec3(0, 0, 1);
+    const double s = frame == 0 ? 5 * 0.0058 : 0.0058;
+    if (frame == 0) z.p_G_B.z() += outlier_z;
+    z.covariance = Eigen::Vector4d(s * s, s * s, s * s, 1e-4).asDiagonal();
+    if (f.UpdateVision(z) == UpdateStatus::kPending) ++*pending;
+    ++frame;
+    if (t >= 1.5) break;
+  }
+  return v_max;
+}
+
+TEST(Fusion, StartsOnlyOnConsistentFixes) {
+  int pending = 0;
+  // One fix: the outlier becomes a vertical speed of the order of a metre per second.
+  const double v_one = StartVelocityAfterOutlier(1, 0.12, &pending);
+  EXPECT_EQ(pending, 0);
+  EXPECT_GT(v_one, 0.5) << "the single-fix start this rule replaces";
+  // Three consistent fixes: the outlier's run breaks at the third fix (off the line of the first
+  // two); the start waits for three good fixes.
+  const double v_three = StartVelocityAfterOutlier(3, 0.12, &pending);
+  EXPECT_EQ(pending, 4);
+  EXPECT_LT(v_three, 0.05);
+  // Without the outlier the start takes three fixes and the velocity stays right.
+  EXPECT_LT(StartVelocityAfterOutlier(3, 0.0, &pending), 0.05);
+  EXPECT_EQ(pending, 2);
+}
+
+TEST(Fusion, StartsOnAMovingVehicle) {
+  // Climbing at 0.6 m/s (faster than init_max_speed allows between two fixes, as far as it
+  // goes, and no concern for the line of three): the start takes three fixes and learns the rate.
+  PoseFusion f;
+  ImuSample climb;
+  climb.accel_B = Vec3(0, 0, kG);
+  const double dt = 0.005;
+  int pending = 0;
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * dt;
+    f.Predict(t, dt, climb);
+    if (k % 13 != 0 || k == 0) continue;
+    VisionMeasurement z;
+    z.t_capture = t;
+    z.p_G_B = Vec3(0.1, 0, 1.0 + 0.6 * t);
+    z.covariance = Eigen::Vector4d(3e-5, 3e-5, 3e-5, 1e-4).asDiagonal();
+    if (f.UpdateVision(z) == UpdateStatus::kPending) ++pending;
+  }
+  EXPECT_EQ(pending, 2);
+  ASSERT_TRUE(f.state().initialized);
+  EXPECT_NEAR(f.state().v_G.z(), 0.6, 0.05);
 }
 
 TEST(Fusion, ConfigRejectsUnknownKeys) {

@@ -76,6 +76,8 @@ std::string WriteScene(const std::string& name, const std::string& extra) {
 // One control step of trace.csv (the columns the tests use).
 struct Row {
   double t, x, y, z, vz, roll, pitch;
+  bool est_valid;
+  double est_vz;
   std::string state;
   bool motors_on, in_contact;
 };
@@ -130,7 +132,8 @@ std::vector<Row> ReadTrace(const std::string& path) {
     std::string name;
     for (int i = 0; std::getline(ss, name, ','); ++i) col[name] = i;
   }
-  for (const char* c : {"t", "z", "vz", "roll", "pitch", "state", "motors_on", "in_contact"}) {
+  for (const char* c : {"t", "z", "vz", "roll", "pitch", "state", "motors_on", "in_contact",
+                        "est_valid", "est_vz"}) {
     if (!col.count(c)) ADD_FAILURE() << path << ": no column " << c;
   }
   std::vector<Row> rows;
@@ -146,6 +149,8 @@ std::vector<Row> ReadTrace(const std::string& path) {
     r.y = std::stod(f[col["y"]]);
     r.z = std::stod(f[col["z"]]);
     r.vz = std::stod(f[col["vz"]]);
+    r.est_valid = f[col["est_valid"]] == "1";
+    r.est_vz = r.est_valid ? std::stod(f[col["est_vz"]]) : NAN;
     r.roll = std::stod(f[col["roll"]]);
     r.pitch = std::stod(f[col["pitch"]]);
     r.state = f[col["state"]];
@@ -173,7 +178,7 @@ std::string MavlinkScene(const std::string& path) {
 // Runs the case twice, with trial.flight_link direct and mavlink: the simulated autopilot and the
 // flight stack's bridge exchange the same messages in memory or as MAVLink 2 bytes, so the two
 // runs must be the same trial, trace byte for byte.
-Case RunCase(const std::string& name, const std::string& extra) {
+Case RunCase(const std::string& name, const std::string& extra, bool both_links = true) {
   const std::string scene_path = WriteScene(name, extra);
   const SampledScene sampled = LoadSampledScene(scene_path, kSeed);
   TrialOptions opt;
@@ -182,7 +187,7 @@ Case RunCase(const std::string& name, const std::string& extra) {
   c.scene = sampled.scene;
   c.run = RunTrial(sampled, kSeed, opt);
   c.rows = ReadTrace(opt.trace_csv);
-  {
+  if (both_links) {
     const std::string mav_path = MavlinkScene(scene_path);
     const SampledScene mav = LoadSampledScene(mav_path, kSeed);
     EXPECT_EQ(mav.scene.trial.flight_link, FlightLink::kMavlink);
@@ -540,6 +545,134 @@ TEST(FailsafeClosedLoop, TheWindyTrialThatFlewAwayLandsOnTarget) {
   EXPECT_EQ(run.result.outcome, Outcome::kLandedOnTarget)
       << OutcomeName(run.result.outcome) << ", " << run.end_reason;
   EXPECT_LT(run.result.max_excursion_m, 1.0);
+}
+
+// The windy-sweep trial whose fusion started on one single-marker fix read 12 cm high (a 1.7 m/s
+// climb that was not there; it landed off target). The start waits for three fixes on one line
+// (estimator/fusion.h): in flight the fused climb rate stays within 0.3 m/s of the truth
+// (0.53 m/s with the one-fix start), and it lands on target.
+TEST(FailsafeClosedLoop, TheWindyTrialThatStartedOnOneBadFixLandsOnTarget) {
+  const std::uint64_t seed = 3706707922729527692ull;
+  const SampledScene s = LoadSampledScene(kRoot + "/scenes/sweep_windy.yaml", seed);
+  TrialOptions opt;
+  opt.trace_csv = TempDir("trial108") + "/trace.csv";
+  const TrialRun run = RunTrial(s, seed, opt);
+  EXPECT_EQ(run.result.outcome, Outcome::kLandedOnTarget)
+      << OutcomeName(run.result.outcome) << ", " << run.end_reason;
+  double worst = 0.0;
+  for (const Row& r : ReadTrace(opt.trace_csv)) {
+    if (r.est_valid && r.motors_on && !r.in_contact)
+      worst = std::max(worst, std::abs(r.est_vz - r.vz));
+  }
+  EXPECT_LT(worst, 0.3) << "fused climb rate error in flight [m/s]";
+}
+
+// Faults beyond the camera (sim/trial_params.h FaultParams), each from t = 3 s (the vehicle is
+// aligning over the board, 1 m up) against its configured safe outcome (README, "Faults").
+constexpr const char* kFaultAt = "3.0";
+
+Case RunFault(const std::string& name, const std::string& fault, bool both_links = false) {
+  return RunCase(name, std::string("faults: {") + fault + "}\n", both_links);
+}
+
+void ExpectOnTarget(const Case& c) {
+  ExpectSafe(c);
+  EXPECT_EQ(c.run.result.outcome, Outcome::kLandedOnTarget) << c.Describe();
+  EXPECT_FALSE(c.run.result.autopilot_failsafe) << c.Describe();
+}
+
+// The fusion learns a gyro bias step (yaw-rate bias state) and the attitude filter rides it.
+TEST(FaultsClosedLoop, GyroBiasStepLandsOnTarget) {
+  ExpectOnTarget(RunFault("gyro_step", std::string("gyro_bias_step: {at: ") + kFaultAt +
+                                           ", rate_B: [0.01, -0.01, 0.02]}"));
+}
+
+// A 0.1 s specific-force spike of 2 g: the fusion's gates and resets absorb it.
+TEST(FaultsClosedLoop, AccelerometerSpikeLandsOnTarget) {
+  ExpectOnTarget(RunFault("accel_spike", std::string("accel_spike: {at: ") + kFaultAt +
+                                             ", duration: 0.1, accel_B: [5.0, 0.0, 20.0]}"));
+}
+
+// IMU samples stop for 0.6 s: the stack stops commanding after max_imu_gap, the autopilot holds
+// the last setpoint (shorter than its offboard timeout), the fusion restarts on the returning
+// samples and the landing goes on.
+TEST(FaultsClosedLoop, ImuStopShorterThanTheOffboardTimeoutRecoversAndLandsOnTarget) {
+  ExpectOnTarget(
+      RunFault("imu_stop_short", std::string("imu_stop: {at: ") + kFaultAt + ", duration: 0.6}"));
+}
+
+// IMU samples stop for good: no setpoint for offboard_timeout, the autopilot holds, then after
+// failsafe_land_after descends level and disarms on the ground (the flight stack, without IMU,
+// never steps again); wherever it comes down, it comes down intact.
+TEST(FaultsClosedLoop, ImuStopForGoodHandsOverToTheAutopilotsDescent) {
+  const Case c =
+      RunFault("imu_stop_long", std::string("imu_stop: {at: ") + kFaultAt + ", duration: 100}");
+  ExpectSafe(c);
+  const TrialResult& r = c.run.result;
+  EXPECT_TRUE(r.outcome == Outcome::kLandedOnTarget || r.outcome == Outcome::kLandedOffTarget)
+      << c.Describe();
+  EXPECT_EQ(c.run.end_reason, "at rest after the cut") << c.Describe();
+  EXPECT_TRUE(r.autopilot_failsafe) << c.Describe();
+  // Held for failsafe_land_after, then down at failsafe_descent_speed from about 1 m.
+  ASSERT_TRUE(r.time_to_land_s) << c.Describe();
+  const TrialParams trial;
+  EXPECT_GT(*r.time_to_land_s, 3.0 + trial.failsafe_land_after) << c.Describe();
+}
+
+// The autopilot's attitude estimate jumps by 1.7 degrees in roll and pitch and 0.2 rad in yaw and
+// stays off: the prior-bias estimate absorbs the tilt, the board gives the yaw.
+TEST(FaultsClosedLoop, AutopilotAttitudeJumpLandsOnTarget) {
+  ExpectOnTarget(RunFault("attitude_jump", std::string("attitude_jump: {at: ") + kFaultAt +
+                                               ", roll: 0.03, pitch: -0.03, yaw: 0.2}"));
+}
+
+// One rotor gives 80 % of its thrust: the autopilot's integrators and the controller's height
+// loop take up the torque and the thrust.
+TEST(FaultsClosedLoop, RotorThrustLossLandsOnTarget) {
+  ExpectOnTarget(RunFault(
+      "rotor_loss", std::string("rotor_loss: {at: ") + kFaultAt + ", rotor: 0, fraction: 0.2}"));
+}
+
+// The camera repeats one image for 1 s: every repeat is refused as stale (never a pose from it),
+// the controller sees the board lost, and the landing goes on when live frames return.
+TEST(FaultsClosedLoop, FrozenCameraFramesAreNeverUsed) {
+  const Case c =
+      RunFault("frozen", std::string("camera_frozen: {at: ") + kFaultAt + ", duration: 1.0}");
+  ExpectOnTarget(c);
+  EXPECT_GE(c.run.result.stale_frames, 13) << c.Describe();  // 15 fps over 1 s, less a drop
+  const Case nominal = RunCase("frozen_nominal", "", false);
+  EXPECT_EQ(nominal.run.result.stale_frames, 0);
+}
+
+// Frame timestamps jump: 30 ms forward (within max_frame_lead: a latency error the fusion's
+// history absorbs) lands on target; a second back or forward makes every later frame stale
+// (out of order, or ahead of the IMU), so the vehicle flies the board-lost failsafe to its last
+// resort and lands intact.
+TEST(FaultsClosedLoop, FrameTimestampJumps) {
+  ExpectOnTarget(
+      RunFault("time_small", std::string("frame_time_jump: {at: ") + kFaultAt + ", offset: 0.03}"));
+  for (const char* offset : {"-1.0", "1.0"}) {
+    const Case c =
+        RunFault(std::string("time_") + offset,
+                 std::string("frame_time_jump: {at: ") + kFaultAt + ", offset: " + offset + "}");
+    ExpectSafe(c);
+    EXPECT_FALSE(c.run.result.autopilot_failsafe) << c.Describe();
+    EXPECT_GT(c.run.result.stale_frames, 10) << offset << ": " << c.Describe();
+  }
+}
+
+// Link loss (both directions, direct and MAVLink links alike): 0.5 s is ridden through; 3 s (over
+// the offboard timeout) makes the autopilot hold level until setpoints return; the level hold
+// drifts the vehicle out of the board's view, and the stack (its fusion reset by the IMU gap)
+// flies the board-lost failsafe to its last resort and comes down intact.
+TEST(FaultsClosedLoop, LinkLoss) {
+  ExpectOnTarget(RunFault("link_short",
+                          std::string("link_loss: {at: ") + kFaultAt + ", duration: 0.5}", true));
+  const Case c =
+      RunFault("link_long", std::string("link_loss: {at: ") + kFaultAt + ", duration: 3.0}", true);
+  ExpectSafe(c);
+  ExpectLandedIntact(c);
+  EXPECT_TRUE(c.run.result.autopilot_failsafe) << c.Describe();
 }
 
 }  // namespace
