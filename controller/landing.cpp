@@ -238,9 +238,11 @@ bool LandingController::VelocityUsable(double t, const LandingInputs& in) const 
 Trpy LandingController::BlindStep(double t, const LandingInputs& in, double climb, double v_max,
                                   double v_z_d, double a_z_ff) {
   Trpy cmd;
-  // Before the board was ever seen there is no fusion: the autopilot's altitude is the only
-  // vertical reference. Once seen, the fusion's propagated velocity serves (failsafe tests).
-  const bool altitude = in.has_altitude && !have_seen_p_;
+  // The vertical reference of blind flight: the fusion's propagated velocity while it runs (once
+  // the board was seen: failsafe tests); the autopilot's baro-aided altitude and climb when there
+  // is no fusion (the board never seen, or the fusion restarted by an IMU gap and not yet
+  // re-initialised); open loop only when neither is there.
+  const bool altitude = in.has_altitude && (!have_seen_p_ || !VelocityUsable(t, in));
   if (altitude && climb > 0.0) {
     if (std::isnan(blind_alt_ref_)) blind_alt_ref_ = in.altitude;
     const double error = blind_alt_ref_ + climb - in.altitude;
@@ -705,10 +707,11 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     cmd_ = hover_.Step(t, dt, target, in.pose);
     return;
   }
-  // Never seen: no fusion, the autopilot's climb rate is the vertical reference, nothing is
-  // below that the descent could hurt, and the drift grows with time.
+  // Never seen: no fusion, the autopilot's climb rate is the vertical reference (also when the
+  // fusion is gone, as in BlindStep), nothing is below that the descent could hurt, and the
+  // drift grows with time.
   const bool never_seen = !have_seen_p_;
-  const bool altitude = in.has_altitude && never_seen;
+  const bool altitude = in.has_altitude && (never_seen || !VelocityUsable(t, in));
   if (altitude || VelocityUsable(t, in)) {
     // Blind on the autopilot's climb rate (else the propagated velocity): descend at
     // land_speed; below the learnt hover thrust (by blind_land_margin) until the estimate says

@@ -19,19 +19,26 @@ AttitudeFilterConfig ParseAttitudeFilterConfig(config::Map& m) {
 
 void AttitudeFilter::Step(double dt, const Vec3& gyro_B, const Euler& reference) {
   if (initialized_ && dt > 0.0 && config_.enabled) {
-    // A reference step the gyro did not see (over max_reference_step in one sample) is the
+    // A reference step the gyro did not see (over max_reference_step in one sample, in steady
+    // flight: a knock or a contact turns the body faster than one sample resolves) is the
     // autopilot's estimate jumping: keep it as an offset of the reference.
     const double s = std::sin(roll_), c = std::cos(roll_);
     const double p = gyro_B.x() - bias_p_, q = gyro_B.y() - bias_q_, r = gyro_B.z();
     const double step_roll =
         WrapAngle(reference.roll - ref_roll_) - dt * (p + std::tan(pitch_) * (q * s + r * c));
     const double step_pitch = WrapAngle(reference.pitch - ref_pitch_) - dt * (q * c - r * s);
-    if (std::max(std::abs(step_roll), std::abs(step_pitch)) > config_.max_reference_step) {
+    constexpr double kSteadyRate = 0.5;  // [rad/s]
+    const bool steady = std::hypot(gyro_B.x(), gyro_B.y()) < kSteadyRate &&
+                        std::hypot(last_gyro_p_, last_gyro_q_) < kSteadyRate;
+    if (steady &&
+        std::max(std::abs(step_roll), std::abs(step_pitch)) > config_.max_reference_step) {
       offset_roll_ += step_roll;
       offset_pitch_ += step_pitch;
       ++reference_steps_;
     }
   }
+  last_gyro_p_ = gyro_B.x();
+  last_gyro_q_ = gyro_B.y();
   ref_roll_ = reference.roll;
   ref_pitch_ = reference.pitch;
   if (!initialized_) {

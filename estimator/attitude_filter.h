@@ -32,9 +32,10 @@ struct AttitudeFilterConfig {
   // sent to the autopilot).
   bool command_offset = true;
   // [rad] (0, 10]: a change of the reference in one sample, beyond what the gyro explains, over
-  // this is a jump of the autopilot's estimate (an estimator reset); the filter keeps it as a
-  // reference offset (so it stays in AutopilotCommandOffset() and out of attitude()).
-  double max_reference_step = 0.01;
+  // this while the roll/pitch rates are under 0.5 rad/s is a jump of the autopilot's estimate (an
+  // estimator reset); the filter keeps it as a reference offset (so it stays in
+  // AutopilotCommandOffset() and out of attitude()).
+  double max_reference_step = 0.02;
 };
 
 // Reads {enabled, crossover_tau, command_offset, max_reference_step} (all optional); rejects
@@ -71,6 +72,7 @@ class AttitudeFilter {
   double bias_p_ = 0.0, bias_q_ = 0.0;             // [rad/s]
   double offset_roll_ = 0.0, offset_pitch_ = 0.0;  // [rad] reference jumps (max_reference_step)
   int reference_steps_ = 0;
+  double last_gyro_p_ = 0.0, last_gyro_q_ = 0.0;  // [rad/s] the previous sample's
 };
 
 }  // namespace quadland::estimator

@@ -38,8 +38,8 @@ StackParams ParseStackParams(config::Map& m) {
   p.imu_rate = m.Number("imu_rate", p.imu_rate, Range::Positive(10000));
   p.max_imu_gap = m.Number("max_imu_gap", p.max_imu_gap, Range::Positive(5));
   p.max_frame_lead = m.Number("max_frame_lead", p.max_frame_lead, Range::Closed(0, 5));
-  p.max_specific_force =
-      m.Number("max_specific_force", p.max_specific_force, Range::Positive(1000));
+  p.max_specific_force_error =
+      m.Number("max_specific_force_error", p.max_specific_force_error, Range::Positive(1000));
   m.Finish();
   return p;
 }
@@ -75,8 +75,9 @@ FlightStack::FlightStack(const estimator::Board& board, const estimator::CameraM
   if (!(s.max_frame_lead >= 0 && s.max_frame_lead <= 5)) {
     throw std::invalid_argument("flight stack: max_frame_lead must be in [0, 5] s");
   }
-  if (!(s.max_specific_force > 0 && s.max_specific_force <= 1000)) {
-    throw std::invalid_argument("flight stack: max_specific_force must be in (0, 1000] m/s^2");
+  if (!(s.max_specific_force_error > 0 && s.max_specific_force_error <= 1000)) {
+    throw std::invalid_argument(
+        "flight stack: max_specific_force_error must be in (0, 1000] m/s^2");
   }
   record_.fusion = &fusion_.state();
   record_.frame = &last_frame_;
@@ -110,7 +111,8 @@ void FlightStack::OnImu(const ImuEvent& e) {
   const Euler attitude = estimator_.CorrectedAttitude(attitude_filter_.attitude());
   estimator::ImuSample in;
   in.gyro_B = e.gyro_B;
-  if (e.accel_B.norm() <= config_.stack.max_specific_force || !last_accel_B_) {
+  const Vec3 hover_B(0.0, 0.0, config_.fusion.gravity);
+  if ((e.accel_B - hover_B).norm() <= config_.stack.max_specific_force_error || !last_accel_B_) {
     last_accel_B_ = e.accel_B;
   } else {
     ++implausible_imu_;

@@ -62,9 +62,10 @@ struct StackParams {
   double imu_rate = 200.0;     // [Hz] nominal IMU rate (the first sample's interval), (0, 10000]
   double max_imu_gap = 0.25;   // [s] IMU silence that stops commands and resets the fusion, (0, 5]
   double max_frame_lead = 0.05;  // [s] capture time past the latest IMU sample, [0, 5]
-  // [m/s^2] (0, 1000]: a specific force above it is not flight (a spike, a knock); the fusion
-  // predicts that sample with the last plausible one.
-  double max_specific_force = 20.0;
+  // [m/s^2] (0, 1000]: a specific force further than this from hover's (0, 0, g) is not flight
+  // (a multirotor's thrust stays within about 0.5 g of hover; a spike, a knock is more); the
+  // fusion predicts that sample with the last plausible one.
+  double max_specific_force_error = 10.0;
 };
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
