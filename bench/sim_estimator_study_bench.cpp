@@ -5,6 +5,7 @@
 //
 //   LP_NUM_THREADS=1 build/sim_estimator_study_bench [--part envelope|fig54|vbhea|all]
 //       [--poses N (default 600, split evenly over the three height bands)] [--seed S]
+//       [--board FILE (envelope only; default assets/boards/default.board)]
 //
 // envelope: per height band (0.15-0.5, 0.5-1.5, 1.5-3.5 m) detection rate, Z error (median /
 //           p95, % of height) and XY error (median / p95) of VBPEA, VBHEA (thesis) and the
@@ -30,15 +31,16 @@ namespace {
 
 const double kNoise = 2.0;  // [grey] sensor noise sigma (see Capture)
 
-void Envelope(int poses, std::uint64_t seed) {
-  const Board board = estimator::LoadBoard(AssetBoard("default.board"));
+void Envelope(int poses, std::uint64_t seed, const std::string& board_file) {
+  const Board board = estimator::LoadBoard(board_file);
   const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
                                                      "/assets/cameras/quickcam_messenger.yaml");
   sim::Renderer r(cam, board, DockFor(board));
   Rng pose_rng(seed, Stream::kScene), noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
   const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
-  std::printf("## Envelope, %d poses (seed %llu), default board and camera, noise %.1f grey\n",
-              poses, static_cast<unsigned long long>(seed), kNoise);
+  std::printf("## Envelope, %d poses (seed %llu), board %s (%s), default camera, noise %.1f grey\n",
+              poses, static_cast<unsigned long long>(seed), board_file.c_str(),
+              board.dictionary.name.c_str(), kNoise);
   std::printf("| band | n | detection | Z median / p95 | XY median / p95 |\n");
   for (const auto& band : bands) {
     BandStats b;
@@ -183,6 +185,7 @@ int main(int argc, char** argv) {
   std::string part = "all";
   int poses = 600;
   std::uint64_t seed = 1;
+  std::string board = AssetBoard("default.board");
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--part"))
       part = argv[i + 1];
@@ -190,13 +193,17 @@ int main(int argc, char** argv) {
       poses = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--seed"))
       seed = std::strtoull(argv[i + 1], nullptr, 10);
+    else if (!std::strcmp(argv[i], "--board"))
+      board = argv[i + 1];
     else {
-      std::fprintf(stderr, "usage: %s [--part envelope|fig54|vbhea|all] [--poses N] [--seed S]\n",
+      std::fprintf(stderr,
+                   "usage: %s [--part envelope|fig54|vbhea|all] [--poses N] [--seed S] "
+                   "[--board FILE]\n",
                    argv[0]);
       return 2;
     }
   }
-  if (part == "envelope" || part == "all") Envelope(poses, seed);
+  if (part == "envelope" || part == "all") Envelope(poses, seed, board);
   if (part == "fig54" || part == "all") Fig54(seed);
   if (part == "vbhea" || part == "all") VbheaTrials(seed);
   return 0;

@@ -14,7 +14,6 @@ namespace {
 
 using config::ConfigError;
 
-constexpr int kMaxId = 1023;          // DICT_ARUCO_ORIGINAL has 1024 markers
 constexpr double kMaxSize = 2.0;      // [m]
 constexpr double kMaxCoord = 1000.0;  // [m] |displacement| bound (catches unit slips)
 
@@ -101,11 +100,93 @@ std::string Trim(const std::string& s) {
 
 // Smallest white gap between two black squares [m]: half a cell of the larger marker. The
 // renderer draws each marker with a white quiet zone of a quarter cell, so this leaves room.
-double QuietGap(const BoardMarker& a, const BoardMarker& b) {
-  return 0.5 * std::max(a.size, b.size) / kMarkerCells;
+double QuietGap(const BoardMarker& a, const BoardMarker& b, int cells) {
+  return 0.5 * std::max(a.size, b.size) / cells;
+}
+
+// The largest id of any dictionary: longer id text is a syntax error, not a range error.
+int MaxAnyId() {
+  int n = 0;
+  for (const MarkerDictionary& d : MarkerDictionaries()) n = std::max(n, d.size);
+  return n - 1;
+}
+
+void ParseDictionaryLine(const std::string& rhs, const std::string& file, int line_no,
+                         Board* board) {
+  if (board->dictionary_line > 0) {
+    throw ConfigError(
+        file, line_no, "dictionary",
+        "dictionary given twice (first on line " + std::to_string(board->dictionary_line) + ")");
+  }
+  const std::string name = Trim(rhs);
+  const MarkerDictionary* d = FindMarkerDictionary(name);
+  if (d == nullptr) {
+    std::string known;
+    for (const MarkerDictionary& k : MarkerDictionaries())
+      known += (known.empty() ? "" : ", ") + k.name;
+    throw ConfigError(file, line_no, "dictionary",
+                      "unknown dictionary '" + name + "' (OpenCV 4.6 names: " + known + ")");
+  }
+  board->dictionary = *d;
+  board->dictionary_line = line_no;
+}
+
+// Every id must be a code of the board's dictionary (known only once the whole file is read).
+void CheckIdsInDictionary(const Board& board, const std::string& file) {
+  const MarkerDictionary& d = board.dictionary;
+  for (const BoardMarker& m : board.markers) {
+    if (m.id >= d.size) {
+      throw ConfigError(file, m.line, "marker " + std::to_string(m.id),
+                        "id outside " + d.name + " (0.." + std::to_string(d.size - 1) + ")" +
+                            (board.dictionary_line > 0
+                                 ? " chosen on line " + std::to_string(board.dictionary_line)
+                                 : std::string(", the default dictionary")));
+    }
+  }
 }
 
 }  // namespace
+
+const std::vector<MarkerDictionary>& MarkerDictionaries() {
+  // OpenCV 4.6 aruco/dictionary.hpp PREDEFINED_DICTIONARY_NAME, with each dictionary's
+  // markerSize and marker count (tests/estimator/board_test.cpp checks them against OpenCV).
+  static const std::vector<MarkerDictionary> kAll = {
+      {"DICT_4X4_50", 0, 4, 50},
+      {"DICT_4X4_100", 1, 4, 100},
+      {"DICT_4X4_250", 2, 4, 250},
+      {"DICT_4X4_1000", 3, 4, 1000},
+      {"DICT_5X5_50", 4, 5, 50},
+      {"DICT_5X5_100", 5, 5, 100},
+      {"DICT_5X5_250", 6, 5, 250},
+      {"DICT_5X5_1000", 7, 5, 1000},
+      {"DICT_6X6_50", 8, 6, 50},
+      {"DICT_6X6_100", 9, 6, 100},
+      {"DICT_6X6_250", 10, 6, 250},
+      {"DICT_6X6_1000", 11, 6, 1000},
+      {"DICT_7X7_50", 12, 7, 50},
+      {"DICT_7X7_100", 13, 7, 100},
+      {"DICT_7X7_250", 14, 7, 250},
+      {"DICT_7X7_1000", 15, 7, 1000},
+      {"DICT_ARUCO_ORIGINAL", 16, 5, 1024},
+      {"DICT_APRILTAG_16h5", 17, 4, 30},
+      {"DICT_APRILTAG_25h9", 18, 5, 35},
+      {"DICT_APRILTAG_36h10", 19, 6, 2320},
+      {"DICT_APRILTAG_36h11", 20, 6, 587},
+  };
+  return kAll;
+}
+
+const MarkerDictionary* FindMarkerDictionary(const std::string& name) {
+  for (const MarkerDictionary& d : MarkerDictionaries()) {
+    if (d.name == name) return &d;
+  }
+  return nullptr;
+}
+
+const MarkerDictionary& DefaultMarkerDictionary() {
+  static const MarkerDictionary& kDefault = *FindMarkerDictionary("DICT_ARUCO_ORIGINAL");
+  return kDefault;
+}
 
 std::array<Vec3, 4> BoardMarker::CornersG() const {
   const Vec3 c = *p_G;
@@ -162,17 +243,21 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       sh.line = line_no;
       continue;
     }
+    if (lhs == "dictionary") {
+      ParseDictionaryLine(rhs, file, line_no, &board);
+      continue;
+    }
     if (lhs.empty() || lhs.size() > 9 || lhs.find_first_not_of("0123456789") != std::string::npos) {
-      throw ConfigError(
-          file, line_no, "line",
-          "marker id must be a whole number 0.." + std::to_string(kMaxId) + ", got '" + lhs + "'");
+      throw ConfigError(file, line_no, "line",
+                        "marker id must be a whole number 0.." + std::to_string(MaxAnyId()) +
+                            ", got '" + lhs + "'");
     }
     BoardMarker m;
     m.id = std::stoi(lhs);
     m.line = line_no;
     LineScanner sc(rhs, file, line_no, "marker " + lhs);
-    if (m.id > kMaxId) {
-      sc.Fail("id outside DICT_ARUCO_ORIGINAL (0.." + std::to_string(kMaxId) + ")");
+    if (m.id > MaxAnyId()) {
+      sc.Fail("id outside every OpenCV dictionary (0.." + std::to_string(MaxAnyId()) + ")");
     }
     if (const BoardMarker* other = board.Find(m.id)) {
       sc.Fail("duplicate id (first on line " + std::to_string(other->line) + ")");
@@ -188,6 +273,8 @@ Board ParseBoard(const std::string& text, const std::string& file) {
   if (board.markers.empty()) {
     throw ConfigError(file, line_no > 0 ? line_no : 1, "", "the board has no marker");
   }
+  CheckIdsInDictionary(board, file);
+  const int cells = board.MarkerCells();
 
   // Quiet zones must not overlap: a refinement window or a threshold tile that reaches a
   // neighbouring marker's edge pulls corners by pixels (SPEC §3.1).
@@ -199,7 +286,7 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       if (!b.p_G) continue;
       const Vec3 d = (*a.p_G - *b.p_G).cwiseAbs();
       const double black = 0.5 * (a.size + b.size);
-      const double gap = QuietGap(a, b);
+      const double gap = QuietGap(a, b, cells);
       if (d.z() > 1e-9) continue;  // different planes: not on the same sheet
       // 1e-9 m tolerance for rounding in the file.
       if (d.x() < black + gap - 1e-9 && d.y() < black + gap - 1e-9) {
@@ -207,8 +294,8 @@ Board ParseBoard(const std::string& text, const std::string& file) {
             file, a.line, "marker " + std::to_string(a.id),
             std::string(d.x() < black && d.y() < black ? "overlaps" : "is too close to") +
                 " marker " + std::to_string(b.id) + " (line " + std::to_string(b.line) +
-                "): black squares need a white gap of at least half a cell "
-                "(size/14) of the larger marker between them");
+                "): black squares need a white gap of at least half a cell (size/" +
+                std::to_string(2 * cells) + ") of the larger marker between them");
       }
     }
   }
@@ -224,7 +311,7 @@ Board ParseBoard(const std::string& text, const std::string& file) {
     lo_y = std::min(lo_y, m.p_G->y() - h);
     hi_y = std::max(hi_y, m.p_G->y() + h);
     z = m.p_G->z();
-    cell = std::max(cell, m.size / kMarkerCells);
+    cell = std::max(cell, m.size / cells);
     any = true;
   }
   if (!any) {

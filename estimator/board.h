@@ -7,18 +7,27 @@
 // Markers lie in the board plane, printed upright: corner order top-left, top-right,
 // bottom-right, bottom-left (OpenCV / Eq. 3.1), "top" = +X_G, "left" = +Y_G, so the marker of
 // side s centred at c has corners c + (s/2, s/2, 0), c + (s/2, -s/2, 0), c + (-s/2, -s/2, 0),
-// c + (-s/2, s/2, 0). Dictionary: DICT_ARUCO_ORIGINAL (ids 0..1023).
+// c + (-s/2, s/2, 0).
+//
+// Dictionary (optional, at most once, anywhere in the file): `dictionary = NAME`, any OpenCV 4.6
+// predefined dictionary by its OpenCV name (DICT_4X4_50 ... DICT_7X7_1000, DICT_ARUCO_ORIGINAL,
+// DICT_APRILTAG_16h5, DICT_APRILTAG_25h9, DICT_APRILTAG_36h10, DICT_APRILTAG_36h11). Default
+// DICT_ARUCO_ORIGINAL (ids 0..1023). Every marker is its code cells plus a black border one
+// cell wide (OpenCV's markerBorderBits = 1, the AprilTag black ring): 7 x 7 cells for
+// DICT_ARUCO_ORIGINAL, 8 x 8 for DICT_APRILTAG_36h11; `size` is the side of that black square.
 //
 // Extension (not in the thesis' table, optional, at most once): the printed sheet,
 //   sheet = extent_x x extent_y (centre_x,centre_y,centre_z)
 // its extent along X_G and Y_G [m] and its centre in G [m] (the default A4 portrait board:
 // `sheet = 0.297 x 0.210 (0.089,0.0545,0)`). Without it the sheet is the bounding box of the
-// positioned markers grown by one marker cell (s/7) of the largest marker, at least 10 mm.
+// positioned markers grown by one marker cell (s/7 for 7 cells) of the largest marker, at least
+// 10 mm.
 //
-// Rules checked (ConfigError with file and line): syntax, id in 0..1023, unique ids,
+// Rules checked (ConfigError with file and line): syntax, a known dictionary name, id inside
+// the dictionary (0..size-1), unique ids,
 // 0 < size <= 2 m, finite numbers, no two positioned markers (in one plane) overlapping or
-// closer than half a cell (size/14) of the larger one (the white gap the detector needs),
-// every positioned marker inside an explicit sheet, at least one marker.
+// closer than half a cell (size/14 for 7 cells) of the larger one (the white gap the detector
+// needs), every positioned marker inside an explicit sheet, at least one marker.
 #pragma once
 
 #include <array>
@@ -49,20 +58,40 @@ struct BoardSheet {
   int line = 0;                  // 0: derived, not from the file
 };
 
-// Number of cells across a DICT_ARUCO_ORIGINAL marker including its black border (5 + 2).
-inline constexpr int kMarkerCells = 7;
+// One OpenCV 4.6 predefined marker dictionary (cv::aruco::PREDEFINED_DICTIONARY_NAME).
+struct MarkerDictionary {
+  std::string name;    // OpenCV's name, e.g. "DICT_APRILTAG_36h11"
+  int opencv_id = 16;  // cv::aruco::PREDEFINED_DICTIONARY_NAME value
+  int bits = 5;        // code cells across (Dictionary::markerSize)
+  int size = 1024;     // number of markers: ids 0..size-1
+  // Cells across a marker including its one-cell black border.
+  int Cells() const { return bits + 2; }
+};
+
+// Every predefined dictionary of OpenCV 4.6, in its enum order.
+const std::vector<MarkerDictionary>& MarkerDictionaries();
+// The dictionary called `name` (OpenCV's spelling), nullptr when there is none.
+const MarkerDictionary* FindMarkerDictionary(const std::string& name);
+// DICT_ARUCO_ORIGINAL, the 10-bit code of thesis 3.2.1: the board default.
+const MarkerDictionary& DefaultMarkerDictionary();
 
 struct Board {
-  std::vector<BoardMarker> markers;  // file order
-  std::string source;                // file it came from ("" if built in code)
-  BoardSheet sheet;                  // explicit (line > 0) or derived by ParseBoard
+  std::vector<BoardMarker> markers;                         // file order
+  std::string source;                                       // file it came from ("" if in code)
+  BoardSheet sheet;                                         // explicit (line > 0) or derived
+  MarkerDictionary dictionary = DefaultMarkerDictionary();  // the `dictionary` line or default
+  int dictionary_line = 0;                                  // 0: the default, not from the file
+
+  // Cells across one of this board's markers (border included).
+  int MarkerCells() const { return dictionary.Cells(); }
 
   const BoardMarker* Find(int id) const;  // nullptr when the id is not on the board
   // Reference point in G is the origin by definition.
 };
 
 // Parses board text; `file` is only used in messages. Throws config::ConfigError (file, line,
-// key = the marker id or "line", rule) for: bad syntax, id outside 0..1023, duplicate id,
+// key = the marker id, "dictionary" or "line", rule) for: bad syntax, an unknown dictionary,
+// an id outside the dictionary, duplicate id,
 // size <= 0 or > 2 m, non-finite numbers, overlapping positioned markers, an empty board.
 Board ParseBoard(const std::string& text, const std::string& file);
 // Reads and parses a board file (ConfigError when unreadable).

@@ -88,8 +88,8 @@ DetectorConfig ParseDetectorConfig(config::Map& m) {
   return c;
 }
 
-cv::Ptr<cv::aruco::Dictionary> BoardDictionary() {
-  return cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
+cv::Ptr<cv::aruco::Dictionary> BoardDictionary(const Board& board) {
+  return cv::aruco::getPredefinedDictionary(board.dictionary.opencv_id);
 }
 
 MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
@@ -97,7 +97,7 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
     : board_(board),
       config_(config),
       camera_(std::move(camera)),
-      dictionary_(BoardDictionary()),
+      dictionary_(BoardDictionary(board)),
       params_(config.ToOpenCv()) {
   if (dictionary_->maxCorrectionBits == 0) {
     cv::Mat rows;
@@ -382,7 +382,8 @@ void MarkerDetector::Refine(const cv::Mat& grey, std::vector<MarkerDetection>* m
   if (config_.refinement == "edges") {
     for (MarkerDetection& m : *markers) RefineEdges(grey, &m);
   } else if (config_.refinement == "corner" && config_.subpixel && !markers->empty()) {
-    // Full-resolution refinement. The half window is at most half a code cell (side / 14) so
+    // Full-resolution refinement. The half window is at most half a code cell (side / 14 for 7
+    // cells) so
     // the window never reaches the marker's inner bits or the edge of the sheet (the default
     // board leaves only 6 mm, about a quarter cell, between its big markers and the sheet edge).
     const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
@@ -393,8 +394,8 @@ void MarkerDetector::Refine(const cv::Mat& grey, std::vector<MarkerDetection>* m
         side += cv::norm(m.corners[k] - m.corners[(k + 1) % 4]);
       }
       side /= 4.0;
-      const int half =
-          std::clamp(static_cast<int>(std::floor(side / 14.0)), 1, config_.subpixel_window);
+      const int half = std::clamp(static_cast<int>(std::floor(side / (2.0 * board_.MarkerCells()))),
+                                  1, config_.subpixel_window);
       if (half < 1) continue;  // a marker under 14 px: keep the polygon's corners
       std::vector<cv::Point2f> pts(m.corners.begin(), m.corners.end());
       cv::cornerSubPix(grey, pts, cv::Size(half, half), cv::Size(-1, -1), crit);
@@ -430,7 +431,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
   double side = 0.0;
   for (int k = 0; k < 4; ++k) side += cv::norm(c[(k + 1) % 4] - c[k]);
   side /= 4.0;
-  const double cell = side / kMarkerCells;
+  const double cell = side / board_.MarkerCells();
   if (cell < 1.5) return;  // too small to profile; keep the polygon
   // Search range across the edge: half a cell each way, at most 4 px (the quiet zone outside
   // may be as narrow as a quarter cell at the sheet edge, the first code cell inside may be

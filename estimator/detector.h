@@ -1,7 +1,8 @@
 // ArUco marker detection for the board of the docking station (thesis 3.2.1–3.2.2, SPEC §5).
 //
-// OpenCV 4.6 contrib aruco, dictionary DICT_ARUCO_ORIGINAL. All marker sizes are found in one
-// pass (the size of a marker is looked up by id in the board after decoding, thesis 3.2.2); ids
+// OpenCV 4.6 contrib aruco, in the board's dictionary (board.h; default DICT_ARUCO_ORIGINAL,
+// AprilTag dictionaries decode with the same one-cell black border). All marker sizes are found in
+// one pass (the size of a marker is looked up by id in the board after decoding, thesis 3.2.2); ids
 // that are not on the board are dropped (and counted). Corners are refined to subpixel accuracy
 // (cv::cornerSubPix on the full-resolution image).
 //
@@ -110,9 +111,9 @@ struct MarkerDetection {
 struct Detections {
   std::vector<MarkerDetection> markers;  // board markers only, ascending id
   // Decoded ids that are not on the board (ignored). Filled by full-frame searches only: a
-  // tracked region search decodes against the board's ids alone (DICT_ARUCO_ORIGINAL corrects
-  // no bits, so it finds exactly the same board markers, without scanning all 1024 codes for
-  // every dark blob that passes the border check).
+  // tracked region search decodes against the board's ids alone when the dictionary corrects
+  // no bits (DICT_ARUCO_ORIGINAL and OpenCV 4.6's AprilTag ones), so it finds exactly the same
+  // board markers without scanning every code for each dark blob that passes the border check).
   std::vector<int> unknown_ids;
   bool used_roi = false;       // the result came from the region of interest
   cv::Rect searched;           // the region that produced the result [px]
@@ -171,7 +172,8 @@ std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& c
                                         const Pose& T_G_C, const DetectorConfig& config,
                                         double* min_side_px = nullptr);
 
-// DICT_ARUCO_ORIGINAL (the 10-bit code of thesis 3.2.1).
-cv::Ptr<cv::aruco::Dictionary> BoardDictionary();
+// The OpenCV dictionary of the board (board.dictionary; default DICT_ARUCO_ORIGINAL, the 10-bit
+// code of thesis 3.2.1).
+cv::Ptr<cv::aruco::Dictionary> BoardDictionary(const Board& board);
 
 }  // namespace quadland::estimator

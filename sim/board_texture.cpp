@@ -15,24 +15,24 @@ std::uint8_t Grey(double albedo) {
 
 }  // namespace
 
-cv::Mat MarkerCells(int id) {
-  static const cv::Ptr<cv::aruco::Dictionary> dict =
-      cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
-  if (id < 0 || id >= dict->bytesList.rows) {
-    throw std::invalid_argument("MarkerCells: id " + std::to_string(id) +
-                                " outside DICT_ARUCO_ORIGINAL");
+cv::Mat MarkerCells(int id, const estimator::MarkerDictionary& dict) {
+  const cv::Ptr<cv::aruco::Dictionary> cv_dict = cv::aruco::getPredefinedDictionary(dict.opencv_id);
+  if (id < 0 || id >= cv_dict->bytesList.rows) {
+    throw std::invalid_argument("MarkerCells: id " + std::to_string(id) + " outside " + dict.name);
   }
   // Rotation 0 of the codeword is the marker as printed upright (what drawMarker draws).
   const cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(
-      dict->bytesList.rowRange(id, id + 1), dict->markerSize);
-  cv::Mat cells(estimator::kMarkerCells, estimator::kMarkerCells, CV_8UC1, cv::Scalar(0));
-  bits.copyTo(cells(cv::Rect(1, 1, dict->markerSize, dict->markerSize)));
+      cv_dict->bytesList.rowRange(id, id + 1), cv_dict->markerSize);
+  const int n = cv_dict->markerSize + 2;  // one black border cell on each side
+  cv::Mat cells(n, n, CV_8UC1, cv::Scalar(0));
+  bits.copyTo(cells(cv::Rect(1, 1, cv_dict->markerSize, cv_dict->markerSize)));
   return cells;
 }
 
-cv::Mat MarkerTexture(int id, int texels_per_cell, int margin_texels, const PrintAlbedo& albedo) {
-  const cv::Mat cells = MarkerCells(id);
-  const int n = estimator::kMarkerCells * texels_per_cell + 2 * margin_texels;
+cv::Mat MarkerTexture(int id, int texels_per_cell, int margin_texels, const PrintAlbedo& albedo,
+                      const estimator::MarkerDictionary& dict) {
+  const cv::Mat cells = MarkerCells(id, dict);
+  const int n = cells.cols * texels_per_cell + 2 * margin_texels;
   cv::Mat tex(n, n, CV_8UC1, cv::Scalar(Grey(albedo.paper)));
   const std::uint8_t black = Grey(albedo.ink);
   for (int r = 0; r < cells.rows; ++r) {
@@ -122,8 +122,8 @@ cv::Mat PrintableSheet(const estimator::Board& board, double px_per_m) {
   auto col_of = [&](double y) { return static_cast<int>(std::lround((left_y - y) * px_per_m)); };
   for (const auto& m : board.markers) {
     if (!m.p_G) continue;
-    const cv::Mat cells = MarkerCells(m.id);
-    const double cell = m.size / estimator::kMarkerCells;
+    const cv::Mat cells = MarkerCells(m.id, board.dictionary);
+    const double cell = m.size / cells.cols;
     const double x0 = m.p_G->x() + 0.5 * m.size, y0 = m.p_G->y() + 0.5 * m.size;  // TL
     for (int r = 0; r < cells.rows; ++r) {
       for (int c = 0; c < cells.cols; ++c) {

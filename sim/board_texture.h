@@ -1,8 +1,9 @@
 // Board textures generated from the ArUco dictionary at load time (issue 3; never a stored
 // picture). Used by the OSMesa renderer (sim/renderer.h) and by `quadland board` (printing).
 //
-// A DICT_ARUCO_ORIGINAL marker is 7 x 7 cells: a black border one cell wide around the 5 x 5
-// code bits of the dictionary (bit 1 = white). The cell grid is drawn exactly: cell edges lie on
+// A marker is (bits + 2) x (bits + 2) cells: a black border one cell wide around the code bits of
+// the board's dictionary (bit 1 = white): 7 x 7 for DICT_ARUCO_ORIGINAL, 8 x 8 for
+// DICT_APRILTAG_36h11 (estimator/board.h). The cell grid is drawn exactly: cell edges lie on
 // texel edges, so with bilinear filtering an edge between a black and a white cell lies exactly
 // where the geometry puts it, at every mipmap level whose cell is at least one texel wide.
 #pragma once
@@ -19,13 +20,16 @@ struct PrintAlbedo {
   double ink = 0.04;    // [-] black laser-printer toner
 };
 
-// The 7x7 cells of marker `id` (CV_8UC1, 0 = black, 1 = white), from the dictionary's bytes.
-// Precondition: 0 <= id <= 1023.
-cv::Mat MarkerCells(int id);
+// The cells of marker `id` of `dict` (CV_8UC1, dict.Cells() square, 0 = black, 1 = white), from
+// the dictionary's bytes. Throws std::invalid_argument unless 0 <= id < dict.size.
+cv::Mat MarkerCells(int id,
+                    const estimator::MarkerDictionary& dict = estimator::DefaultMarkerDictionary());
 
-// A marker texture: the 7x7 cells at `texels_per_cell` each, surrounded by a white quiet zone of
-// `margin_texels` on every side; grey levels = albedo * 255. Size 7 * tpc + 2 * margin square.
-cv::Mat MarkerTexture(int id, int texels_per_cell, int margin_texels, const PrintAlbedo& albedo);
+// A marker texture: the cells at `texels_per_cell` each, surrounded by a white quiet zone of
+// `margin_texels` on every side; grey levels = albedo * 255. Size cells * tpc + 2 * margin square.
+cv::Mat MarkerTexture(
+    int id, int texels_per_cell, int margin_texels, const PrintAlbedo& albedo,
+    const estimator::MarkerDictionary& dict = estimator::DefaultMarkerDictionary());
 
 // Box-filtered mipmap chain of `level0` (each level the exact 2x2 mean of the previous),
 // `levels` images including level 0. Precondition: the size is divisible by 2^(levels-1).
@@ -46,7 +50,8 @@ cv::Mat GroundTexture(int size);
 // The printable sheet at `px_per_m` (CV_8UC1, white 255, black 0): markers at their place,
 // the reference dot at the origin, the sheet as in board.sheet. Image rows run along -X_G
 // (top = +X_G, printed top), columns along -Y_G (left = +Y_G). Only positioned markers are
-// drawn. Cell edges are rounded to the nearest pixel (error <= half a pixel).
+// drawn, in the board's dictionary. Cell edges are rounded to the nearest pixel (error <= half a
+// pixel).
 cv::Mat PrintableSheet(const estimator::Board& board, double px_per_m);
 
 }  // namespace quadland::sim

@@ -145,7 +145,7 @@ struct Renderer::Gl {
   int fbo_w = 0, fbo_h = 0;         // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
-  std::map<int, GLuint> marker_tex;
+  std::map<std::pair<int, int>, GLuint> marker_tex;  // (dictionary, id)
   std::vector<GLuint> drawn_tex;  // per positioned marker of the board, in board order
   bool have_print = false;
   PrintAlbedo print;  // albedo of the dot and marker textures
@@ -309,18 +309,20 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
   gl_->drawn_tex.clear();
   for (const auto& m : board_.markers) {
     if (!m.p_G) continue;
-    auto it = gl_->marker_tex.find(m.id);
+    const std::pair<int, int> key(board_.dictionary.opencv_id, m.id);
+    auto it = gl_->marker_tex.find(key);
     if (it == gl_->marker_tex.end()) {
       GLuint t = 0;
       glGenTextures(1, &t);
       Upload(t,
-             MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print),
+             MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print,
+                                    board_.dictionary),
                       kMarkerLevels),
              GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
       if (gl_->anisotropy > 1.0f) {
         glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
       }
-      it = gl_->marker_tex.emplace(m.id, t).first;
+      it = gl_->marker_tex.emplace(key, t).first;
     }
     gl_->drawn_tex.push_back(it->second);
   }
@@ -454,7 +456,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   for (const auto& m : board_.markers) {
     if (!m.p_G) continue;
     glBindTexture(GL_TEXTURE_2D, gl_->drawn_tex[k++]);
-    const double cell = m.size / estimator::kMarkerCells;
+    const double cell = m.size / board_.MarkerCells();
     square(*m.p_G, 0.5 * m.size + cell * kMarginTexels / kTexelsPerCell);
   }
 }

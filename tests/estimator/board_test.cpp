@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/aruco.hpp>
 #include <string>
 
 #include "common/config.h"
@@ -102,7 +103,62 @@ INSTANTIATE_TEST_SUITE_P(
                     BadCase{"board_garbage.board", 1, "line", "unexpected character"},
                     BadCase{"board_empty.board", 3, "", "no marker"},
                     BadCase{"board_trailing.board", 2, "marker 100", "unexpected text"},
-                    BadCase{"board_nan.board", 1, "marker 201", "expected a coordinate"}));
+                    BadCase{"board_nan.board", 1, "marker 201", "expected a coordinate"},
+                    BadCase{"board_dictionary_unknown.board", 3, "dictionary",
+                            "unknown dictionary 'DICT_APRILTAG_36H11'"},
+                    BadCase{"board_dictionary_id_range.board", 4, "marker 587",
+                            "outside DICT_APRILTAG_36h11 (0..586) chosen on line 2"},
+                    BadCase{"board_dictionary_twice.board", 2, "dictionary", "given twice"}));
+
+TEST(Board, DictionaryTableIsOpenCvs) {
+  // Every OpenCV 4.6 predefined dictionary, with its code size and marker count.
+  ASSERT_EQ(MarkerDictionaries().size(), 21u);
+  for (const MarkerDictionary& d : MarkerDictionaries()) {
+    const auto cv_dict = cv::aruco::getPredefinedDictionary(d.opencv_id);
+    EXPECT_EQ(d.bits, cv_dict->markerSize) << d.name;
+    EXPECT_EQ(d.size, cv_dict->bytesList.rows) << d.name;
+    EXPECT_EQ(FindMarkerDictionary(d.name), &d);
+  }
+  EXPECT_EQ(FindMarkerDictionary("DICT_APRILTAG_36h11")->opencv_id, cv::aruco::DICT_APRILTAG_36h11);
+  EXPECT_EQ(FindMarkerDictionary("DICT_4X4_50")->opencv_id, cv::aruco::DICT_4X4_50);
+  EXPECT_EQ(FindMarkerDictionary("DICT_ARUCO_ORIGINAL")->opencv_id, cv::aruco::DICT_ARUCO_ORIGINAL);
+  EXPECT_EQ(FindMarkerDictionary("dict_4x4_50"), nullptr);
+}
+
+TEST(Board, DictionaryLine) {
+  const Board def = ParseBoard("5 = 0.1 (0,0,0)\n", "mem");
+  EXPECT_EQ(def.dictionary.name, "DICT_ARUCO_ORIGINAL");
+  EXPECT_EQ(def.dictionary_line, 0);
+  EXPECT_EQ(def.MarkerCells(), 7);
+  // The line may come after the markers; ids are checked against it once the file is read.
+  const Board tag =
+      ParseBoard("586 = 0.1 (0,0,0)\n dictionary =  DICT_APRILTAG_36h11  # tags\n", "mem");
+  EXPECT_EQ(tag.dictionary.name, "DICT_APRILTAG_36h11");
+  EXPECT_EQ(tag.dictionary_line, 2);
+  EXPECT_EQ(tag.MarkerCells(), 8);
+  EXPECT_EQ(ParseBoard("dictionary = DICT_4X4_50\n49 = 0.1\n", "mem").MarkerCells(), 6);
+  EXPECT_THROW(ParseBoard("dictionary = DICT_4X4_50\n50 = 0.1\n", "mem"), config::ConfigError);
+  // The quiet gap is half a cell of the board's cells: 8 cells make it 1/16 of the side.
+  EXPECT_NO_THROW(
+      ParseBoard("dictionary = DICT_APRILTAG_36h11\n1 = 0.08 (0,0,0)\n"
+                 "2 = 0.08 (0.085,0,0)\n",
+                 "mem"));
+  EXPECT_THROW(ParseBoard("1 = 0.08 (0,0,0)\n2 = 0.08 (0.085,0,0)\n", "mem"), config::ConfigError);
+}
+
+TEST(Board, AprilTagBoardHasTheDefaultLayout) {
+  const Board def = LoadBoard(std::string(QL_SOURCE_DIR) + "/assets/boards/default.board");
+  const Board tag = LoadBoard(std::string(QL_SOURCE_DIR) + "/assets/boards/apriltag_36h11.board");
+  EXPECT_EQ(tag.dictionary.name, "DICT_APRILTAG_36h11");
+  ASSERT_EQ(tag.markers.size(), def.markers.size());
+  for (std::size_t i = 0; i < def.markers.size(); ++i) {
+    EXPECT_EQ(tag.markers[i].size, def.markers[i].size);
+    EXPECT_EQ(*tag.markers[i].p_G, *def.markers[i].p_G);
+  }
+  EXPECT_EQ(tag.sheet.extent_x, def.sheet.extent_x);
+  EXPECT_EQ(tag.sheet.extent_y, def.sheet.extent_y);
+  EXPECT_EQ(tag.sheet.centre_G, def.sheet.centre_G);
+}
 
 TEST(Board, MoreRules) {
   auto fails = [](const std::string& text, const std::string& words) {

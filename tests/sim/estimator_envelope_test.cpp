@@ -40,7 +40,7 @@ sim::Renderer* EstimatorOnRenders::renderer_ = nullptr;
 // a: 40 random envelope poses per band; the best estimator (gravity-aided VBPEA) against the
 // issue's targets (p95 from a small sample, so the XY bounds carry a 1.5x allowance; the full
 // 600-pose table in the note meets the targets themselves).
-TEST_F(EstimatorOnRenders, EnvelopeSmallSample) {
+void EnvelopeSmallSample(const Board& board, const CameraModel& cam, sim::Renderer& renderer) {
   Rng pose_rng(21, Stream::kScene), noise_rng(21, Stream::kCamera), imu_rng(21, Stream::kImu);
   const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
   const double det_min[3] = {0.85, 0.99, 0.99};     // issue 4 targets 90 / 99 / 99 %
@@ -51,9 +51,9 @@ TEST_F(EstimatorOnRenders, EnvelopeSmallSample) {
     s.h_lo = bands[b][0];
     s.h_hi = bands[b][1];
     for (int i = 0; i < 40; ++i) {
-      const Sample p = RandomPose(pose_rng, *cam_, bands[b][0], bands[b][1]);
-      const cv::Mat img = Capture(*renderer_, p.T_G_C, 2.0, noise_rng);
-      s.Add(Evaluate(img, p, *board_, *cam_, imu_rng));
+      const Sample p = RandomPose(pose_rng, cam, bands[b][0], bands[b][1]);
+      const cv::Mat img = Capture(renderer, p.T_G_C, 2.0, noise_rng);
+      s.Add(Evaluate(img, p, board, cam, imu_rng));
     }
     PrintBand(s);
     EXPECT_GE(s.rate_imu(), det_min[b]) << "band " << b;
@@ -62,6 +62,17 @@ TEST_F(EstimatorOnRenders, EnvelopeSmallSample) {
     // IMU-aided VBHEA beats the thesis' roll = pitch = 0 form over a 15 deg tilt envelope.
     EXPECT_LT(Quantile(s.xy_imu, 0.5), Quantile(s.xy_thesis, 0.5)) << "band " << b;
   }
+}
+
+TEST_F(EstimatorOnRenders, EnvelopeSmallSample) { EnvelopeSmallSample(*board_, *cam_, *renderer_); }
+
+// The AprilTag 36h11 board (the default board's layout, 8 x 8-cell tags) against the same
+// targets: rendered, detected and estimated in its dictionary.
+TEST_F(EstimatorOnRenders, AprilTagBoardEnvelopeSmallSample) {
+  const Board tags = estimator::LoadBoard(AssetBoard("apriltag_36h11.board"));
+  ASSERT_EQ(tags.dictionary.name, "DICT_APRILTAG_36h11");
+  sim::Renderer renderer(*cam_, tags, DockFor(tags));
+  EnvelopeSmallSample(tags, *cam_, renderer);
 }
 
 // b: straight above the board (tilt 0-3 deg) at 0.5-3 m, 200 frames: with the gravity prior the

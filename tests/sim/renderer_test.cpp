@@ -170,7 +170,7 @@ TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
         // The cell at this corner: the shorter of its two marker sides / 7 [px].
         const double cell =
             std::min(cv::norm(t - it->second[(c + 1) % 4]), cv::norm(t - it->second[(c + 3) % 4])) /
-            estimator::kMarkerCells;
+            estimator::DefaultMarkerDictionary().Cells();
         all_err.push_back(std::hypot(d.x, d.y));
         all_vec.push_back(d);
         // cornerSubPix's 11x11 window (winSize 5) must stay inside the corner's cell.
@@ -214,12 +214,11 @@ INSTANTIATE_TEST_SUITE_P(Distortion, RendererGeometry, testing::Values(false, tr
 // (OpenCV's stock parameters once decoded a thin sliver along the sheet's edge as id 0 in 1000
 // renders, a false decode of a non-marker quad; the flight detector's configuration is what the
 // estimator sees, so it is what this asserts.)
-TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
-  const estimator::Board board = estimator::LoadBoard(kBoard);
+void ExpectEveryDetectedIdOnTheBoardAtItsPlace(const std::string& board_file, int n) {
+  const estimator::Board board = estimator::LoadBoard(board_file);
   const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
   const estimator::MarkerDetector detector(board, estimator::DetectorConfig{}, cam);
   Renderer r(cam, board, DockParams{});
-  const int n = std::getenv("QL_DICT_RENDERS") ? std::atoi(std::getenv("QL_DICT_RENDERS")) : 200;
   Rng rng(21, Stream::kScene);
   std::map<int, int> seen;
   int wrong = 0, detections = 0;
@@ -274,16 +273,44 @@ TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
   for (const auto& m : board.markers) EXPECT_GT(seen[m.id], 0) << "id " << m.id << " never seen";
 }
 
+TEST(RendererDictionary, EveryDetectedIdIsOnTheBoardAtItsPlace) {
+  const int n = std::getenv("QL_DICT_RENDERS") ? std::atoi(std::getenv("QL_DICT_RENDERS")) : 200;
+  ExpectEveryDetectedIdOnTheBoardAtItsPlace(kBoard, n);
+}
+
+// The same on the AprilTag 36h11 board: rendered and decoded in its own dictionary.
+TEST(RendererDictionary, AprilTagBoardIdsAreOnTheBoardAtTheirPlace) {
+  ExpectEveryDetectedIdOnTheBoardAtItsPlace(
+      std::string(QL_SOURCE_DIR) + "/assets/boards/apriltag_36h11.board", 100);
+}
+
 TEST(BoardTexture, MarkerCellsAreTheDictionary) {
   // drawMarker renders the same dictionary; our cells must agree with it exactly.
   const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_ARUCO_ORIGINAL);
   for (int id : {0, 3, 6, 100, 201, 1023}) {
     cv::Mat drawn;
-    dict->drawMarker(id, estimator::kMarkerCells * 10, drawn, 1);
+    dict->drawMarker(id, estimator::DefaultMarkerDictionary().Cells() * 10, drawn, 1);
     const cv::Mat tex = MarkerTexture(id, 10, 0, PrintAlbedo{0.0 + 1.0, 0.0});
     EXPECT_EQ(cv::norm(drawn, tex, cv::NORM_INF), 0.0) << "id " << id;
   }
   EXPECT_THROW(MarkerCells(1024), std::invalid_argument);
+}
+
+TEST(BoardTexture, MarkerCellsFollowEveryDictionary) {
+  // Each predefined dictionary: its code bits inside a one-cell black border, as drawMarker
+  // draws them (AprilTag 36h11: 6 x 6 bits, 8 x 8 cells).
+  for (const estimator::MarkerDictionary& d : estimator::MarkerDictionaries()) {
+    const auto dict = cv::aruco::getPredefinedDictionary(d.opencv_id);
+    for (int id : {0, d.size / 2, d.size - 1}) {
+      cv::Mat drawn;
+      dict->drawMarker(id, d.Cells() * 10, drawn, 1);
+      const cv::Mat tex = MarkerTexture(id, 10, 0, PrintAlbedo{0.0 + 1.0, 0.0}, d);
+      ASSERT_EQ(tex.cols, d.Cells() * 10) << d.name;
+      EXPECT_EQ(cv::norm(drawn, tex, cv::NORM_INF), 0.0) << d.name << " id " << id;
+    }
+    EXPECT_THROW(MarkerCells(d.size, d), std::invalid_argument) << d.name;
+  }
+  EXPECT_EQ(MarkerCells(0, *estimator::FindMarkerDictionary("DICT_APRILTAG_36h11")).cols, 8);
 }
 
 // Issue 3, reuse: a renderer re-targeted with Reset draws exactly what a new one draws.
