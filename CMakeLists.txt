@@ -49,6 +49,8 @@ if(QUADLAND_BUILD_SIM)
   find_package(Bullet REQUIRED)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+  # `quadland board --out FILE.pdf` draws the vector board with cairo (Debian libcairo2-dev).
+  pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo-pdf)
   add_subdirectory(sim)
 endif()
 add_subdirectory(app)

@@ -5,6 +5,6 @@ if(QUADLAND_BUILD_SIM)
   target_link_libraries(quadland PRIVATE quadland_sim CLI11::CLI11 nlohmann_json::nlohmann_json)
   # cmd_board: zlib's crc32 for the PNG pHYs chunk; the default board asset's location.
   find_package(ZLIB REQUIRED)
-  target_link_libraries(quadland PRIVATE ZLIB::ZLIB)
+  target_link_libraries(quadland PRIVATE ZLIB::ZLIB PkgConfig::CAIRO)
   target_compile_definitions(quadland PRIVATE QL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()

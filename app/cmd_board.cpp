@@ -1,15 +1,18 @@
-// quadland board [--board FILE] --out FILE.png [--dpi N] (SPEC §7, issue 3).
+// quadland board [--board FILE] --out FILE.png|FILE.pdf [--dpi N] (SPEC §7, issue 3).
 //
-// Writes the printable board at true scale on an A4 portrait page (210 x 297 mm) as an 8-bit
-// grey PNG at --dpi (default 300) with its physical resolution recorded in a pHYs chunk (pixels
-// per metre, PNG spec §11.3.5.3), so that printing at "100 % / actual size" gives true scale.
-// The board's sheet (board.h) is centred on the page; a sheet larger than A4 is an error.
+// Writes the printable board at true scale on an A4 portrait page (210 x 297 mm), in the board's
+// dictionary: as an 8-bit grey PNG at --dpi (default 300) with its physical resolution recorded
+// in a pHYs chunk (pixels per metre, PNG spec §11.3.5.3), so that printing at "100 % / actual
+// size" gives true scale; or as a vector PDF (app/board_pdf.h). The board's sheet (board.h) is
+// centred on the page; a sheet larger than A4 is an error.
 #include <zlib.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "app/board_pdf.h"
 #include "app/commands.h"
 #include "estimator/board.h"
 #include "sim/board_texture.h"
@@ -56,8 +59,12 @@ int RunBoard(const BoardOptions& o) {
       o.board.empty() ? std::string(QL_SOURCE_DIR) + "/assets/boards/default.board" : o.board;
   const estimator::Board board = estimator::LoadBoard(path);
   const std::string ext = o.out.size() >= 4 ? o.out.substr(o.out.size() - 4) : "";
+  if (ext == ".pdf" || ext == ".PDF") {
+    WriteBoardPdf(board, std::filesystem::path(path).filename().string(), o.out);
+    return 0;
+  }
   if (ext != ".png" && ext != ".PNG") {
-    throw UsageError("--out '" + o.out + "': only PNG output is supported (name it *.png)");
+    throw UsageError("--out '" + o.out + "': PNG or PDF output (name it *.png or *.pdf)");
   }
   if (o.dpi < 300) throw UsageError("--dpi must be at least 300 for a printable board");
   const estimator::BoardSheet& sh = board.sheet;

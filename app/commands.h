@@ -80,6 +80,13 @@ struct BoardOptions {
 };
 int RunBoard(const BoardOptions& o);
 
+struct ReportOptions {
+  std::string sweep_dir;
+  std::string out;    // empty: SWEEP_DIR/report.html
+  std::string scene;  // empty: the summary's scene path, looked up (cmd_report.cpp)
+};
+int RunReport(const ReportOptions& o);
+
 // Parses "a,b,c" into exactly n finite numbers; throws UsageError naming `what`.
 std::vector<double> ParseNumberList(const std::string& text, std::size_t n,
                                     const std::string& what);

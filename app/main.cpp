@@ -101,6 +101,14 @@ int main(int argc, char** argv) {
   c_board->add_option("--out", board.out, "output file (.png or .pdf)")->required();
   c_board->add_option("--dpi", board.dpi, "resolution for PNG")->check(CLI::Range(72, 2400));
 
+  ReportOptions report;
+  auto* c_report = app.add_subcommand("report", "one self-contained HTML page of a sweep");
+  c_report
+      ->add_option("sweep_dir", report.sweep_dir, "sweep directory (summary.json, trials.jsonl)")
+      ->required();
+  c_report->add_option("--out", report.out, "HTML file (default SWEEP_DIR/report.html)");
+  c_report->add_option("--scene", report.scene, "the sweep's scene (default: as recorded)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -116,6 +124,7 @@ int main(int argc, char** argv) {
     if (*c_step) return RunStepResponse(step);
     if (*c_dyn) return RunDynamics(dyn);
     if (*c_board) return RunBoard(board);
+    if (*c_report) return RunReport(report);
   } catch (const quadland::config::ConfigError& e) {
     std::cerr << "quadland: error: " << e.what() << "\n";
     return 2;

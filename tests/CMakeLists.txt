@@ -30,7 +30,7 @@ if(QUADLAND_BUILD_SIM)
   if(app_srcs)
     add_executable(test_app ${app_srcs})
     target_link_libraries(test_app PRIVATE GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json
-                          quadland_common)
+                          quadland_common quadland_sim)
     target_compile_definitions(test_app PRIVATE QL_SOURCE_DIR="${QL_SOURCE_DIR}"
                                QL_QUADLAND="$<TARGET_FILE:quadland>")
     add_dependencies(test_app quadland quadland-onboard)  # onboard_replay_test runs both
@@ -41,6 +41,12 @@ if(QUADLAND_BUILD_SIM)
   add_test(NAME plot_scripts COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regression/plot-scripts-test
            $<TARGET_FILE:quadland> ${CMAKE_BINARY_DIR}/plot_scripts_test)
   set_tests_properties(plot_scripts PROPERTIES TIMEOUT 600 ENVIRONMENT LP_NUM_THREADS=1)
+  # The sweep report in a real browser (Debian's headless Chromium through playwright-core):
+  # label browser; the page is what it checks, so the sanitizer stage leaves it out.
+  add_test(NAME report_browser
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/report-browser-test $<TARGET_FILE:quadland>
+                   ${CMAKE_BINARY_DIR}/report_browser_test)
+  set_tests_properties(report_browser PROPERTIES LABELS browser TIMEOUT 600 PROCESSORS 2)
   # CI regression: fixed-seed sweep against tests/regression/baseline.json (scripts/rebaseline).
   add_test(NAME regression_landing
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/regression/regression.py check
