@@ -12,6 +12,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const quadland::estimator::Board b = quadland::estimator::ParseBoard(text, "fuzz.board");
     if (b.markers.empty()) __builtin_trap();  // the parser promises at least one marker
     for (const auto& m : b.markers) {
+      if (m.id < 0 || m.id >= b.dictionary.size) __builtin_trap();  // ids are the dictionary's
       if (m.p_G) (void)m.CornersG();
     }
   } catch (const quadland::config::ConfigError&) {
