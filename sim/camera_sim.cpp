@@ -493,7 +493,7 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     cv::Mat* blurred = renderer_.distortion() ? &sub_ : &distorted_;
     BlurTiles(rendered, flow_, n, blurred);
     if (!renderer_.distortion()) {
-      PostProcess(k, distorted_, image);
+      PostProcess(k, distorted_, false, image);
       return n;
     }
     canvas = &sub_;
@@ -510,8 +510,7 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     acc_.convertTo(sub_, CV_8U, 1.0 / n);
     canvas = &sub_;
   }
-  renderer_.Distort(*canvas, &distorted_);
-  PostProcess(k, distorted_, image);
+  PostProcess(k, *canvas, renderer_.distortion(), image);
   return n;
 }
 
@@ -560,14 +559,21 @@ void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, con
   }
 }
 
-void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {
-  out->create(in.rows, in.cols, CV_8UC1);
+void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out) {
   const bool noise = p_.read_noise > 0.0 || p_.shot_noise > 0.0;
   const bool vignette = !gain_map_.empty();
   if (!noise && !vignette && p_.gain == 1.0 && p_.offset == 0.0) {
-    in.copyTo(*out);
+    if (distort) {
+      renderer_.Distort(in, out);
+    } else {
+      in.copyTo(*out);
+    }
     return;
   }
+  const estimator::CameraModel& cam = renderer_.camera();
+  out->create(cam.height, cam.width, CV_8UC1);
+  const cv::Mat src = in.isContinuous() ? in : in.clone();
+  row_.resize(static_cast<std::size_t>(cam.width));
   Exposure e;
   e.gain = static_cast<float>(p_.gain);
   e.black = static_cast<float>(p_.offset);
@@ -579,10 +585,17 @@ void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {
     Rng rng(FrameSeed(seed_, k), Stream::kCamera);
     key = static_cast<std::uint32_t>(rng.Next() >> 32);
   }
-  for (int v = 0; v < in.rows; ++v) {
+  // One pass per row: the distortion remap into a row buffer (still in the L1 cache), then
+  // exposure, noise and quantisation from it.
+  for (int v = 0; v < cam.height; ++v) {
     e.gain_map = vignette ? gain_map_.ptr<float>(v) : nullptr;
-    e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(in.cols);
-    ExposeRow(in.ptr<std::uint8_t>(v), out->ptr<std::uint8_t>(v), in.cols, e);
+    e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(cam.width);
+    const std::uint8_t* row = src.ptr<std::uint8_t>(v);
+    if (distort) {
+      renderer_.DistortRow(src, v, row_.data());
+      row = row_.data();
+    }
+    ExposeRow(row, out->ptr<std::uint8_t>(v), cam.width, e);
   }
 }
 

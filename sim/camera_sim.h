@@ -122,7 +122,9 @@ class CameraSim {
   Renderer& renderer() { return renderer_; }
 
  private:
-  void PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out);
+  // Steps 2-4 of the header in one pass per row: the distortion remap of the canvas `in`
+  // (when `distort`; else `in` is already the image), exposure, noise and quantisation.
+  void PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out);
   void MakeGainMap(const estimator::CameraModel& camera);
   // Image mode: flow_ for the n exposure samples (header, step 1).
   void ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid, int n);
@@ -132,6 +134,7 @@ class CameraSim {
   Renderer renderer_;
   cv::Mat gain_map_;                // CV_32F gain * vignetting (empty when vignetting is off)
   cv::Mat acc_, sub_, distorted_;   // per-frame work buffers, reused
+  std::vector<std::uint8_t> row_;   // one distorted row before exposure
   std::vector<std::int16_t> flow_;  // image mode: per tile and sample, the offset [1/16 px]
 };
 

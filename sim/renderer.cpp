@@ -109,6 +109,65 @@ __attribute__((target("avx2"))) int DistortRowAvx2(const std::uint8_t* s, int st
 }
 #endif
 
+#if defined(QL_AVX2_DISPATCH)
+// Distort's remap for the whole 32-pixel blocks of one output row whose sources lie in two
+// adjacent canvas rows and a 63-byte column window (Renderer::perm_base_ >= 0): the source bytes
+// come from 64-byte loads of three canvas rows by byte permutes instead of gathers, then the
+// same integer steps as the scalar loop (so the same bytes). Blocks without a window (base < 0)
+// are left untouched for the caller.
+// GCC 12's AVX-512 headers trip -Wmaybe-uninitialized on their own _mm512_undefined_* values.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f,avx512bw,avx512vbmi"))) void DistortBlocksAvx512(
+    const std::uint8_t* s, int stride, const std::int32_t* base, const std::uint8_t* idx,
+    const std::uint16_t* frac, std::uint8_t* d, int blocks) {
+  const __m512i m255 = _mm512_set1_epi32(255), half = _mm512_set1_epi32(32768);
+  const __m512i one = _mm512_set1_epi8(1);
+  for (int b = 0; b < blocks; ++b) {
+    if (base[b] < 0) continue;
+    const int u = 32 * b;
+    const std::uint8_t* p = s + base[b];
+    const __m512i r0 = _mm512_loadu_si512(p);
+    const __m512i r1 = _mm512_loadu_si512(p + stride);
+    const __m512i r2 = _mm512_loadu_si512(p + 2 * stride);
+    // Index bit 6 picks the lower of the two rows; bits 0-5 the column in the window.
+    const __m512i i0 =
+        _mm512_zextsi256_si512(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx + u)));
+    const __m512i i1 = _mm512_add_epi8(i0, one);
+    const __m512i t0 = _mm512_permutex2var_epi8(r0, i0, r1);
+    const __m512i t1 = _mm512_permutex2var_epi8(r0, i1, r1);
+    const __m512i b0 = _mm512_permutex2var_epi8(r1, i0, r2);
+    const __m512i b1 = _mm512_permutex2var_epi8(r1, i1, r2);
+    for (int h = 0; h < 2; ++h) {
+      const int sh = 16 * h;
+      const __m512i f = _mm512_cvtepu16_epi32(
+          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(frac + u + sh)));
+      const __m512i ax = _mm512_and_si512(f, m255), ay = _mm512_srli_epi32(f, 8);
+      // Bytes 16 h .. 16 h + 15 of each permute, widened to 32 bits.
+      const __m512i p0 = _mm512_cvtepu8_epi32(h == 0 ? _mm512_castsi512_si128(t0)
+                                                     : _mm512_extracti32x4_epi32(t0, 1));
+      const __m512i p1 = _mm512_cvtepu8_epi32(h == 0 ? _mm512_castsi512_si128(t1)
+                                                     : _mm512_extracti32x4_epi32(t1, 1));
+      const __m512i q0 = _mm512_cvtepu8_epi32(h == 0 ? _mm512_castsi512_si128(b0)
+                                                     : _mm512_extracti32x4_epi32(b0, 1));
+      const __m512i q1 = _mm512_cvtepu8_epi32(h == 0 ? _mm512_castsi512_si128(b1)
+                                                     : _mm512_extracti32x4_epi32(b1, 1));
+      const __m512i top = _mm512_add_epi32(_mm512_slli_epi32(p0, 8),
+                                           _mm512_mullo_epi32(_mm512_sub_epi32(p1, p0), ax));
+      const __m512i bottom = _mm512_add_epi32(_mm512_slli_epi32(q0, 8),
+                                              _mm512_mullo_epi32(_mm512_sub_epi32(q1, q0), ax));
+      const __m512i v = _mm512_srai_epi32(
+          _mm512_add_epi32(_mm512_add_epi32(_mm512_slli_epi32(top, 8),
+                                            _mm512_mullo_epi32(_mm512_sub_epi32(bottom, top), ay)),
+                           half),
+          16);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(d + u + sh), _mm512_cvtepi32_epi8(v));
+    }
+  }
+}
+#pragma GCC diagnostic pop
+#endif
+
 bool& Avx2Flag() {
 #if defined(QL_AVX2_DISPATCH)
   static bool on = __builtin_cpu_supports("avx2");
@@ -130,6 +189,21 @@ bool SetAvx2Enabled(bool on) {
 }
 
 bool Avx2Enabled() { return Avx2Flag(); }
+
+namespace {
+
+// The byte-permute remap (AVX-512 F, BW and VBMI), used with the AVX2 paths (SetAvx2Enabled).
+bool PermuteRemap() {
+#if defined(QL_AVX2_DISPATCH)
+  static const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vbmi");
+  return cpu && Avx2Enabled();
+#else
+  return false;
+#endif
+}
+
+}  // namespace
 
 Pose CameraPoseInG(const Pose& T_G_B, const Vec3& p_B_C) {
   Pose T_B_C = Pose::Identity();
@@ -221,6 +295,8 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
     gather_safe_ = false;
     src_offset_.clear();
     src_frac_.clear();
+    perm_base_.clear();
+    perm_idx_.clear();
     std::vector<double> sx, sy;
     if (distort_) {
       const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
@@ -259,6 +335,7 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
       // The AVX2 remap reads 4 bytes at every offset, in the top and the bottom source row.
       const std::int64_t last = *std::max_element(src_offset_.begin(), src_offset_.end());
       gather_safe_ = last + canvas_w_ + 4 <= static_cast<std::int64_t>(canvas_w_) * canvas_h_;
+      MakePermuteBlocks();
     }
     if (gl_->fbo_w != canvas_w_ || gl_->fbo_h != canvas_h_) {
       glBindRenderbuffer(GL_RENDERBUFFER, gl_->colour);
@@ -477,38 +554,85 @@ const cv::Mat& Renderer::RenderPinhole(const Pose& T_G_C) {
   return canvas_;
 }
 
+void Renderer::MakePermuteBlocks() {
+  // Per 32-pixel block of an output row: the canvas rows r, r + 1 its top-left sources lie in
+  // and the first column c0 of their window, when every source (and its right neighbour) is in
+  // columns c0 .. c0 + 63 and three 64-byte loads from (r, c0) stay inside the canvas.
+  const int blocks = camera_.width / kPermuteBlock;
+  perm_base_.assign(static_cast<std::size_t>(blocks) * camera_.height, -1);
+  perm_idx_.assign(src_offset_.size(), 0);
+  const std::int64_t size = static_cast<std::int64_t>(canvas_w_) * canvas_h_;
+  for (int v = 0; v < camera_.height; ++v) {
+    for (int b = 0; b < blocks; ++b) {
+      const std::size_t first = static_cast<std::size_t>(v) * camera_.width + kPermuteBlock * b;
+      int r = canvas_h_, r_max = 0, c0 = canvas_w_, c_max = 0;
+      for (int j = 0; j < kPermuteBlock; ++j) {
+        const int off = src_offset_[first + j];
+        r = std::min(r, off / canvas_w_);
+        r_max = std::max(r_max, off / canvas_w_);
+        c0 = std::min(c0, off % canvas_w_);
+        c_max = std::max(c_max, off % canvas_w_);
+      }
+      const std::int64_t base = static_cast<std::int64_t>(r) * canvas_w_ + c0;
+      if (r_max - r > 1 || c_max - c0 > 62 || base + 2 * canvas_w_ + 64 > size) continue;
+      perm_base_[static_cast<std::size_t>(v) * blocks + b] = static_cast<std::int32_t>(base);
+      for (int j = 0; j < kPermuteBlock; ++j) {
+        const int off = src_offset_[first + j];
+        perm_idx_[first + j] =
+            static_cast<std::uint8_t>(((off / canvas_w_ - r) << 6) | (off % canvas_w_ - c0));
+      }
+    }
+  }
+}
+
 void Renderer::Distort(const cv::Mat& canvas, cv::Mat* out) const {
   if (!distort_) {
     canvas.copyTo(*out);
     return;
   }
   CV_Assert(canvas.type() == CV_8UC1 && canvas.cols == canvas_w_ && canvas.rows == canvas_h_);
-  cv::Mat src = canvas.isContinuous() ? canvas : canvas.clone();
+  const cv::Mat src = canvas.isContinuous() ? canvas : canvas.clone();
   out->create(camera_.height, camera_.width, CV_8UC1);
+  for (int v = 0; v < camera_.height; ++v) DistortRow(src, v, out->ptr<std::uint8_t>(v));
+}
+
+void Renderer::DistortRow(const cv::Mat& canvas, int v, std::uint8_t* d) const {
   // Bilinear interpolation in fixed point (exact integers, so the same on every platform):
   // top/bottom row blends in 1/256, then the vertical blend, rounded.
-  const std::uint8_t* s = src.ptr<std::uint8_t>();
+  const std::uint8_t* s = canvas.ptr<std::uint8_t>();
   const int stride = canvas_w_;
-  const std::int32_t* off = src_offset_.data();
-  const std::uint16_t* frac = src_frac_.data();
+  const std::size_t row = static_cast<std::size_t>(v) * camera_.width;
+  const std::int32_t* off = src_offset_.data() + row;
+  const std::uint16_t* frac = src_frac_.data() + row;
+  // The pixels [u0, u1) by gathers (AVX2) and the scalar loop.
+  const auto span = [&](int u0, int u1) {
+    int u = u0;
 #if defined(QL_AVX2_DISPATCH)
-  const bool gather = Avx2Enabled() && gather_safe_;
+    if (Avx2Enabled() && gather_safe_) {
+      u += DistortRowAvx2(s, stride, off + u0, frac + u0, d + u0, u1 - u0);
+    }
 #endif
-  for (int v = 0; v < camera_.height; ++v) {
-    std::uint8_t* d = out->ptr<std::uint8_t>(v);
-    const std::size_t row = static_cast<std::size_t>(v) * camera_.width;
-    int u = 0;
-#if defined(QL_AVX2_DISPATCH)
-    if (gather) u = DistortRowAvx2(s, stride, off + row, frac + row, d, camera_.width);
-#endif
-    for (; u < camera_.width; ++u) {
-      const std::uint8_t* p = s + off[row + u];
-      const int ax = frac[row + u] & 255, ay = frac[row + u] >> 8;
+    for (; u < u1; ++u) {
+      const std::uint8_t* p = s + off[u];
+      const int ax = frac[u] & 255, ay = frac[u] >> 8;
       const int top = p[0] * 256 + (p[1] - p[0]) * ax;
       const int bottom = p[stride] * 256 + (p[stride + 1] - p[stride]) * ax;
       d[u] = static_cast<std::uint8_t>((top * 256 + (bottom - top) * ay + 32768) >> 16);
     }
+  };
+  int u = 0;
+#if defined(QL_AVX2_DISPATCH)
+  if (PermuteRemap()) {
+    const int blocks = camera_.width / kPermuteBlock;
+    const std::int32_t* base = perm_base_.data() + static_cast<std::size_t>(v) * blocks;
+    DistortBlocksAvx512(s, stride, base, perm_idx_.data() + row, frac, d, blocks);
+    for (int b = 0; b < blocks; ++b) {
+      if (base[b] < 0) span(kPermuteBlock * b, kPermuteBlock * (b + 1));
+    }
+    u = kPermuteBlock * blocks;
   }
+#endif
+  span(u, camera_.width);
 }
 
 void Renderer::Render(const Pose& T_G_C, cv::Mat* out) {

@@ -102,8 +102,12 @@ class Renderer {
   // The distortion step alone: canvas-sized CV_8UC1 -> width x height (used by CameraSim after
   // averaging motion-blur sub-frames). Without distortion it copies. `out` must not share
   // memory with `canvas`. With AVX2 (Avx2Enabled) the remap runs eight pixels at a time
-  // (gathers) with the same integer steps, so the same bytes.
+  // (gathers), and with AVX-512 VBMI as well 32 at a time (byte permutes of three source rows),
+  // with the same integer steps, so the same bytes.
   void Distort(const cv::Mat& canvas, cv::Mat* out) const;
+  // Row v of Distort's output into d (camera().width bytes); distortion() must be on and canvas
+  // continuous and canvas-sized. Lets a caller process each row while it is in the cache.
+  void DistortRow(const cv::Mat& canvas, int v, std::uint8_t* d) const;
 
   int margin() const { return margin_; }
   cv::Size canvas_size() const { return {canvas_w_, canvas_h_}; }
@@ -131,6 +135,13 @@ class Renderer {
   std::vector<std::int32_t> src_offset_;
   std::vector<std::uint16_t> src_frac_;
   bool gather_safe_ = false;  // every offset + 4 bytes, also one row down, is on the canvas
+  // The remap by byte permutes (AVX-512 VBMI), per kPermuteBlock output pixels of a row: the
+  // canvas offset of the 64-byte window of its source rows (-1: the block has none, gathers do
+  // it), and per pixel the source's index in the window (bit 6: the second row).
+  static constexpr int kPermuteBlock = 32;
+  void MakePermuteBlocks();
+  std::vector<std::int32_t> perm_base_;
+  std::vector<std::uint8_t> perm_idx_;
   std::unique_ptr<Gl> gl_;
 };
 

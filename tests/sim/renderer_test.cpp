@@ -310,6 +310,29 @@ TEST(Renderer, ResetRendersLikeANewRenderer) {
   }
 }
 
+// The distortion remap's SIMD paths (AVX2 gathers, AVX-512 byte permutes) give the scalar
+// bytes, also for a strong lens whose border blocks do not fit the permute window.
+TEST(Renderer, DistortionFastPathsGiveTheScalarBytes) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  estimator::CameraModel strong = estimator::LoadCameraModel(kCamera);
+  strong.dist = {-0.35, 0.12, 0.001, -0.002, 0.0};
+  for (const estimator::CameraModel& cam : {estimator::LoadCameraModel(kCamera), strong}) {
+    Renderer r(cam, board, DockParams{});
+    Rng rng(11, Stream::kScene);
+    for (int i = 0; i < 4; ++i) {
+      const Pose T_G_C = RandomCameraPose(rng, 0.15, 2.0, 0.3, 0.1);
+      const cv::Mat& canvas = r.RenderPinhole(T_G_C);
+      cv::Mat fast, plain;
+      const bool had_simd = SetAvx2Enabled(true);
+      r.Distort(canvas, &fast);
+      SetAvx2Enabled(false);
+      r.Distort(canvas, &plain);
+      SetAvx2Enabled(had_simd);
+      EXPECT_EQ(cv::norm(fast, plain, cv::NORM_INF), 0.0) << "k1 " << cam.dist[0] << " pose " << i;
+    }
+  }
+}
+
 TEST(Renderer, CameraPoseThroughTheMount) {
   // Level body at 1 m, camera 5 cm below the CM: the camera looks down, image top = body front.
   Pose T_G_B = MakePose(RotationFromEuler({0, 0, 0.3}), Vec3(0.1, 0.2, 1.0));
