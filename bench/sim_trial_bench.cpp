@@ -7,15 +7,19 @@
 //     640x480, no distortion, blur, exposure or noise; sim/renderer.h RenderPinhole) at each
 //     frame's mid-exposure camera pose, taken from the trial's truth trace (recorded once,
 //     before timing, at 50 Hz and interpolated).
+//  3. runs the trial's camera pipeline alone (sim::CameraSim::Expose with the scene's
+//     camera_sim: render, motion blur, distortion, exposure, noise, quantisation) on the same
+//     frames, from the poses at the start and end of each exposure.
 // Counters, per rendered frame of the trial [ms]: bare_ms (2), loop_ms (1) and ratio =
-// loop_ms / bare_ms (the target: <= 2.0), and loop_ms split into render_ms (the whole
-// camera pipeline in the trial: render, blur, distortion, exposure, noise), estimator_ms
-// (detection, VBPEA, VBHEA and the fusion update of a frame), physics_ms (wind and Bullet) and
-// rest_ms (IMU, barometer, fusion prediction, controller, autopilot and the loop itself).
-// Times are CPU time of the process (the wall clock of a machine shared with other work also
-// counts waiting for a core); the trial's CPU time is split into its parts in the proportions
-// of its own wall-clock TrialTiming, and its setup (TrialTiming::setup, the same way) is left
-// out. Both parts are timed alternately in every iteration; report medians of repetitions:
+// loop_ms / bare_ms (the target: <= 2.0), and loop_ms split into render_ms (3),
+// estimator_ms (detection, VBPEA, VBHEA and the fusion update of a frame), physics_ms (wind and
+// Bullet) and rest_ms (IMU, barometer, fusion prediction, controller, autopilot, the loop).
+// Times are CPU time of the process: the wall clock of a machine shared with other work also
+// counts waiting for a core, and llvmpipe draws on a thread of its own, whose hand-offs a loaded
+// machine stretches. The loop's CPU time less render_ms is split into the other parts in the
+// proportions of the trial's own wall-clock TrialTiming; its setup (TrialTiming::setup, in the
+// same way) is left out. All three are timed in every iteration; report medians of
+// repetitions:
 //   LP_NUM_THREADS=1 taskset -c 0 build/sim_trial_bench --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true   (one command line; ~1 min)
 // OpenCV runs single-threaded here (cv::setNumThreads(1)) so that every part is one core's.
@@ -104,7 +108,9 @@ struct TrialFrames {
   sim::SampledScene scene;
   estimator::CameraModel camera;
   estimator::Board board;
-  std::vector<Pose> T_G_C;  // mid-exposure camera pose of each rendered frame
+  std::vector<Pose> T_G_C;                   // mid-exposure camera pose of each rendered frame
+  std::vector<std::int64_t> index;           // its frame index k
+  std::vector<Pose> T_G_C_start, T_G_C_end;  // camera poses at the start and end of its exposure
 };
 
 const TrialFrames& FramesFor(std::uint64_t seed) {
@@ -112,7 +118,7 @@ const TrialFrames& FramesFor(std::uint64_t seed) {
   auto found = cache.find(seed);
   if (found != cache.end()) return found->second;
   namespace fs = std::filesystem;
-  TrialFrames f{sim::LoadSampledScene(kScene, seed), {}, {}, {}};
+  TrialFrames f{sim::LoadSampledScene(kScene, seed), {}, {}, {}, {}, {}, {}};
   const sim::Scene& s = f.scene.scene;
   f.camera = estimator::LoadCameraModel(s.camera_path);
   f.board = estimator::LoadBoard(s.board_path);
@@ -130,8 +136,13 @@ const TrialFrames& FramesFor(std::uint64_t seed) {
                            seed);
   for (std::int64_t k = 0; cam.ExposureEnd(k) <= run.timing.simulated + 1e-9; ++k) {
     if (cam.ExposureStart(k) >= s.faults.camera_dead_after || cam.Dropped(k)) continue;
-    const double t_mid = 0.5 * (cam.ExposureStart(k) + cam.ExposureEnd(k));
-    f.T_G_C.push_back(sim::CameraPoseInG(BodyPoseAt(rows, t_mid), s.vehicle.p_B_C));
+    const auto camera_at = [&](double t) {
+      return sim::CameraPoseInG(BodyPoseAt(rows, t), s.vehicle.p_B_C);
+    };
+    f.T_G_C.push_back(camera_at(0.5 * (cam.ExposureStart(k) + cam.ExposureEnd(k))));
+    f.index.push_back(k);
+    f.T_G_C_start.push_back(camera_at(cam.ExposureStart(k)));
+    f.T_G_C_end.push_back(camera_at(cam.ExposureEnd(k)));
   }
   if (f.T_G_C.empty()) throw std::runtime_error("trial rendered no frame");
   return cache.emplace(seed, std::move(f)).first->second;
@@ -154,7 +165,10 @@ void BM_TrialVsBareRender(benchmark::State& state) {
   sim::Renderer bare(f.camera, f.board, s.dock, cam_params.lighting, sim::SceneAlbedo{}, false);
   for (const Pose& T : f.T_G_C) bare.RenderPinhole(T);  // warm-up (llvmpipe's shaders)
   sim::RunTrial(f.scene, seed, {});  // warm-up: the worker's camera simulation exists
-  double bare_s = 0, loop_s = 0, render_s = 0, estimator_s = 0, physics_s = 0;
+  // The trial's whole camera pipeline (sim/camera_sim.h Expose), as its worker has it.
+  sim::CameraSim pipeline(cam_params, f.camera, f.board, s.dock, seed);
+  cv::Mat image;
+  double bare_s = 0, loop_s = 0, pipeline_s = 0, estimator_s = 0, physics_s = 0;
   double frames = 0;
   for (auto _ : state) {
     double c0 = ProcessCpuSeconds();
@@ -163,14 +177,24 @@ void BM_TrialVsBareRender(benchmark::State& state) {
     // The trial's own wall-clock split (TrialTiming) apportions its CPU time to the parts.
     const sim::TrialTiming& tm = run.timing;
     const double wall_loop = tm.total - tm.setup;
-    const double cpu_per_wall = tm.total > 0 ? trial_cpu / tm.total : 0.0;
-    loop_s += wall_loop * cpu_per_wall;
-    render_s += tm.render * cpu_per_wall;
-    estimator_s += tm.estimator * cpu_per_wall;
-    physics_s += tm.physics * cpu_per_wall;
+    const double loop_cpu = tm.total > 0 ? trial_cpu * wall_loop / tm.total : 0.0;
+    loop_s += loop_cpu;
     c0 = ProcessCpuSeconds();
     for (const Pose& T : f.T_G_C) benchmark::DoNotOptimize(bare.RenderPinhole(T).data);
     bare_s += ProcessCpuSeconds() - c0;
+    c0 = ProcessCpuSeconds();
+    for (std::size_t i = 0; i < f.T_G_C.size(); ++i) {
+      pipeline.Expose(f.index[i], f.T_G_C_start[i], f.T_G_C_end[i], &image);
+    }
+    const double pipeline_cpu = ProcessCpuSeconds() - c0;
+    pipeline_s += pipeline_cpu;
+    // The rest of the loop's CPU time, split as its wall clock splits.
+    const double others_wall = wall_loop - tm.render;
+    if (others_wall > 0) {
+      const double rest_cpu = std::max(0.0, loop_cpu - pipeline_cpu);
+      estimator_s += rest_cpu * tm.estimator / others_wall;
+      physics_s += rest_cpu * tm.physics / others_wall;
+    }
     frames += static_cast<double>(f.T_G_C.size());
   }
   const double ms = 1e3 / std::max(1.0, frames);
@@ -178,10 +202,10 @@ void BM_TrialVsBareRender(benchmark::State& state) {
   state.counters["bare_ms"] = bare_s * ms;
   state.counters["loop_ms"] = loop_s * ms;
   state.counters["ratio"] = bare_s > 0 ? loop_s / bare_s : 0.0;
-  state.counters["render_ms"] = render_s * ms;
+  state.counters["render_ms"] = pipeline_s * ms;
   state.counters["estimator_ms"] = estimator_s * ms;
   state.counters["physics_ms"] = physics_s * ms;
-  state.counters["rest_ms"] = (loop_s - render_s - estimator_s - physics_s) * ms;
+  state.counters["rest_ms"] = std::max(0.0, loop_s - pipeline_s - estimator_s - physics_s) * ms;
 }
 BENCHMARK(BM_TrialVsBareRender)
     ->ArgName("seed")

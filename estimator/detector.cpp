@@ -5,6 +5,9 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace quadland::estimator {
 
@@ -312,7 +315,11 @@ Detections MarkerDetector::DetectIn(const cv::Mat& grey, const cv::Rect& region,
     // markers >= pyramid_target_side; their corners are refined on the full-resolution image.
     cv::Mat small;
     const int n = static_cast<int>(std::lround(1.0 / pyr));
-    cv::resize(view, small, dsize, 0.0, 0.0, n <= 2 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    if (n == 2 && dsize.width * 2 == region.width && dsize.height * 2 == region.height) {
+      HalveImage(view, &small);
+    } else {
+      cv::resize(view, small, dsize, 0.0, 0.0, n <= 2 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    }
     view = small;
   }
   // Back to full-resolution pixels of the whole image: small pixel centre i lies at region
@@ -509,6 +516,37 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
     out[k] = cv::Point2f(static_cast<float>(x), static_cast<float>(y));
   }
   m->corners = out;
+}
+
+void HalveImage(const cv::Mat& src, cv::Mat* dst) {
+  CV_Assert(src.type() == CV_8UC1 && src.cols % 2 == 0 && src.rows % 2 == 0);
+  dst->create(src.rows / 2, src.cols / 2, CV_8UC1);
+  const int w = dst->cols;
+  for (int y = 0; y < dst->rows; ++y) {
+    const std::uint8_t* a = src.ptr<std::uint8_t>(2 * y);
+    const std::uint8_t* b = src.ptr<std::uint8_t>(2 * y + 1);
+    std::uint8_t* d = dst->ptr<std::uint8_t>(y);
+    int x = 0;
+#if defined(__SSE2__)
+    // Sixteen outputs from 32 bytes of each row: pair sums in 16-bit lanes.
+    const __m128i lo8 = _mm_set1_epi16(0x00ff), two = _mm_set1_epi16(2);
+    const auto pairs = [&](const std::uint8_t* p) {
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+      return _mm_add_epi16(_mm_and_si128(v, lo8), _mm_srli_epi16(v, 8));
+    };
+    for (; x + 16 <= w; x += 16) {
+      const __m128i s0 = _mm_add_epi16(_mm_add_epi16(pairs(a + 2 * x), pairs(b + 2 * x)), two);
+      const __m128i s1 =
+          _mm_add_epi16(_mm_add_epi16(pairs(a + 2 * x + 16), pairs(b + 2 * x + 16)), two);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(d + x),
+                       _mm_packus_epi16(_mm_srli_epi16(s0, 2), _mm_srli_epi16(s1, 2)));
+    }
+#endif
+    for (; x < w; ++x) {
+      d[x] =
+          static_cast<std::uint8_t>((a[2 * x] + a[2 * x + 1] + b[2 * x] + b[2 * x + 1] + 2) >> 2);
+    }
+  }
 }
 
 std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& camera,

@@ -171,6 +171,11 @@ std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& c
                                         const Pose& T_G_C, const DetectorConfig& config,
                                         double* min_side_px = nullptr);
 
+// The half-resolution image: each pixel the rounded mean of a 2 x 2 block, (a + b + c + d + 2)
+// / 4, the same bytes as cv::resize INTER_AREA by a factor of 2 at a fraction of its cost.
+// Precondition: CV_8UC1 with even width and height.
+void HalveImage(const cv::Mat& src, cv::Mat* dst);
+
 // DICT_ARUCO_ORIGINAL (the 10-bit code of thesis 3.2.1).
 cv::Ptr<cv::aruco::Dictionary> BoardDictionary();
 

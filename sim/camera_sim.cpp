@@ -119,10 +119,71 @@ __attribute__((target("avx2"))) int ExposeRowAvx2(const std::uint8_t* src, std::
 }
 #endif
 
+#if defined(QL_AVX2_DISPATCH)
+// ExposeRowAvx2 sixteen pixels at a time (AVX-512 F, BW, DQ): the same IEEE operations in the
+// same order (no fused multiply-add in this target either), so the same bytes.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12's _mm512_undefined_* values
+__attribute__((target("avx512f,avx512bw,avx512dq"))) int ExposeRowAvx512(const std::uint8_t* src,
+                                                                         std::uint8_t* dst, int n,
+                                                                         const Exposure& e) {
+  const __m512 zero_ps = _mm512_setzero_ps(), full = _mm512_set1_ps(255.0f);
+  const __m512 half = _mm512_set1_ps(0.5f);
+  const __m512 gain = _mm512_set1_ps(e.gain), black = _mm512_set1_ps(e.black);
+  const __m512 read_var = _mm512_set1_ps(e.read_var), shot = _mm512_set1_ps(e.shot);
+  const __m512 scale = _mm512_set1_ps(kByteSumScale);
+  const __m512i lanes = _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  const __m512i c1 = _mm512_set1_epi32(0x7feb352d);
+  const __m512i c2 = _mm512_set1_epi32(static_cast<int>(0x846ca68bU));
+  const __m512i m8 = _mm512_set1_epi32(0x00ff00ff), m16 = _mm512_set1_epi32(0xffff);
+  const __m512i mean = _mm512_set1_epi32(510);
+  int u = 0;
+  for (; u + 16 <= n; u += 16) {
+    const __m512i px =
+        _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(src + u)));
+    const __m512 g = e.gain_map ? _mm512_loadu_ps(e.gain_map + u) : gain;
+    __m512 s = _mm512_add_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(px), g), black);
+    if (e.noise) {
+      __m512i x = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int>(e.first + u)), lanes);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 16));
+      x = _mm512_mullo_epi32(x, c1);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 15));
+      x = _mm512_mullo_epi32(x, c2);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 16));
+      const __m512i y =
+          _mm512_add_epi32(_mm512_and_si512(x, m8), _mm512_and_si512(_mm512_srli_epi32(x, 8), m8));
+      const __m512i sum = _mm512_sub_epi32(
+          _mm512_add_epi32(_mm512_and_si512(y, m16), _mm512_srli_epi32(y, 16)), mean);
+      const __m512 z = _mm512_mul_ps(_mm512_cvtepi32_ps(sum), scale);
+      const __m512 var = _mm512_add_ps(read_var, _mm512_mul_ps(shot, _mm512_max_ps(s, zero_ps)));
+      s = _mm512_add_ps(s, _mm512_mul_ps(z, _mm512_sqrt_ps(var)));
+    }
+    s = _mm512_add_ps(_mm512_min_ps(_mm512_max_ps(s, zero_ps), full), half);
+    // 0 <= s < 256: truncation to bytes is the conversion's own value.
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + u),
+                     _mm512_cvtepi32_epi8(_mm512_cvttps_epi32(s)));
+  }
+  return u;
+}
+#pragma GCC diagnostic pop
+
+bool Avx512Exposure() {
+  static const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512dq");
+  return cpu && Avx2Enabled();
+}
+#endif
+
 void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure& e) {
   int u = 0;
 #if defined(QL_AVX2_DISPATCH)
-  if (Avx2Enabled()) u = ExposeRowAvx2(src, dst, n, e);
+  if (Avx512Exposure()) u = ExposeRowAvx512(src, dst, n, e);
+  if (Avx2Enabled() && u < n) {
+    Exposure rest = e;  // the row from pixel u on
+    rest.first += static_cast<std::uint32_t>(u);
+    if (rest.gain_map) rest.gain_map += u;
+    u += ExposeRowAvx2(src + u, dst + u, n - u, rest);
+  }
 #endif
 #if defined(__SSE2__)
   const __m128i zero = _mm_setzero_si128();

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "estimator/detector.h"
 #include "tests/estimator/synthetic_view.h"
@@ -77,6 +78,41 @@ TEST(DetectorSplit, NewKeysParsedStrictly) {
     EXPECT_FALSE(c.pyramid_split);
     EXPECT_DOUBLE_EQ(c.roi_min_perimeter_fraction, 0.25);
   }
+}
+
+}  // namespace
+}  // namespace quadland::estimator
+
+namespace quadland::estimator {
+namespace {
+
+// The half-resolution search image is exactly what cv::resize INTER_AREA by 2 made of it, on
+// noise and on a rendered view, for widths with and without a whole 16-pixel block at the end.
+TEST(DetectorSplit, HalveImageIsTheInterAreaResize) {
+  cv::RNG rng(3);
+  for (const cv::Size size : {cv::Size(640, 480), cv::Size(212, 342), cv::Size(38, 6)}) {
+    cv::Mat src(size, CV_8UC1);
+    rng.fill(src, cv::RNG::UNIFORM, 0, 256);
+    cv::Mat ours, theirs;
+    HalveImage(src, &ours);
+    cv::resize(src, theirs, cv::Size(size.width / 2, size.height / 2), 0, 0, cv::INTER_AREA);
+    EXPECT_EQ(cv::norm(ours, theirs, cv::NORM_INF), 0.0) << size;
+    // A region of a larger image (rows not contiguous).
+    const cv::Mat view = src(cv::Rect(2, 2, size.width - 4, size.height - 4));
+    HalveImage(view, &ours);
+    cv::resize(view, theirs, cv::Size(view.cols / 2, view.rows / 2), 0, 0, cv::INTER_AREA);
+    EXPECT_EQ(cv::norm(ours, theirs, cv::NORM_INF), 0.0) << size << " region";
+  }
+  const Board board = LoadBoard(kBoard);
+  const CameraModel cam = LoadCameraModel(kCamera);
+  testing::SyntheticViewOptions opt;
+  opt.noise_sigma = 2.0;
+  const cv::Mat img = testing::RenderSyntheticView(
+      board, cam, testing::CameraPoseFromEuler(Vec3(0.0, 0.0, 1.0), {0.02, 0.01, 0.3}), opt);
+  cv::Mat ours, theirs;
+  HalveImage(img, &ours);
+  cv::resize(img, theirs, cv::Size(img.cols / 2, img.rows / 2), 0, 0, cv::INTER_AREA);
+  EXPECT_EQ(cv::norm(ours, theirs, cv::NORM_INF), 0.0);
 }
 
 }  // namespace
