@@ -237,6 +237,7 @@ constexpr int kTileH = 16;    // [px] tile height
 constexpr int kFlowBits = 4;  // sample offsets in 1/16 px
 constexpr int kFlowOne = 1 << kFlowBits;
 constexpr double kMaxFlow = 500.0;  // [px] offsets are clamped to this (int16 at 1/16 px)
+constexpr int kMaxPad = 64;         // [px] widest replicated border BlurTiles makes
 
 // Pose at fraction f of the exposure from a to b (translation linear, rotation slerp).
 Pose Interpolate(const Pose& a, const Pose& b, double f) {
@@ -245,13 +246,14 @@ Pose Interpolate(const Pose& a, const Pose& b, double f) {
                   (1.0 - f) * a.translation() + f * b.translation());
 }
 
-// One bilinear sample at 1/16 px weights, edge repeated; (value * 256) in [0, 65280].
-inline int Sample(const std::uint8_t* src, int w, int h, int x, int y, int ox, int oy, int w00,
-                  int w01, int w10, int w11) {
+// One bilinear sample at 1/16 px weights, edge repeated; (value * 256) in [0, 65280]. src: the
+// w x h canvas, rows `stride` bytes apart.
+inline int Sample(const std::uint8_t* src, std::ptrdiff_t stride, int w, int h, int x, int y,
+                  int ox, int oy, int w00, int w01, int w10, int w11) {
   const int xa = std::clamp(x + ox, 0, w - 1), xb = std::clamp(x + ox + 1, 0, w - 1);
   const int ya = std::clamp(y + oy, 0, h - 1), yb = std::clamp(y + oy + 1, 0, h - 1);
-  const std::uint8_t* ra = src + static_cast<std::ptrdiff_t>(ya) * w;
-  const std::uint8_t* rb = src + static_cast<std::ptrdiff_t>(yb) * w;
+  const std::uint8_t* ra = src + ya * stride;
+  const std::uint8_t* rb = src + yb * stride;
   return ra[xa] * w00 + ra[xb] * w01 + rb[xa] * w10 + rb[xb] * w11;
 }
 
@@ -261,26 +263,26 @@ struct BlurTap {
 };
 
 #if defined(QL_AVX2_DISPATCH)
-// A whole kTileW-wide tile whose every read is on the canvas, 32 pixels per row at once: the
-// same integer steps as BlurTiles' SSE2 block (unpack/pack stay within 128-bit lanes, so the
-// pixel order is kept).
-__attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::uint8_t* dst, int w,
-                                                  int x0, int y0, int y1, const BlurTap* taps,
-                                                  int n, int recip) {
+// A whole kTileW-wide tile whose every read is on the source (rows `stride` bytes apart; dst
+// rows w bytes apart), 32 pixels per row at once: the same integer steps as BlurTiles' SSE2
+// block (unpack/pack stay within 128-bit lanes, so the pixel order is kept).
+__attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::ptrdiff_t stride,
+                                                  std::uint8_t* dst, int w, int x0, int y0, int y1,
+                                                  const BlurTap* taps, int n, int recip) {
   static_assert(kTileW == 32, "one AVX2 block per tile row");
   const __m256i zero = _mm256_setzero_si256();
   const __m256i r = _mm256_set1_epi16(static_cast<std::int16_t>(recip));
   const __m256i round = _mm256_set1_epi16(128);
   for (int y = y0; y < y1; ++y) {
-    const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x0;
+    const std::uint8_t* row = src + y * stride + x0;
     __m256i acc_lo = zero, acc_hi = zero;
     for (int i = 0; i < n; ++i) {
       const BlurTap& t = taps[i];
-      const std::uint8_t* p = row + t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+      const std::uint8_t* p = row + t.ox + t.oy * stride;
       const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
       const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 1));
-      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w));
-      const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w + 1));
+      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + stride));
+      const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + stride + 1));
       const __m256i w00 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w00));
       const __m256i w01 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w01));
       const __m256i w10 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w10));
@@ -308,12 +310,26 @@ __attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::
 // flow[(tile * n + i) * 2 + {0, 1}] = (x, y) offset of sample i [1/16 px]. Each sample
 // (value * 256, <= 65280) is scaled by floor(65536 / n) >> 16 and summed in 16 bits (the sum
 // stays <= 65280), then rounded to a byte; the scalar and SSE2 paths do the same integer steps.
+// padded: work buffer. A read off the canvas repeats its edge; with a border of replicated
+// pixels as wide as the farthest read, every read is a plain load of the same value, so the SIMD
+// paths serve the border tiles too (offsets of more than kMaxPad px: the clamped reads).
 void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, int n,
-               cv::Mat* dst_mat) {
+               cv::Mat* dst_mat, cv::Mat* padded) {
   CV_Assert(src_mat.type() == CV_8UC1 && src_mat.isContinuous());
   const int w = src_mat.cols, h = src_mat.rows;
   const std::uint8_t* src = src_mat.ptr<std::uint8_t>();
+  std::ptrdiff_t stride = w;
   dst_mat->create(h, w, CV_8UC1);
+  int reach = 0;  // [px] farthest read off a pixel: |floor offset| + the bilinear neighbour
+  for (const std::int16_t f : flow) reach = std::max(reach, std::abs(f >> kFlowBits) + 1);
+  // With the AVX2 paths only, so that SetAvx2Enabled(false) keeps the clamped reads to test
+  // these against.
+  const bool pad = Avx2Enabled() && reach <= kMaxPad;
+  if (pad) {
+    cv::copyMakeBorder(src_mat, *padded, reach, reach, reach, reach, cv::BORDER_REPLICATE);
+    stride = padded->cols;
+    src = padded->ptr<std::uint8_t>(reach) + reach;
+  }
   const int tiles_x = (w + kTileW - 1) / kTileW;
   const int recip = 65536 / n;  // n >= 2
   using Tap = BlurTap;
@@ -352,7 +368,7 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
         oy_max = i == 0 ? t.oy : std::max(oy_max, t.oy);
 #if defined(__SSE2__)
         TapSse& q = sse[static_cast<std::size_t>(i)];
-        q.offset = t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+        q.offset = t.ox + t.oy * stride;
         q.w00 = _mm_set1_epi16(static_cast<std::int16_t>(t.w00));
         q.w01 = _mm_set1_epi16(static_cast<std::int16_t>(t.w01));
         q.w10 = _mm_set1_epi16(static_cast<std::int16_t>(t.w10));
@@ -360,9 +376,10 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
 #endif
       }
 #if defined(QL_AVX2_DISPATCH)
-      if (avx2 && x1 - x0 == kTileW && x0 + ox_min >= 0 && x1 + ox_max < w && y0 + oy_min >= 0 &&
-          y1 + oy_max < h) {
-        BlurTileAvx2(src, dst_mat->ptr<std::uint8_t>(), w, x0, y0, y1, taps.data(), n, recip);
+      if (avx2 && x1 - x0 == kTileW &&
+          (pad || (x0 + ox_min >= 0 && x1 + ox_max < w && y0 + oy_min >= 0 && y1 + oy_max < h))) {
+        BlurTileAvx2(src, stride, dst_mat->ptr<std::uint8_t>(), w, x0, y0, y1, taps.data(), n,
+                     recip);
         continue;
       }
 #endif
@@ -371,18 +388,18 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
         // A 16-pixel block [x, x + 16) reads columns x + ox .. x + 16 + ox and rows y + oy,
         // y + oy + 1 of every tap: SSE2 where all of them are on the canvas, else the scalar
         // path with the edge repeated (the same integers where both apply).
-        const bool row_inside = y + oy_min >= 0 && y + oy_max + 1 < h;
+        const bool row_inside = pad || (y + oy_min >= 0 && y + oy_max + 1 < h);
         for (int x = x0; x < x1;) {
 #if defined(__SSE2__)
-          if (row_inside && x + 16 <= x1 && x + ox_min >= 0 && x + 16 + ox_max < w) {
-            const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x;
+          if (row_inside && x + 16 <= x1 && (pad || (x + ox_min >= 0 && x + 16 + ox_max < w))) {
+            const std::uint8_t* row = src + y * stride + x;
             __m128i acc_lo = zero, acc_hi = zero;
             for (const TapSse& t : sse) {
               const std::uint8_t* p = row + t.offset;
               const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
               const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 1));
-              const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w));
-              const __m128i e = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w + 1));
+              const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + stride));
+              const __m128i e = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + stride + 1));
               // Products and sums wrap modulo 2^16 but the true sum is <= 65280: exact.
               __m128i lo = _mm_mullo_epi16(_mm_unpacklo_epi8(a, zero), t.w00);
               lo = _mm_add_epi16(lo, _mm_mullo_epi16(_mm_unpacklo_epi8(b, zero), t.w01));
@@ -405,7 +422,7 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
           unsigned acc = 0;
           for (const Tap& t : taps) {
             const unsigned v = static_cast<unsigned>(
-                Sample(src, w, h, x, y, t.ox, t.oy, t.w00, t.w01, t.w10, t.w11));
+                Sample(src, stride, w, h, x, y, t.ox, t.oy, t.w00, t.w01, t.w10, t.w11));
             acc += (v * static_cast<unsigned>(recip)) >> 16;
           }
           d[x] = static_cast<std::uint8_t>((acc + 128) >> 8);
@@ -552,7 +569,7 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     ExposureFlow(T_G_C_start, T_G_C_end, mid, n);
     // Without distortion the canvas is the image: blur straight into the distortion's output.
     cv::Mat* blurred = renderer_.distortion() ? &sub_ : &distorted_;
-    BlurTiles(rendered, flow_, n, blurred);
+    BlurTiles(rendered, flow_, n, blurred, &padded_);
     if (!renderer_.distortion()) {
       PostProcess(k, distorted_, false, image);
       return n;

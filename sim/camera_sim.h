@@ -135,6 +135,7 @@ class CameraSim {
   cv::Mat gain_map_;                // CV_32F gain * vignetting (empty when vignetting is off)
   cv::Mat acc_, sub_, distorted_;   // per-frame work buffers, reused
   std::vector<std::uint8_t> row_;   // one distorted row before exposure
+  cv::Mat padded_;                  // image mode: the canvas with a replicated border
   std::vector<std::int16_t> flow_;  // image mode: per tile and sample, the offset [1/16 px]
 };
 
