@@ -119,10 +119,71 @@ __attribute__((target("avx2"))) int ExposeRowAvx2(const std::uint8_t* src, std::
 }
 #endif
 
+#if defined(QL_AVX2_DISPATCH)
+// ExposeRowAvx2 sixteen pixels at a time (AVX-512 F, BW, DQ): the same IEEE operations in the
+// same order (no fused multiply-add in this target either), so the same bytes.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12's _mm512_undefined_* values
+__attribute__((target("avx512f,avx512bw,avx512dq"))) int ExposeRowAvx512(const std::uint8_t* src,
+                                                                         std::uint8_t* dst, int n,
+                                                                         const Exposure& e) {
+  const __m512 zero_ps = _mm512_setzero_ps(), full = _mm512_set1_ps(255.0f);
+  const __m512 half = _mm512_set1_ps(0.5f);
+  const __m512 gain = _mm512_set1_ps(e.gain), black = _mm512_set1_ps(e.black);
+  const __m512 read_var = _mm512_set1_ps(e.read_var), shot = _mm512_set1_ps(e.shot);
+  const __m512 scale = _mm512_set1_ps(kByteSumScale);
+  const __m512i lanes = _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  const __m512i c1 = _mm512_set1_epi32(0x7feb352d);
+  const __m512i c2 = _mm512_set1_epi32(static_cast<int>(0x846ca68bU));
+  const __m512i m8 = _mm512_set1_epi32(0x00ff00ff), m16 = _mm512_set1_epi32(0xffff);
+  const __m512i mean = _mm512_set1_epi32(510);
+  int u = 0;
+  for (; u + 16 <= n; u += 16) {
+    const __m512i px =
+        _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(src + u)));
+    const __m512 g = e.gain_map ? _mm512_loadu_ps(e.gain_map + u) : gain;
+    __m512 s = _mm512_add_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(px), g), black);
+    if (e.noise) {
+      __m512i x = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int>(e.first + u)), lanes);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 16));
+      x = _mm512_mullo_epi32(x, c1);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 15));
+      x = _mm512_mullo_epi32(x, c2);
+      x = _mm512_xor_si512(x, _mm512_srli_epi32(x, 16));
+      const __m512i y =
+          _mm512_add_epi32(_mm512_and_si512(x, m8), _mm512_and_si512(_mm512_srli_epi32(x, 8), m8));
+      const __m512i sum = _mm512_sub_epi32(
+          _mm512_add_epi32(_mm512_and_si512(y, m16), _mm512_srli_epi32(y, 16)), mean);
+      const __m512 z = _mm512_mul_ps(_mm512_cvtepi32_ps(sum), scale);
+      const __m512 var = _mm512_add_ps(read_var, _mm512_mul_ps(shot, _mm512_max_ps(s, zero_ps)));
+      s = _mm512_add_ps(s, _mm512_mul_ps(z, _mm512_sqrt_ps(var)));
+    }
+    s = _mm512_add_ps(_mm512_min_ps(_mm512_max_ps(s, zero_ps), full), half);
+    // 0 <= s < 256: truncation to bytes is the conversion's own value.
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + u),
+                     _mm512_cvtepi32_epi8(_mm512_cvttps_epi32(s)));
+  }
+  return u;
+}
+#pragma GCC diagnostic pop
+
+bool Avx512Exposure() {
+  static const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512dq");
+  return cpu && Avx2Enabled();
+}
+#endif
+
 void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure& e) {
   int u = 0;
 #if defined(QL_AVX2_DISPATCH)
-  if (Avx2Enabled()) u = ExposeRowAvx2(src, dst, n, e);
+  if (Avx512Exposure()) u = ExposeRowAvx512(src, dst, n, e);
+  if (Avx2Enabled() && u < n) {
+    Exposure rest = e;  // the row from pixel u on
+    rest.first += static_cast<std::uint32_t>(u);
+    if (rest.gain_map) rest.gain_map += u;
+    u += ExposeRowAvx2(src + u, dst + u, n - u, rest);
+  }
 #endif
 #if defined(__SSE2__)
   const __m128i zero = _mm_setzero_si128();
@@ -176,6 +237,7 @@ constexpr int kTileH = 16;    // [px] tile height
 constexpr int kFlowBits = 4;  // sample offsets in 1/16 px
 constexpr int kFlowOne = 1 << kFlowBits;
 constexpr double kMaxFlow = 500.0;  // [px] offsets are clamped to this (int16 at 1/16 px)
+constexpr int kMaxPad = 64;         // [px] widest replicated border BlurTiles makes
 
 // Pose at fraction f of the exposure from a to b (translation linear, rotation slerp).
 Pose Interpolate(const Pose& a, const Pose& b, double f) {
@@ -184,13 +246,14 @@ Pose Interpolate(const Pose& a, const Pose& b, double f) {
                   (1.0 - f) * a.translation() + f * b.translation());
 }
 
-// One bilinear sample at 1/16 px weights, edge repeated; (value * 256) in [0, 65280].
-inline int Sample(const std::uint8_t* src, int w, int h, int x, int y, int ox, int oy, int w00,
-                  int w01, int w10, int w11) {
+// One bilinear sample at 1/16 px weights, edge repeated; (value * 256) in [0, 65280]. src: the
+// w x h canvas, rows `stride` bytes apart.
+inline int Sample(const std::uint8_t* src, std::ptrdiff_t stride, int w, int h, int x, int y,
+                  int ox, int oy, int w00, int w01, int w10, int w11) {
   const int xa = std::clamp(x + ox, 0, w - 1), xb = std::clamp(x + ox + 1, 0, w - 1);
   const int ya = std::clamp(y + oy, 0, h - 1), yb = std::clamp(y + oy + 1, 0, h - 1);
-  const std::uint8_t* ra = src + static_cast<std::ptrdiff_t>(ya) * w;
-  const std::uint8_t* rb = src + static_cast<std::ptrdiff_t>(yb) * w;
+  const std::uint8_t* ra = src + ya * stride;
+  const std::uint8_t* rb = src + yb * stride;
   return ra[xa] * w00 + ra[xb] * w01 + rb[xa] * w10 + rb[xb] * w11;
 }
 
@@ -200,26 +263,26 @@ struct BlurTap {
 };
 
 #if defined(QL_AVX2_DISPATCH)
-// A whole kTileW-wide tile whose every read is on the canvas, 32 pixels per row at once: the
-// same integer steps as BlurTiles' SSE2 block (unpack/pack stay within 128-bit lanes, so the
-// pixel order is kept).
-__attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::uint8_t* dst, int w,
-                                                  int x0, int y0, int y1, const BlurTap* taps,
-                                                  int n, int recip) {
+// A whole kTileW-wide tile whose every read is on the source (rows `stride` bytes apart; dst
+// rows w bytes apart), 32 pixels per row at once: the same integer steps as BlurTiles' SSE2
+// block (unpack/pack stay within 128-bit lanes, so the pixel order is kept).
+__attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::ptrdiff_t stride,
+                                                  std::uint8_t* dst, int w, int x0, int y0, int y1,
+                                                  const BlurTap* taps, int n, int recip) {
   static_assert(kTileW == 32, "one AVX2 block per tile row");
   const __m256i zero = _mm256_setzero_si256();
   const __m256i r = _mm256_set1_epi16(static_cast<std::int16_t>(recip));
   const __m256i round = _mm256_set1_epi16(128);
   for (int y = y0; y < y1; ++y) {
-    const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x0;
+    const std::uint8_t* row = src + y * stride + x0;
     __m256i acc_lo = zero, acc_hi = zero;
     for (int i = 0; i < n; ++i) {
       const BlurTap& t = taps[i];
-      const std::uint8_t* p = row + t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+      const std::uint8_t* p = row + t.ox + t.oy * stride;
       const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
       const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 1));
-      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w));
-      const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + w + 1));
+      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + stride));
+      const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + stride + 1));
       const __m256i w00 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w00));
       const __m256i w01 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w01));
       const __m256i w10 = _mm256_set1_epi16(static_cast<std::int16_t>(t.w10));
@@ -247,12 +310,26 @@ __attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::
 // flow[(tile * n + i) * 2 + {0, 1}] = (x, y) offset of sample i [1/16 px]. Each sample
 // (value * 256, <= 65280) is scaled by floor(65536 / n) >> 16 and summed in 16 bits (the sum
 // stays <= 65280), then rounded to a byte; the scalar and SSE2 paths do the same integer steps.
+// padded: work buffer. A read off the canvas repeats its edge; with a border of replicated
+// pixels as wide as the farthest read, every read is a plain load of the same value, so the SIMD
+// paths serve the border tiles too (offsets of more than kMaxPad px: the clamped reads).
 void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, int n,
-               cv::Mat* dst_mat) {
+               cv::Mat* dst_mat, cv::Mat* padded) {
   CV_Assert(src_mat.type() == CV_8UC1 && src_mat.isContinuous());
   const int w = src_mat.cols, h = src_mat.rows;
   const std::uint8_t* src = src_mat.ptr<std::uint8_t>();
+  std::ptrdiff_t stride = w;
   dst_mat->create(h, w, CV_8UC1);
+  int reach = 0;  // [px] farthest read off a pixel: |floor offset| + the bilinear neighbour
+  for (const std::int16_t f : flow) reach = std::max(reach, std::abs(f >> kFlowBits) + 1);
+  // With the AVX2 paths only, so that SetAvx2Enabled(false) keeps the clamped reads to test
+  // these against.
+  const bool pad = Avx2Enabled() && reach <= kMaxPad;
+  if (pad) {
+    cv::copyMakeBorder(src_mat, *padded, reach, reach, reach, reach, cv::BORDER_REPLICATE);
+    stride = padded->cols;
+    src = padded->ptr<std::uint8_t>(reach) + reach;
+  }
   const int tiles_x = (w + kTileW - 1) / kTileW;
   const int recip = 65536 / n;  // n >= 2
   using Tap = BlurTap;
@@ -291,7 +368,7 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
         oy_max = i == 0 ? t.oy : std::max(oy_max, t.oy);
 #if defined(__SSE2__)
         TapSse& q = sse[static_cast<std::size_t>(i)];
-        q.offset = t.ox + static_cast<std::ptrdiff_t>(t.oy) * w;
+        q.offset = t.ox + t.oy * stride;
         q.w00 = _mm_set1_epi16(static_cast<std::int16_t>(t.w00));
         q.w01 = _mm_set1_epi16(static_cast<std::int16_t>(t.w01));
         q.w10 = _mm_set1_epi16(static_cast<std::int16_t>(t.w10));
@@ -299,9 +376,10 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
 #endif
       }
 #if defined(QL_AVX2_DISPATCH)
-      if (avx2 && x1 - x0 == kTileW && x0 + ox_min >= 0 && x1 + ox_max < w && y0 + oy_min >= 0 &&
-          y1 + oy_max < h) {
-        BlurTileAvx2(src, dst_mat->ptr<std::uint8_t>(), w, x0, y0, y1, taps.data(), n, recip);
+      if (avx2 && x1 - x0 == kTileW &&
+          (pad || (x0 + ox_min >= 0 && x1 + ox_max < w && y0 + oy_min >= 0 && y1 + oy_max < h))) {
+        BlurTileAvx2(src, stride, dst_mat->ptr<std::uint8_t>(), w, x0, y0, y1, taps.data(), n,
+                     recip);
         continue;
       }
 #endif
@@ -310,18 +388,18 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
         // A 16-pixel block [x, x + 16) reads columns x + ox .. x + 16 + ox and rows y + oy,
         // y + oy + 1 of every tap: SSE2 where all of them are on the canvas, else the scalar
         // path with the edge repeated (the same integers where both apply).
-        const bool row_inside = y + oy_min >= 0 && y + oy_max + 1 < h;
+        const bool row_inside = pad || (y + oy_min >= 0 && y + oy_max + 1 < h);
         for (int x = x0; x < x1;) {
 #if defined(__SSE2__)
-          if (row_inside && x + 16 <= x1 && x + ox_min >= 0 && x + 16 + ox_max < w) {
-            const std::uint8_t* row = src + static_cast<std::ptrdiff_t>(y) * w + x;
+          if (row_inside && x + 16 <= x1 && (pad || (x + ox_min >= 0 && x + 16 + ox_max < w))) {
+            const std::uint8_t* row = src + y * stride + x;
             __m128i acc_lo = zero, acc_hi = zero;
             for (const TapSse& t : sse) {
               const std::uint8_t* p = row + t.offset;
               const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
               const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 1));
-              const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w));
-              const __m128i e = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + w + 1));
+              const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + stride));
+              const __m128i e = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + stride + 1));
               // Products and sums wrap modulo 2^16 but the true sum is <= 65280: exact.
               __m128i lo = _mm_mullo_epi16(_mm_unpacklo_epi8(a, zero), t.w00);
               lo = _mm_add_epi16(lo, _mm_mullo_epi16(_mm_unpacklo_epi8(b, zero), t.w01));
@@ -344,7 +422,7 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
           unsigned acc = 0;
           for (const Tap& t : taps) {
             const unsigned v = static_cast<unsigned>(
-                Sample(src, w, h, x, y, t.ox, t.oy, t.w00, t.w01, t.w10, t.w11));
+                Sample(src, stride, w, h, x, y, t.ox, t.oy, t.w00, t.w01, t.w10, t.w11));
             acc += (v * static_cast<unsigned>(recip)) >> 16;
           }
           d[x] = static_cast<std::uint8_t>((acc + 128) >> 8);
@@ -491,9 +569,9 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     ExposureFlow(T_G_C_start, T_G_C_end, mid, n);
     // Without distortion the canvas is the image: blur straight into the distortion's output.
     cv::Mat* blurred = renderer_.distortion() ? &sub_ : &distorted_;
-    BlurTiles(rendered, flow_, n, blurred);
+    BlurTiles(rendered, flow_, n, blurred, &padded_);
     if (!renderer_.distortion()) {
-      PostProcess(k, distorted_, image);
+      PostProcess(k, distorted_, false, image);
       return n;
     }
     canvas = &sub_;
@@ -510,8 +588,7 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
     acc_.convertTo(sub_, CV_8U, 1.0 / n);
     canvas = &sub_;
   }
-  renderer_.Distort(*canvas, &distorted_);
-  PostProcess(k, distorted_, image);
+  PostProcess(k, *canvas, renderer_.distortion(), image);
   return n;
 }
 
@@ -560,14 +637,21 @@ void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, con
   }
 }
 
-void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {
-  out->create(in.rows, in.cols, CV_8UC1);
+void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out) {
   const bool noise = p_.read_noise > 0.0 || p_.shot_noise > 0.0;
   const bool vignette = !gain_map_.empty();
   if (!noise && !vignette && p_.gain == 1.0 && p_.offset == 0.0) {
-    in.copyTo(*out);
+    if (distort) {
+      renderer_.Distort(in, out);
+    } else {
+      in.copyTo(*out);
+    }
     return;
   }
+  const estimator::CameraModel& cam = renderer_.camera();
+  out->create(cam.height, cam.width, CV_8UC1);
+  const cv::Mat src = in.isContinuous() ? in : in.clone();
+  row_.resize(static_cast<std::size_t>(cam.width));
   Exposure e;
   e.gain = static_cast<float>(p_.gain);
   e.black = static_cast<float>(p_.offset);
@@ -579,10 +663,17 @@ void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, cv::Mat* out) {
     Rng rng(FrameSeed(seed_, k), Stream::kCamera);
     key = static_cast<std::uint32_t>(rng.Next() >> 32);
   }
-  for (int v = 0; v < in.rows; ++v) {
+  // One pass per row: the distortion remap into a row buffer (still in the L1 cache), then
+  // exposure, noise and quantisation from it.
+  for (int v = 0; v < cam.height; ++v) {
     e.gain_map = vignette ? gain_map_.ptr<float>(v) : nullptr;
-    e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(in.cols);
-    ExposeRow(in.ptr<std::uint8_t>(v), out->ptr<std::uint8_t>(v), in.cols, e);
+    e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(cam.width);
+    const std::uint8_t* row = src.ptr<std::uint8_t>(v);
+    if (distort) {
+      renderer_.DistortRow(src, v, row_.data());
+      row = row_.data();
+    }
+    ExposeRow(row, out->ptr<std::uint8_t>(v), cam.width, e);
   }
 }
 
