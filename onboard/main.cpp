@@ -1,10 +1,12 @@
 // quadland-onboard: the flight stack (flight/flight_stack.h) on the vehicle's onboard computer,
 // behind its MAVLink bridge (onboard/mavlink_bridge.h). Camera frames in (V4L2 device, video file
 // or image sequence), the autopilot's ATTITUDE / HIGHRES_IMU / EXTENDED_SYS_STATE in, attitude
-// setpoints and the disarm command out (UDP or serial), or no link.
+// setpoints and the disarm command out (UDP or serial), or no link. With --output landing-target
+// the autopilot flies its own precision landing and gets LANDING_TARGET instead.
 //
 //   quadland-onboard --camera SRC --board FILE --calibration FILE [--flight FILE] [--link SPEC]
-//                    [--log FILE] [--mode land|hover] [--events FILE] ...
+//                    [--log FILE] [--mode land|hover] [--events FILE]
+//                    [--output attitude|landing-target] [--target-frame local-ned|body-frd] ...
 //
 // With --events (a recording of `quadland land --video`, sim/replay_recording.h) the program
 // replays the recorded inputs in order: MAVLink frames through the parser and the bridge, the
@@ -57,6 +59,8 @@ struct Options {
   std::string log;
   std::string mode;
   std::string events;
+  std::string output = "attitude";
+  std::string target_frame = "local-ned";
   double fps = 0.0;
   BridgeParams bridge;
   int sysid = 1;
@@ -131,6 +135,8 @@ int Run(const Options& o) {
     events = LoadReplayEvents(o.events);
   }
   BridgeParams bp = o.bridge;
+  bp.output = ParseOutputMode(o.output);
+  bp.target_frame = ParseTargetFrame(o.target_frame);
   bp.target_system = static_cast<std::uint8_t>(o.target_system);
   bp.target_component = static_cast<std::uint8_t>(o.target_component);
   ValidateBridgeParams(bp);
@@ -186,7 +192,7 @@ int Run(const Options& o) {
     for (const auto& f : MavlinkBridge::Encode(out, &encoder)) {
       if (link && !link->Send(f)) ++send_failures;
     }
-    if (out.attitude_target && frame_wall_in >= 0) {
+    if ((out.attitude_target || out.landing_target) && frame_wall_in >= 0) {
       latency_ms.push_back((SteadySeconds() - frame_wall_in) * 1e3);
       frame_wall_in = -1.0;
     }
@@ -292,19 +298,22 @@ int Run(const Options& o) {
   }
 
   const auto& s = bridge.stats();
-  std::fprintf(
-      stderr,
-      "quadland-onboard: %llu frames, %llu ticks, %llu control steps, %llu attitude "
-      "targets, %llu steps without command, %llu heartbeats, %llu disarm commands, "
-      "%llu ATTITUDE, %llu HIGHRES_IMU, %llu EXTENDED_SYS_STATE, %llu send failures, "
-      "%d fusion resets; parser: %llu frames, %llu bad checksums, %llu unknown ids\n",
-      (unsigned long long)s.frames, (unsigned long long)s.ticks, (unsigned long long)s.steps,
-      (unsigned long long)s.attitude_targets, (unsigned long long)s.no_command_steps,
-      (unsigned long long)s.heartbeats, (unsigned long long)s.disarm_commands,
-      (unsigned long long)s.attitude_messages, (unsigned long long)s.imu_messages,
-      (unsigned long long)s.landed_messages, (unsigned long long)send_failures, stack.resets(),
-      (unsigned long long)parser.stats().frames, (unsigned long long)parser.stats().bad_checksum,
-      (unsigned long long)parser.stats().unknown_message);
+  std::fprintf(stderr,
+               "quadland-onboard: %llu frames, %llu ticks, %llu control steps, %llu attitude "
+               "targets, %llu steps without command, %llu heartbeats, %llu disarm commands, "
+               "%llu ATTITUDE, %llu HIGHRES_IMU, %llu EXTENDED_SYS_STATE, %llu LOCAL_POSITION_NED, "
+               "%llu landing targets (%llu poses without a local position), %llu send failures, "
+               "%d fusion resets; parser: %llu frames, %llu bad checksums, %llu unknown ids\n",
+               (unsigned long long)s.frames, (unsigned long long)s.ticks,
+               (unsigned long long)s.steps, (unsigned long long)s.attitude_targets,
+               (unsigned long long)s.no_command_steps, (unsigned long long)s.heartbeats,
+               (unsigned long long)s.disarm_commands, (unsigned long long)s.attitude_messages,
+               (unsigned long long)s.imu_messages, (unsigned long long)s.landed_messages,
+               (unsigned long long)s.local_position_messages, (unsigned long long)s.landing_targets,
+               (unsigned long long)s.targets_without_position, (unsigned long long)send_failures,
+               stack.resets(), (unsigned long long)parser.stats().frames,
+               (unsigned long long)parser.stats().bad_checksum,
+               (unsigned long long)parser.stats().unknown_message);
   if (!latency_ms.empty()) {
     std::fprintf(stderr,
                  "quadland-onboard: latency frame in -> next setpoint out: median %.3f ms, p99 "
@@ -336,6 +345,14 @@ int main(int argc, char** argv) {
   app.add_option("--events", o.events,
                  "replay: the event log (events.csv of quadland land --video) of the video in "
                  "--camera");
+  app.add_option("--output", o.output,
+                 "attitude (SET_ATTITUDE_TARGET: quadland's controller flies) or landing-target "
+                 "(LANDING_TARGET: the autopilot's precision landing flies)")
+      ->capture_default_str();
+  app.add_option("--target-frame", o.target_frame,
+                 "LANDING_TARGET position frame: local-ned (PX4; needs LOCAL_POSITION_NED) or "
+                 "body-frd (ArduPilot)")
+      ->capture_default_str();
   app.add_option("--fps", o.fps, "timestamp rate of a file or image sequence [1/s]")
       ->check(CLI::Range(0.1, 1000.0));
   app.add_option("--hover-thrust", o.bridge.hover_thrust,

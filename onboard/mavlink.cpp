@@ -115,6 +115,35 @@ const std::vector<MessageInfo>& Table() {
         {"float", "climb", 0, false},
         {"int16_t", "heading", 0, false},
         {"uint16_t", "throttle", 0, false}}},
+      {LocalPositionNed::kId,
+       "LOCAL_POSITION_NED",
+       185,
+       28,
+       {{"uint32_t", "time_boot_ms", 0, false},
+        {"float", "x", 0, false},
+        {"float", "y", 0, false},
+        {"float", "z", 0, false},
+        {"float", "vx", 0, false},
+        {"float", "vy", 0, false},
+        {"float", "vz", 0, false}}},
+      {LandingTarget::kId,
+       "LANDING_TARGET",
+       200,
+       60,
+       {{"uint64_t", "time_usec", 0, false},
+        {"float", "angle_x", 0, false},
+        {"float", "angle_y", 0, false},
+        {"float", "distance", 0, false},
+        {"float", "size_x", 0, false},
+        {"float", "size_y", 0, false},
+        {"uint8_t", "target_num", 0, false},
+        {"uint8_t", "frame", 0, false},
+        {"float", "x", 0, true},
+        {"float", "y", 0, true},
+        {"float", "z", 0, true},
+        {"float", "q", 4, true},
+        {"uint8_t", "type", 0, true},
+        {"uint8_t", "position_valid", 0, true}}},
       {ExtendedSysState::kId,
        "EXTENDED_SYS_STATE",
        130,
@@ -299,6 +328,26 @@ std::vector<std::uint8_t> Pack(const VfrHud& m) {
   return w.Take();
 }
 
+std::vector<std::uint8_t> Pack(const LocalPositionNed& m) {
+  Writer w(LengthOf(LocalPositionNed::kId));
+  w.U32(m.time_boot_ms);
+  for (float v : {m.x, m.y, m.z, m.vx, m.vy, m.vz}) w.F32(v);
+  return w.Take();
+}
+
+std::vector<std::uint8_t> Pack(const LandingTarget& m) {
+  Writer w(LengthOf(LandingTarget::kId));
+  w.U64(m.time_usec);
+  for (float v : {m.angle_x, m.angle_y, m.distance, m.size_x, m.size_y}) w.F32(v);
+  w.U8(m.target_num);
+  w.U8(m.frame);
+  for (float v : {m.x, m.y, m.z}) w.F32(v);
+  for (float v : m.q) w.F32(v);
+  w.U8(m.type);
+  w.U8(m.position_valid);
+  return w.Take();
+}
+
 // ---- Decode -----------------------------------------------------------------------------
 
 std::optional<Heartbeat> DecodeHeartbeat(const Frame& f) {
@@ -403,6 +452,30 @@ std::optional<VfrHud> DecodeVfrHud(const Frame& f) {
   m.climb = r.F32();
   m.heading = static_cast<std::int16_t>(r.U16());
   m.throttle = r.U16();
+  return m;
+}
+
+std::optional<LocalPositionNed> DecodeLocalPositionNed(const Frame& f) {
+  if (f.message_id != LocalPositionNed::kId) return std::nullopt;
+  Reader r(f.payload);
+  LocalPositionNed m;
+  m.time_boot_ms = r.U32();
+  for (float* v : {&m.x, &m.y, &m.z, &m.vx, &m.vy, &m.vz}) *v = r.F32();
+  return m;
+}
+
+std::optional<LandingTarget> DecodeLandingTarget(const Frame& f) {
+  if (f.message_id != LandingTarget::kId) return std::nullopt;
+  Reader r(f.payload);
+  LandingTarget m;
+  m.time_usec = r.U64();
+  for (float* v : {&m.angle_x, &m.angle_y, &m.distance, &m.size_x, &m.size_y}) *v = r.F32();
+  m.target_num = r.U8();
+  m.frame = r.U8();
+  for (float* v : {&m.x, &m.y, &m.z}) *v = r.F32();
+  for (float& v : m.q) v = r.F32();
+  m.type = r.U8();
+  m.position_valid = r.U8();
   return m;
 }
 

@@ -68,8 +68,9 @@ struct MessageInfo {
   std::vector<FieldInfo> fields;  // in wire order
 };
 
-// The messages this implementation knows (HEARTBEAT, ATTITUDE, COMMAND_LONG, COMMAND_ACK,
-// SET_ATTITUDE_TARGET, HIGHRES_IMU); nullptr for any other id.
+// The messages this implementation knows (HEARTBEAT, ATTITUDE, LOCAL_POSITION_NED, VFR_HUD,
+// COMMAND_LONG, COMMAND_ACK, SET_ATTITUDE_TARGET, HIGHRES_IMU, LANDING_TARGET,
+// EXTENDED_SYS_STATE); nullptr for any other id.
 const MessageInfo* FindMessage(std::uint32_t id);
 const std::vector<MessageInfo>& KnownMessages();
 
@@ -162,6 +163,32 @@ struct VfrHud {
   std::uint16_t throttle = 0;           // [%]
 };
 
+// LOCAL_POSITION_NED (#32): the autopilot's position and velocity estimate in its local NED frame
+// (origin and datum its own). quadland-onboard needs it to send LANDING_TARGET in
+// MAV_FRAME_LOCAL_NED, the frame PX4 reads.
+struct LocalPositionNed {
+  static constexpr std::uint32_t kId = 32;
+  std::uint32_t time_boot_ms = 0;  // [ms]
+  float x = 0, y = 0, z = 0;       // [m] NED
+  float vx = 0, vy = 0, vz = 0;    // [m/s] NED
+};
+
+// LANDING_TARGET (#149): the landing target as the companion computer sees it. x, y, z, q,
+// type and position_valid are MAVLink 2 extensions.
+struct LandingTarget {
+  static constexpr std::uint32_t kId = 149;
+  std::uint64_t time_usec = 0;     // [us] when the target was seen
+  float angle_x = 0, angle_y = 0;  // [rad] target offset from the image centre (x right, y down)
+  float distance = 0;              // [m] from the vehicle to the target
+  float size_x = 0, size_y = 0;    // [rad] the target's angular size
+  std::uint8_t target_num = 0;     // target id
+  std::uint8_t frame = 0;          // MAV_FRAME of x, y, z and q
+  float x = 0, y = 0, z = 0;       // [m] target position in `frame` (extension)
+  std::array<float, 4> q = {1, 0, 0, 0};  // w, x, y, z: target orientation in `frame` (extension)
+  std::uint8_t type = 0;                  // LANDING_TARGET_TYPE (extension)
+  std::uint8_t position_valid = 0;        // 1: x, y, z, q, type are valid (extension)
+};
+
 // EXTENDED_SYS_STATE (#245): the autopilot's land detector (PX4 and ArduPilot both send it).
 struct ExtendedSysState {
   static constexpr std::uint32_t kId = 245;
@@ -180,6 +207,11 @@ constexpr std::uint8_t kMavResultAccepted = 0;
 constexpr std::uint8_t kMavLandedStateUndefined = 0;
 constexpr std::uint8_t kMavLandedStateOnGround = 1;
 constexpr std::uint8_t kMavLandedStateInAir = 2;
+// MAV_FRAME
+constexpr std::uint8_t kMavFrameLocalNed = 1;
+constexpr std::uint8_t kMavFrameBodyFrd = 12;
+// LANDING_TARGET_TYPE
+constexpr std::uint8_t kLandingTargetTypeVisionFiducial = 2;
 // ATTITUDE_TARGET_TYPEMASK
 constexpr std::uint8_t kIgnoreBodyRollRate = 1;
 constexpr std::uint8_t kIgnoreBodyPitchRate = 2;
@@ -197,6 +229,8 @@ std::vector<std::uint8_t> Pack(const SetAttitudeTarget& m);
 std::vector<std::uint8_t> Pack(const HighresImu& m);
 std::vector<std::uint8_t> Pack(const ExtendedSysState& m);
 std::vector<std::uint8_t> Pack(const VfrHud& m);
+std::vector<std::uint8_t> Pack(const LocalPositionNed& m);
+std::vector<std::uint8_t> Pack(const LandingTarget& m);
 
 // ---- Frames -----------------------------------------------------------------------------
 
@@ -221,6 +255,8 @@ std::optional<SetAttitudeTarget> DecodeSetAttitudeTarget(const Frame& f);
 std::optional<HighresImu> DecodeHighresImu(const Frame& f);
 std::optional<ExtendedSysState> DecodeExtendedSysState(const Frame& f);
 std::optional<VfrHud> DecodeVfrHud(const Frame& f);
+std::optional<LocalPositionNed> DecodeLocalPositionNed(const Frame& f);
+std::optional<LandingTarget> DecodeLandingTarget(const Frame& f);
 
 // Builds unsigned MAVLink 2 frames for one sender (system id, component id), counting the
 // sequence number. Not thread-safe.

@@ -15,7 +15,47 @@ void Check(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("mavlink bridge: " + what);
 }
 
+// Keeps the samples of the last `span` seconds before t.
+template <typename T>
+void TrimHistory(std::deque<T>* h, double t, double span = 1.0) {
+  while (!h->empty() && (h->front().t < t - span || h->front().t > t)) h->pop_front();
+}
+
+// The latest sample at or before t (the oldest if all are later); nullptr when empty.
+template <typename T>
+const T* SampleAt(const std::deque<T>& h, double t) {
+  if (h.empty()) return nullptr;
+  for (auto it = h.rbegin(); it != h.rend(); ++it) {
+    if (it->t <= t) return &*it;
+  }
+  return &h.front();
+}
+
+// F = diag(1, -1, -1): G (NWU) <-> NED and FLU <-> FRD (onboard/frames.h).
+Mat3 Flip() { return Vec3(1.0, -1.0, -1.0).asDiagonal(); }
+
+std::array<float, 4> ToQuaternion(const Mat3& R) {
+  const Quat q(R);
+  return {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
+          static_cast<float>(q.z())};
+}
+
 }  // namespace
+
+OutputMode ParseOutputMode(const std::string& name) {
+  if (name == "attitude") return OutputMode::kAttitude;
+  if (name == "landing-target") return OutputMode::kLandingTarget;
+  throw std::invalid_argument("unknown --output mode '" + name +
+                              "': use attitude (SET_ATTITUDE_TARGET, the default) or "
+                              "landing-target (LANDING_TARGET)");
+}
+
+TargetFrame ParseTargetFrame(const std::string& name) {
+  if (name == "local-ned") return TargetFrame::kLocalNed;
+  if (name == "body-frd") return TargetFrame::kBodyFrd;
+  throw std::invalid_argument("unknown --target-frame '" + name +
+                              "': use local-ned (PX4) or body-frd (ArduPilot)");
+}
 
 void ValidateBridgeParams(const BridgeParams& p) {
   Check(p.heartbeat_period > 0 && p.heartbeat_period <= 10,
@@ -43,6 +83,8 @@ void MavlinkBridge::OnMavlink(double t, const mavlink::Frame& frame) {
     OnExtendedSysState(t, *m);
   } else if (auto m = mavlink::DecodeCommandAck(frame)) {
     OnCommandAck(t, *m);
+  } else if (auto m = mavlink::DecodeLocalPositionNed(frame)) {
+    OnLocalPositionNed(t, *m);
   }
 }
 
@@ -50,6 +92,10 @@ void MavlinkBridge::OnAttitude(double t, const mavlink::Attitude& m) {
   if (!std::isfinite(m.roll) || !std::isfinite(m.pitch) || !std::isfinite(m.yaw)) return;
   ++stats_.attitude_messages;
   yaw_ned_ = m.yaw;
+  if (params_.output == OutputMode::kLandingTarget) {
+    attitudes_.push_back({t, Euler{m.roll, m.pitch, m.yaw}});
+    TrimHistory(&attitudes_, t);
+  }
   const Euler e = SwapNedNwu(Euler{m.roll, m.pitch, m.yaw});
   stack_->OnAttitude({t, e.roll, e.pitch, e.yaw});
 }
@@ -83,9 +129,70 @@ void MavlinkBridge::OnCommandAck(double t, const mavlink::CommandAck& m) {
   }
 }
 
+void MavlinkBridge::OnLocalPositionNed(double t, const mavlink::LocalPositionNed& m) {
+  const Vec3 p(m.x, m.y, m.z), v(m.vx, m.vy, m.vz);
+  if (!p.allFinite() || !v.allFinite()) return;
+  ++stats_.local_position_messages;
+  positions_.push_back({t, p, v});
+  TrimHistory(&positions_, t);
+}
+
 const estimator::FrameEstimate& MavlinkBridge::OnFrame(const flight::FrameEvent& frame) {
   ++stats_.frames;
-  return stack_->OnFrame(frame);
+  const estimator::FrameEstimate& e = stack_->OnFrame(frame);
+  if (params_.output == OutputMode::kLandingTarget && e.ok()) TargetFromFrame(frame.t_capture, e);
+  return e;
+}
+
+std::optional<Vec3> MavlinkBridge::LocalPositionAt(double t) const {
+  const TimedPosition* s = SampleAt(positions_, t);
+  if (s == nullptr) return std::nullopt;
+  return s->p_ned + s->v_ned * (t - s->t);
+}
+
+Mat3 MavlinkBridge::AttitudeAt(double t) const {
+  const TimedAttitude* s = SampleAt(attitudes_, t);
+  return s == nullptr ? Mat3::Identity() : RotationFromEuler(s->ned);
+}
+
+void MavlinkBridge::TargetFromFrame(double t_capture, const estimator::FrameEstimate& e) {
+  // The board's reference point (G's origin) and orientation seen from the body.
+  const Pose T_G_B = e.BestBodyPose();
+  const Mat3 R_B_G = T_G_B.linear().transpose();
+  const Vec3 p_B_T = -(R_B_G * T_G_B.translation());
+  const Vec3 p_frd = FrdToFlu(p_B_T);
+  const Mat3 R_frd_T = Flip() * R_B_G * Flip();  // target frame: x board top, z down
+  const controller::LandingParams& l = stack_->config().controller.landing;
+  const Vec3 p_C_T = DownwardCameraRotation().transpose() * (p_B_T - l.camera_position_B);
+
+  mavlink::LandingTarget m;
+  const double us = std::max(0.0, (t_capture - t0_) * 1e6);
+  m.time_usec = static_cast<std::uint64_t>(std::llround(us));
+  m.angle_x = static_cast<float>(std::atan2(p_C_T.x(), p_C_T.z()));
+  m.angle_y = static_cast<float>(std::atan2(p_C_T.y(), p_C_T.z()));
+  m.distance = static_cast<float>(p_B_T.norm());
+  m.type = mavlink::kLandingTargetTypeVisionFiducial;
+  m.position_valid = 1;
+  Vec3 p = p_frd;
+  Mat3 R = R_frd_T;
+  if (params_.target_frame == TargetFrame::kBodyFrd) {
+    m.frame = mavlink::kMavFrameBodyFrd;
+  } else {
+    const std::optional<Vec3> p_ned_B = LocalPositionAt(t_capture);
+    if (!p_ned_B) {
+      ++stats_.targets_without_position;
+      return;
+    }
+    const Mat3 R_ned_frd = AttitudeAt(t_capture);
+    m.frame = mavlink::kMavFrameLocalNed;
+    p = *p_ned_B + R_ned_frd * p_frd;
+    R = R_ned_frd * R_frd_T;
+  }
+  m.x = static_cast<float>(p.x());
+  m.y = static_cast<float>(p.y());
+  m.z = static_cast<float>(p.z());
+  m.q = ToQuaternion(R);
+  pending_target_ = m;
 }
 
 std::uint32_t MavlinkBridge::BootMs(double t) const {
@@ -143,6 +250,12 @@ BridgeOutput MavlinkBridge::Tick(double t) {
   if (!stack_->StepDue(t)) return out;
   ++stats_.steps;
   const flight::Command& c = stack_->Step(t).command;
+  if (params_.output == OutputMode::kLandingTarget) {
+    out.landing_target = pending_target_;
+    if (pending_target_) ++stats_.landing_targets;
+    pending_target_.reset();
+    return out;
+  }
   if (cut_) {
     if (!disarm_acked_) CutTick(t, /*first=*/false, &out);
   } else if (!c.valid) {
@@ -163,6 +276,7 @@ std::vector<std::vector<std::uint8_t>> MavlinkBridge::Encode(const BridgeOutput&
   if (out.heartbeat) frames.push_back(encoder->Encode(*out.heartbeat));
   if (out.attitude_target) frames.push_back(encoder->Encode(*out.attitude_target));
   if (out.command) frames.push_back(encoder->Encode(*out.command));
+  if (out.landing_target) frames.push_back(encoder->Encode(*out.landing_target));
   return frames;
 }
 

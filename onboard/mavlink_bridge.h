@@ -14,16 +14,29 @@
 //   EXTENDED_SYS_STATE  landed_state ON_GROUND: the land detector (PX4 commander and ArduPilot
 //                       GCS_MAVLINK both send it; see the README).
 //   COMMAND_ACK         for the disarm command.
+//   LOCAL_POSITION_NED  the autopilot's local position (output landing-target, frame local NED).
 // Only the autopilot we command (target_system) is listened to.
-// Outputs per Tick(t): HEARTBEAT every heartbeat_period; when the stack's step is due, its
-// command as SET_ATTITUDE_TARGET (type_mask: attitude, body yaw rate and thrust used;
-// thrust normalised so that the controller's m g is hover_thrust), nothing for an invalid
+// Output kAttitude (the default), per Tick(t): HEARTBEAT every heartbeat_period; when the stack's
+// step is due, its command as SET_ATTITUDE_TARGET (type_mask: attitude, body yaw rate and thrust
+// used; thrust normalised so that the controller's m g is hover_thrust), nothing for an invalid
 // command, and from the rotor cut on a zero-thrust setpoint plus disarm attempts every
 // disarm_period until acknowledged or disarm_attempts are used.
+// Output kLandingTarget: the autopilot flies its own precision landing (PX4 precland, ArduPilot
+// AC_PrecLand) and the bridge only reports the target: each camera frame with a board pose gives
+// one LANDING_TARGET (time_usec = the frame's capture time), sent with the next tick; the stack
+// still steps (its log), but no setpoint and no disarm go out. In target_frame kLocalNed (PX4)
+// x, y, z are the board's reference point in the autopilot's local NED frame: its position
+// (LOCAL_POSITION_NED, extrapolated with its velocity to the capture time) plus the
+// vision's target offset rotated by its attitude (ATTITUDE) at the capture time; no message
+// before the first LOCAL_POSITION_NED. In kBodyFrd (ArduPilot) x, y, z are the offset from the
+// CM in body FRD. Both fill angle_x/angle_y (camera frame), distance, q (the board's orientation,
+// x toward its printed top, z down, in that frame), type vision fiducial, position_valid 1.
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "flight/flight_stack.h"
@@ -31,7 +44,19 @@
 
 namespace quadland::onboard {
 
+// What the bridge sends the autopilot: attitude setpoints (the thesis' controller flies) or the
+// landing target (the autopilot's precision landing flies).
+enum class OutputMode { kAttitude, kLandingTarget };
+// The MAV_FRAME of LANDING_TARGET's position: local NED (what PX4 reads) or body FRD (ArduPilot).
+enum class TargetFrame { kLocalNed, kBodyFrd };
+
+// "attitude" | "landing-target" and "local-ned" | "body-frd"; std::invalid_argument otherwise.
+OutputMode ParseOutputMode(const std::string& name);
+TargetFrame ParseTargetFrame(const std::string& name);
+
 struct BridgeParams {
+  OutputMode output = OutputMode::kAttitude;
+  TargetFrame target_frame = TargetFrame::kLocalNed;
   double heartbeat_period = 1.0;      // [s] (0, 10]
   double hover_thrust = 0.5;          // [-] normalised throttle that holds hover, (0, 1)
   std::uint8_t target_system = 1;     // the autopilot's MAVLink system id
@@ -49,7 +74,8 @@ struct BridgeOutput {
   std::optional<mavlink::Heartbeat> heartbeat;
   std::optional<mavlink::SetAttitudeTarget> attitude_target;
   std::optional<mavlink::CommandLong> command;
-  bool empty() const { return !heartbeat && !attitude_target && !command; }
+  std::optional<mavlink::LandingTarget> landing_target;
+  bool empty() const { return !heartbeat && !attitude_target && !command && !landing_target; }
 };
 
 class MavlinkBridge {
@@ -66,6 +92,9 @@ class MavlinkBridge {
     std::uint64_t imu_messages = 0;
     std::uint64_t landed_messages = 0;
     std::uint64_t altitude_messages = 0;
+    std::uint64_t local_position_messages = 0;
+    std::uint64_t landing_targets = 0;           // LANDING_TARGET sent
+    std::uint64_t targets_without_position = 0;  // poses not sent: no LOCAL_POSITION_NED yet
   };
 
   // stack must outlive the bridge. t0: the clock's value at boot (for time_boot_ms).
@@ -78,6 +107,7 @@ class MavlinkBridge {
   void OnExtendedSysState(double t, const mavlink::ExtendedSysState& m);
   void OnVfrHud(double t, const mavlink::VfrHud& m);
   void OnCommandAck(double t, const mavlink::CommandAck& m);
+  void OnLocalPositionNed(double t, const mavlink::LocalPositionNed& m);
 
   // A camera frame (timestamps on the same clock as t).
   const estimator::FrameEstimate& OnFrame(const flight::FrameEvent& frame);
@@ -86,7 +116,7 @@ class MavlinkBridge {
   double NextStepTime() const { return stack_->NextStepTime(); }
   BridgeOutput Tick(double t);
   // The messages of a tick as MAVLink 2 frames from `encoder`, in the order heartbeat, attitude
-  // target, command.
+  // target, command, landing target.
   static std::vector<std::vector<std::uint8_t>> Encode(const BridgeOutput& out,
                                                        mavlink::Encoder* encoder);
 
@@ -99,6 +129,18 @@ class MavlinkBridge {
   std::uint32_t BootMs(double t) const;
   mavlink::SetAttitudeTarget AttitudeTarget(double t, const controller::Trpy& u) const;
   void CutTick(double t, bool first, BridgeOutput* out);
+  void TargetFromFrame(double t_capture, const estimator::FrameEstimate& e);
+  std::optional<Vec3> LocalPositionAt(double t) const;  // [m] NED
+  Mat3 AttitudeAt(double t) const;                      // R_NED_FRD
+
+  struct TimedAttitude {
+    double t;
+    Euler ned;
+  };
+  struct TimedPosition {
+    double t;
+    Vec3 p_ned, v_ned;
+  };
 
   BridgeParams params_;
   flight::FlightStack* stack_;
@@ -110,6 +152,9 @@ class MavlinkBridge {
   bool disarm_acked_ = false;
   int disarm_sent_ = 0;
   double last_disarm_t_ = 0.0;
+  std::deque<TimedAttitude> attitudes_;  // output kLandingTarget: the last second of ATTITUDE
+  std::deque<TimedPosition> positions_;  // and of LOCAL_POSITION_NED
+  std::optional<mavlink::LandingTarget> pending_target_;
   Stats stats_;
 };
 

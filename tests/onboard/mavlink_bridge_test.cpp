@@ -1,7 +1,8 @@
 // The MAVLink bridge around the real flight stack: the staleness policy (no command without the
 // autopilot's IMU, none once it stops), the conversion of the stack's command to
 // SET_ATTITUDE_TARGET, touchdown from EXTENDED_SYS_STATE as the stack's land detector, and the
-// rotor cut as a disarm command repeated until acknowledged.
+// rotor cut as a disarm command repeated until acknowledged; with output landing-target, one
+// LANDING_TARGET per frame with a pose, in body FRD or the autopilot's local NED frame.
 #include "onboard/mavlink_bridge.h"
 
 #include <gtest/gtest.h>
@@ -128,6 +129,159 @@ TEST_F(BridgeTest, OtherSystemsAreIgnored) {
   m.fields_updated = 0x3F;
   for (const auto& f : p.Push(other.Encode(m))) bridge_.OnMavlink(0.0, f);
   EXPECT_EQ(bridge_.stats().imu_messages, 0u);
+}
+
+// Output landing-target: the stack flies nothing; each frame's board pose goes out as
+// LANDING_TARGET with the next tick.
+class TargetBridgeTest : public ::testing::Test {
+ protected:
+  explicit TargetBridgeTest(TargetFrame frame = TargetFrame::kBodyFrd)
+      : board_(estimator::LoadBoard(testing::BoardFile())),
+        camera_(estimator::LoadCameraModel(testing::CalibrationFile())),
+        stack_(board_, camera_, flight::FlightConfig{}),
+        bridge_(Params(frame), &stack_, 0.0) {}
+  static BridgeParams Params(TargetFrame frame) {
+    BridgeParams p;
+    p.output = OutputMode::kLandingTarget;
+    p.target_frame = frame;
+    return p;
+  }
+
+  // The body's attitude in G (yaw relative to the board) and its position; the autopilot's own
+  // heading (NED) is another, as on a vehicle.
+  static constexpr double kYawG = 0.3, kYawNed = 0.5;
+  const Vec3 p_G_B_ = Vec3(0.12, -0.07, 0.85);
+  Mat3 R_G_B() const { return RotationFromEuler(Euler{0.0, 0.0, kYawG}); }
+  // The board's reference point from the body, in FRD: what the message must carry.
+  Vec3 TargetFrd() const { return FrdToFlu(R_G_B().transpose() * -p_G_B_); }
+
+  // Autopilot at 200 Hz, ticks at 50 Hz over [t0, t1); one frame captured at t_frame,
+  // arriving 30 ms later. Returns the outputs.
+  std::vector<BridgeOutput> Fly(double t0, double t1, double t_frame) {
+    std::vector<BridgeOutput> out;
+    bool sent = false;
+    for (double t = t0; t < t1 - 1e-9; t += 0.005) {
+      mavlink::Attitude a;
+      a.yaw = static_cast<float>(kYawNed);
+      bridge_.OnAttitude(t, a);
+      mavlink::HighresImu m;
+      m.zacc = -9.81f;
+      m.fields_updated = 0x3F;
+      bridge_.OnHighresImu(t, m);
+      if (local_position_) {
+        mavlink::LocalPositionNed l = *local_position_;
+        l.x += static_cast<float>(l.vx * t);
+        bridge_.OnLocalPositionNed(t, l);
+      }
+      if (!sent && t >= t_frame + 0.03 - 1e-9) {
+        sent = true;
+        Pose T_G_C;
+        T_G_C.linear() = R_G_B() * DownwardCameraRotation();
+        T_G_C.translation() =
+            p_G_B_ + R_G_B() * flight::FlightConfig{}.controller.landing.camera_position_B;
+        estimator::testing::SyntheticViewOptions o;
+        o.supersample = 2;
+        o.distort = true;
+        flight::FrameEvent f;
+        f.t_capture = f.t_exposure_end = t_frame;
+        f.image = estimator::testing::RenderSyntheticView(board_, camera_, T_G_C, o);
+        EXPECT_TRUE(bridge_.OnFrame(f).ok());
+      }
+      if (bridge_.StepDue(t)) out.push_back(bridge_.Tick(t));
+    }
+    return out;
+  }
+
+  estimator::Board board_;
+  estimator::CameraModel camera_;
+  flight::FlightStack stack_;
+  MavlinkBridge bridge_;
+  std::optional<mavlink::LocalPositionNed> local_position_;
+};
+
+std::vector<mavlink::LandingTarget> LandingTargets(const std::vector<BridgeOutput>& v) {
+  std::vector<mavlink::LandingTarget> t;
+  for (const auto& o : v) {
+    EXPECT_FALSE(o.attitude_target) << "the autopilot flies: no setpoint";
+    EXPECT_FALSE(o.command) << "the autopilot disarms itself";
+    if (o.landing_target) t.push_back(*o.landing_target);
+  }
+  return t;
+}
+
+TEST_F(TargetBridgeTest, BodyFrdTargetIsTheBoardSeenFromTheCm) {
+  const auto targets = LandingTargets(Fly(0.0, 1.0, 0.5));
+  ASSERT_EQ(targets.size(), 1u);
+  const mavlink::LandingTarget& m = targets[0];
+  EXPECT_EQ(m.time_usec, 500000u);  // the capture time
+  EXPECT_EQ(m.frame, mavlink::kMavFrameBodyFrd);
+  EXPECT_EQ(m.type, mavlink::kLandingTargetTypeVisionFiducial);
+  EXPECT_EQ(m.position_valid, 1);
+  const Vec3 want = TargetFrd();
+  EXPECT_NEAR(m.x, want.x(), 0.01);
+  EXPECT_NEAR(m.y, want.y(), 0.01);
+  EXPECT_NEAR(m.z, want.z(), 0.01);
+  EXPECT_GT(m.z, 0.8);  // the board is below: +z down
+  EXPECT_NEAR(m.distance, want.norm(), 0.01);
+  // ArduPilot's line of sight from the angles, (-tan(angle_y), tan(angle_x), 1) in body FRD
+  // (AC_PrecLand_Companion::handle_msg), points at the target seen from the camera.
+  const Vec3 p_C = FrdToFlu(want) - flight::FlightConfig{}.controller.landing.camera_position_B;
+  const Vec3 los(-std::tan(m.angle_y), std::tan(m.angle_x), 1.0);
+  EXPECT_NEAR((los.normalized() - FrdToFlu(p_C).normalized()).norm(), 0.0, 0.01);
+  // q: the board's orientation in FRD: its top lies kYawG to the right of the nose.
+  const Quat q(m.q[0], m.q[1], m.q[2], m.q[3]);
+  EXPECT_NEAR(q.angularDistance(Quat(Eigen::AngleAxisd(kYawG, Vec3::UnitZ()))), 0.0, 0.02);
+  EXPECT_EQ(bridge_.stats().landing_targets, 1u);
+  EXPECT_EQ(bridge_.stats().attitude_targets, 0u);
+}
+
+class LocalNedBridgeTest : public TargetBridgeTest {
+ protected:
+  LocalNedBridgeTest() : TargetBridgeTest(TargetFrame::kLocalNed) {}
+};
+
+TEST_F(LocalNedBridgeTest, NoTargetWithoutTheAutopilotsLocalPosition) {
+  EXPECT_TRUE(LandingTargets(Fly(0.0, 1.0, 0.5)).empty());
+  EXPECT_EQ(bridge_.stats().targets_without_position, 1u);
+}
+
+TEST_F(LocalNedBridgeTest, LocalNedTargetIsTheAutopilotsPositionPlusTheRotatedOffset) {
+  mavlink::LocalPositionNed l;
+  l.x = 10.0f;
+  l.y = -3.0f;
+  l.z = -0.9f;
+  l.vx = 1.0f;  // moving north: the position is taken at the capture time
+  local_position_ = l;
+  const auto targets = LandingTargets(Fly(0.0, 1.0, 0.5));
+  ASSERT_EQ(targets.size(), 1u);
+  const mavlink::LandingTarget& m = targets[0];
+  EXPECT_EQ(m.frame, mavlink::kMavFrameLocalNed);
+  EXPECT_EQ(m.position_valid, 1);
+  const Vec3 want =
+      Vec3(10.0 + 0.5, -3.0, -0.9) + RotationFromEuler(Euler{0.0, 0.0, kYawNed}) * TargetFrd();
+  EXPECT_NEAR(m.x, want.x(), 0.01);
+  EXPECT_NEAR(m.y, want.y(), 0.01);
+  EXPECT_NEAR(m.z, want.z(), 0.01);
+  // The board's orientation in NED: its top toward heading kYawNed + kYawG.
+  const Quat q(m.q[0], m.q[1], m.q[2], m.q[3]);
+  EXPECT_NEAR(q.angularDistance(Quat(Eigen::AngleAxisd(kYawNed + kYawG, Vec3::UnitZ()))), 0.0,
+              0.02);
+}
+
+TEST(BridgeParamsTest, OutputModesAndFramesByName) {
+  EXPECT_EQ(ParseOutputMode("attitude"), OutputMode::kAttitude);
+  EXPECT_EQ(ParseOutputMode("landing-target"), OutputMode::kLandingTarget);
+  EXPECT_EQ(ParseTargetFrame("local-ned"), TargetFrame::kLocalNed);
+  EXPECT_EQ(ParseTargetFrame("body-frd"), TargetFrame::kBodyFrd);
+  try {
+    ParseOutputMode("landing_target");
+    ADD_FAILURE() << "accepted an unknown mode";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown --output mode 'landing_target'"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(ParseTargetFrame("ned"), std::invalid_argument);
 }
 
 TEST(BridgeParamsTest, RejectsOutOfRange) {

@@ -23,8 +23,9 @@ TEST(MavlinkCrc, StandardCheckValue) {
 TEST(MavlinkMessages, CrcExtraAndLengthFollowFromTheFieldLists) {
   // The published CRC_EXTRA values (common.xml / minimal.xml) must follow from our field lists
   // (names, types, order, array lengths): a wrong field order or type changes the CRC.
-  const std::vector<std::pair<std::uint32_t, int>> published = {{0, 50},   {30, 39}, {76, 152},
-                                                                {77, 143}, {82, 49}, {105, 93}};
+  const std::vector<std::pair<std::uint32_t, int>> published = {
+      {0, 50},   {30, 39}, {32, 185}, {74, 20},   {76, 152},
+      {77, 143}, {82, 49}, {105, 93}, {149, 200}, {245, 130}};
   for (const auto& [id, crc_extra] : published) {
     const MessageInfo* info = FindMessage(id);
     ASSERT_NE(info, nullptr) << id;
@@ -80,6 +81,49 @@ Frame ParseOne(const Bytes& bytes) {
   EXPECT_EQ(frames.size(), 1u);
   EXPECT_EQ(parser.buffered(), 0u);
   return frames.empty() ? Frame{} : frames[0];
+}
+
+TEST(MavlinkMessages, LandingTargetRoundTripsWithItsExtensions) {
+  LandingTarget m;
+  m.time_usec = 0x0102030405060708ull;
+  m.angle_x = 0.125f;
+  m.angle_y = -0.25f;
+  m.distance = 1.5f;
+  m.target_num = 3;
+  m.frame = kMavFrameLocalNed;
+  m.x = 1.25f;
+  m.y = -2.5f;
+  m.z = 0.75f;
+  m.q = {0.5f, 0.5f, -0.5f, 0.5f};
+  m.type = kLandingTargetTypeVisionFiducial;
+  m.position_valid = 1;
+  const Bytes p = Pack(m);
+  ASSERT_EQ(p.size(), 60u);
+  EXPECT_EQ(p[0], 0x08);  // time_usec first, little-endian
+  EXPECT_EQ(p[28], 3);    // target_num after the five floats
+  EXPECT_EQ(p[29], kMavFrameLocalNed);
+  float x;
+  std::memcpy(&x, &p[30], 4);  // the first extension field
+  EXPECT_EQ(x, 1.25f);
+  EXPECT_EQ(p[58], kLandingTargetTypeVisionFiducial);
+  EXPECT_EQ(p[59], 1);
+  Encoder enc(1, 191);
+  const auto d = DecodeLandingTarget(ParseOne(enc.Encode(m)));
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->time_usec, m.time_usec);
+  EXPECT_EQ(d->angle_y, m.angle_y);
+  EXPECT_EQ(d->distance, m.distance);
+  EXPECT_EQ(d->frame, m.frame);
+  EXPECT_EQ(d->z, m.z);
+  EXPECT_EQ(d->q, m.q);
+  EXPECT_EQ(d->type, m.type);
+  EXPECT_EQ(d->position_valid, 1);
+  LocalPositionNed l{4000, 1.0f, -2.0f, -3.0f, 0.5f, -0.25f, 0.125f};
+  const auto dl = DecodeLocalPositionNed(ParseOne(enc.Encode(l)));
+  ASSERT_TRUE(dl);
+  EXPECT_EQ(dl->time_boot_ms, 4000u);
+  EXPECT_EQ(dl->z, -3.0f);
+  EXPECT_EQ(dl->vz, 0.125f);
 }
 
 TEST(MavlinkFrames, RoundTripEveryMessage) {

@@ -162,6 +162,53 @@ TEST_F(NodeMavlink, DecodesEveryMessageOurEncoderMakes) {
   EXPECT_EQ(p[5]["fields"]["result"], 2);
 }
 
+// LANDING_TARGET (with its MAVLink 2 extensions) and LOCAL_POSITION_NED, as node-mavlink reads
+// them: the fields PX4 and ArduPilot use (README: the wire fields).
+TEST_F(NodeMavlink, DecodesLandingTargetWithTheFieldsTheAutopilotsRead) {
+  mavlink::Encoder enc(1, 191);
+  mavlink::LandingTarget m;
+  m.time_usec = 12345678901ull;
+  m.angle_x = 0.125f;
+  m.angle_y = -0.0625f;
+  m.distance = 1.25f;
+  m.frame = mavlink::kMavFrameLocalNed;
+  m.x = 2.5f;
+  m.y = -1.5f;
+  m.z = 0.25f;
+  m.q = {0.5f, 0.5f, 0.5f, 0.5f};
+  m.type = mavlink::kLandingTargetTypeVisionFiducial;
+  m.position_valid = 1;
+  mavlink::LocalPositionNed l{4321, 1.0f, 2.0f, -3.0f, 0.25f, -0.5f, 0.125f};
+  const std::string file = TmpDir() + "/landing_target.bin";
+  WriteBytes(file, {enc.Encode(m), enc.Encode(l)});
+  json summary;
+  const std::vector<json> p = Decode(file, &summary);
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_EQ(summary["invalid"], 0);
+  EXPECT_EQ(summary["unknown"], 0);
+  EXPECT_EQ(p[0]["msgid"], 149);
+  EXPECT_EQ(p[0]["name"], "LANDING_TARGET");
+  EXPECT_EQ(p[0]["crc"], p[0]["crcRecomputed"]);  // CRC_EXTRA 200 agrees
+  const json& f = p[0]["fields"];
+  EXPECT_EQ(f["time_usec"], "12345678901");
+  EXPECT_EQ(f["frame"], 1);  // MAV_FRAME_LOCAL_NED
+  EXPECT_FLOAT_EQ(f["angle_x"].get<float>(), 0.125f);
+  EXPECT_FLOAT_EQ(f["angle_y"].get<float>(), -0.0625f);
+  EXPECT_FLOAT_EQ(f["distance"].get<float>(), 1.25f);
+  EXPECT_FLOAT_EQ(f["x"].get<float>(), 2.5f);
+  EXPECT_FLOAT_EQ(f["y"].get<float>(), -1.5f);
+  EXPECT_FLOAT_EQ(f["z"].get<float>(), 0.25f);
+  ASSERT_EQ(f["q"].size(), 4u);
+  for (int k = 0; k < 4; ++k) EXPECT_FLOAT_EQ(f["q"][k].get<float>(), 0.5f);
+  EXPECT_EQ(f["type"], 2);  // LANDING_TARGET_TYPE_VISION_FIDUCIAL
+  EXPECT_EQ(f["position_valid"], 1);
+  EXPECT_EQ(p[1]["msgid"], 32);
+  EXPECT_EQ(p[1]["crc"], p[1]["crcRecomputed"]);
+  EXPECT_EQ(p[1]["fields"]["time_boot_ms"], 4321);
+  EXPECT_FLOAT_EQ(p[1]["fields"]["z"].get<float>(), -3.0f);
+  EXPECT_FLOAT_EQ(p[1]["fields"]["vx"].get<float>(), 0.25f);
+}
+
 TEST_F(NodeMavlink, OurParserDecodesNodeMavlinkFrames) {
   const std::string file = TmpDir() + "/from_node.bin";
   const auto r = RunCommand("node " + NodeDir() + "/mavlink-check.js encode " + file);
@@ -246,6 +293,49 @@ TEST_F(NodeMavlink, DecodesWhatQuadlandOnboardSends) {
   }
   EXPECT_GE(count[0], 1);    // heartbeat at 1 Hz: the first tick sends one
   EXPECT_GE(count[82], 40);  // a setpoint every 20 ms tick of the 0.85 s recording
+}
+
+// quadland-onboard --output landing-target on a recording whose autopilot streams its local
+// position: one LANDING_TARGET per frame, in local NED, and no setpoint or disarm.
+TEST_F(NodeMavlink, DecodesTheLandingTargetsQuadlandOnboardSends) {
+  const std::string video = TmpDir() + "/target.avi", events = TmpDir() + "/target_events.csv";
+  const int n = 12;
+  ASSERT_TRUE(testing::WriteSyntheticRecording(video, events, n, 15.0, INFINITY, true));
+  testing::UdpReceiver rx;
+  const std::string cmd =
+      std::string(QL_BINARY_DIR) + "/quadland-onboard --camera file:" + video + " --board " +
+      testing::BoardFile() + " --calibration " + testing::CalibrationFile() + " --events " +
+      events + " --link udp:127.0.0.1:" + std::to_string(rx.port()) + " --output landing-target";
+  const auto r = RunCommand(cmd);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto datagrams = rx.Drain(200);
+  const std::string file = TmpDir() + "/onboard_targets.bin";
+  WriteBytes(file, datagrams);
+  json summary;
+  const std::vector<json> p = Decode(file, &summary);
+  ASSERT_EQ(p.size(), datagrams.size());
+  EXPECT_EQ(summary["invalid"], 0);
+  std::map<int, int> count;
+  for (const json& m : p) {
+    const int id = m["msgid"];
+    ++count[id];
+    if (id != 149) continue;
+    const json& f = m["fields"];
+    EXPECT_EQ(f["frame"], 1);
+    EXPECT_EQ(f["type"], 2);
+    EXPECT_EQ(f["position_valid"], 1);
+    // The autopilot at (2, 1, -0.8) NED, heading north, level; the camera ~0.8 m above the
+    // board (tests/onboard/onboard_test_util.h HoverCameraPose): the board's reference point
+    // lies within a few cm of (2, 1, 0).
+    EXPECT_NEAR(f["x"].get<double>(), 2.0, 0.08);
+    EXPECT_NEAR(f["y"].get<double>(), 1.0, 0.08);
+    EXPECT_NEAR(f["z"].get<double>(), 0.0, 0.12);
+    EXPECT_GT(f["distance"].get<double>(), 0.7);
+  }
+  EXPECT_EQ(count[149], n);  // every frame has a pose
+  EXPECT_EQ(count[82], 0);   // no SET_ATTITUDE_TARGET
+  EXPECT_EQ(count[76], 0);   // no disarm
+  EXPECT_GE(count[0], 1);
 }
 
 }  // namespace

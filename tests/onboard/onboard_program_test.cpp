@@ -77,6 +77,17 @@ TEST(OnboardProgram, BadInputIsAClearErrorWithStatus2) {
   EXPECT_NE(r.status, 0);
 }
 
+TEST(OnboardProgram, UnknownOutputModeIsAClearErrorWithStatus2) {
+  auto r = RunCommand(Onboard() + " --camera file:x.avi --output setpoints" + Assets());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("unknown --output mode 'setpoints': use attitude"), std::string::npos)
+      << r.output;
+  r = RunCommand(Onboard() + " --camera file:x.avi --output landing-target --target-frame enu" +
+                 Assets());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("unknown --target-frame 'enu'"), std::string::npos) << r.output;
+}
+
 // A video alone has no autopilot: heartbeats, no setpoint (the stack's policy).
 TEST(OnboardProgram, NoCommandWithoutTheAutopilot) {
   const std::string video = Tmp("board_only.avi");

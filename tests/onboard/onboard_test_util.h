@@ -67,8 +67,11 @@ inline bool WriteBoardVideo(const std::string& path, int n, double fps) {
 // board video of WriteBoardVideo (n frames) and an event log with the autopilot at rest, level
 // (ATTITUDE + HIGHRES_IMU at 200 Hz, from system 1, until imu_until [s]), each frame arriving
 // 30 ms after its capture, and control ticks at 50 Hz.
+// With local_position, the autopilot also streams LOCAL_POSITION_NED at 50 Hz: at rest at
+// (2, 1, -0.8) m in its local NED frame.
 inline bool WriteSyntheticRecording(const std::string& video, const std::string& events, int n,
-                                    double fps, double imu_until = INFINITY) {
+                                    double fps, double imu_until = INFINITY,
+                                    bool local_position = false) {
   if (!WriteBoardVideo(video, n, fps)) return false;
   const double end = n / fps + 0.05;
   // (time, order within a time, line)
@@ -98,6 +101,10 @@ inline bool WriteSyntheticRecording(const std::string& video, const std::string&
     m.zacc = -9.81f;
     m.fields_updated = 0x3F;
     lines.emplace_back(t, 1, "mav," + str(t) + "," + hex(ap.Encode(m)));
+  }
+  for (int k = 0; local_position && k * 0.02 < end; ++k) {
+    mavlink::LocalPositionNed l{static_cast<std::uint32_t>(k * 20), 2.0f, 1.0f, -0.8f, 0, 0, 0};
+    lines.emplace_back(k * 0.02, 1, "mav," + str(k * 0.02) + "," + hex(ap.Encode(l)));
   }
   for (int i = 0; i < n; ++i) {
     const double tc = i / fps, ta = tc + 0.03;
