@@ -150,9 +150,9 @@ std::optional<Vec3> MavlinkBridge::LocalPositionAt(double t) const {
   return s->p_ned + s->v_ned * (t - s->t);
 }
 
-Mat3 MavlinkBridge::AttitudeAt(double t) const {
+double MavlinkBridge::HeadingAt(double t) const {
   const TimedAttitude* s = SampleAt(attitudes_, t);
-  return s == nullptr ? Mat3::Identity() : RotationFromEuler(s->ned);
+  return s == nullptr ? 0.0 : s->ned.yaw;
 }
 
 void MavlinkBridge::TargetFromFrame(double t_capture, const estimator::FrameEstimate& e) {
@@ -183,10 +183,13 @@ void MavlinkBridge::TargetFromFrame(double t_capture, const estimator::FrameEsti
       ++stats_.targets_without_position;
       return;
     }
-    const Mat3 R_ned_frd = AttitudeAt(t_capture);
+    // Board frame to local NED: a turn about the vertical by the heading difference (the vision's
+    // offset is gravity-aligned already, so the autopilot's roll and pitch errors stay out).
+    const double yaw_G = EulerFromRotation(T_G_B.linear()).yaw;
+    const Mat3 R_ned_T = RotationFromEuler(Euler{0.0, 0.0, HeadingAt(t_capture) + yaw_G});
     m.frame = mavlink::kMavFrameLocalNed;
-    p = *p_ned_B + R_ned_frd * p_frd;
-    R = R_ned_frd * R_frd_T;
+    p = *p_ned_B + R_ned_T * Flip() * -T_G_B.translation();
+    R = R_ned_T;
   }
   m.x = static_cast<float>(p.x());
   m.y = static_cast<float>(p.y());

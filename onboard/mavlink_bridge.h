@@ -27,7 +27,8 @@
 // still steps (its log), but no setpoint and no disarm go out. In target_frame kLocalNed (PX4)
 // x, y, z are the board's reference point in the autopilot's local NED frame: its position
 // (LOCAL_POSITION_NED, extrapolated with its velocity to the capture time) plus the
-// vision's target offset rotated by its attitude (ATTITUDE) at the capture time; no message
+// vision's target offset (gravity-aligned, in the board's frame) turned by the difference of
+// its heading (ATTITUDE yaw at the capture time) and the vision's; no message
 // before the first LOCAL_POSITION_NED. In kBodyFrd (ArduPilot) x, y, z are the offset from the
 // CM in body FRD. Both fill angle_x/angle_y (camera frame), distance, q (the board's orientation,
 // x toward its printed top, z down, in that frame), type vision fiducial, position_valid 1.
@@ -131,7 +132,7 @@ class MavlinkBridge {
   void CutTick(double t, bool first, BridgeOutput* out);
   void TargetFromFrame(double t_capture, const estimator::FrameEstimate& e);
   std::optional<Vec3> LocalPositionAt(double t) const;  // [m] NED
-  Mat3 AttitudeAt(double t) const;                      // R_NED_FRD
+  double HeadingAt(double t) const;                     // [rad] the autopilot's yaw (NED)
 
   struct TimedAttitude {
     double t;
