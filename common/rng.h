@@ -24,6 +24,7 @@ enum class Stream : std::uint64_t {
   kMotor = 7,
   kEstimator = 8,
   kBarometer = 9,
+  kNavigation = 10,
 };
 
 // SplitMix64 finaliser: a bijective 64-bit mix.

@@ -29,6 +29,9 @@ void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::VfrHud& m) {
 void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::CommandAck& m) {
   bridge->OnCommandAck(t, m);
 }
+void Dispatch(onboard::MavlinkBridge* bridge, double t, const mav::LocalPositionNed& m) {
+  bridge->OnLocalPositionNed(t, m);
+}
 
 }  // namespace
 
@@ -98,6 +101,10 @@ void AutopilotLink::SendLanded(double t, bool landed) {
   ToBridge(t, m);
 }
 
+void AutopilotLink::SendLocalPosition(const mav::LocalPositionNed& m, double t_arrival) {
+  ToBridge(t_arrival, m);
+}
+
 void AutopilotLink::SendFrame(double t, const flight::FrameEvent& frame) {
   if (observer_ != nullptr) observer_->OnFrame(t, frame);
   bridge_->OnFrame(frame);
@@ -117,12 +124,14 @@ void AutopilotLink::Tick(double t) {
       if (auto m = mav::DecodeHeartbeat(f)) parsed.heartbeat = *m;
       if (auto m = mav::DecodeSetAttitudeTarget(f)) parsed.attitude_target = *m;
       if (auto m = mav::DecodeCommandLong(f)) parsed.command = *m;
+      if (auto m = mav::DecodeLandingTarget(f)) parsed.landing_target = *m;
     }
   }
   Take(t, parsed);
 }
 
 void AutopilotLink::Take(double t, const onboard::BridgeOutput& out) {
+  if (out.landing_target && landing_target_sink_) landing_target_sink_(*out.landing_target);
   if (const auto& m = out.attitude_target; m && m->target_system == kAutopilotSystem && armed_) {
     const Euler e = onboard::SwapNedNwu(onboard::EulerNedFromQuaternion(m->q));
     command_.roll = e.roll;

@@ -3,7 +3,9 @@
 // sample, VFR_HUD (altitude and climb) at the barometer's rate, EXTENDED_SYS_STATE whenever the
 // land detector changes - and takes what the flight
 // computer's bridge (onboard/mavlink_bridge.h) sends: SET_ATTITUDE_TARGET (held until the next
-// one) and the disarm COMMAND_LONG (rotors off, answered with an accepted COMMAND_ACK).
+// one) and the disarm COMMAND_LONG (rotors off, answered with an accepted COMMAND_ACK). With the
+// autopilot's precision landing it also streams LOCAL_POSITION_NED and hands the bridge's
+// LANDING_TARGET to that model (sim/precland.h).
 // FlightLink::kMavlink encodes every message as MAVLink 2 bytes and parses them on the other side;
 // kDirect hands the same message structs to the bridge's handlers. Message contents are float32
 // in MAVLink's frames either way, so both modes give the same flight.
@@ -41,6 +43,10 @@ class AutopilotLink {
   void SendAltitude(const BarometerSample& s, double t_arrival);  // VFR_HUD
   void SendLanded(double t, bool landed);
   void SendFrame(double t, const flight::FrameEvent& frame);
+  void SendLocalPosition(const onboard::mavlink::LocalPositionNed& m, double t_arrival);
+  // Where the LANDING_TARGET messages the bridge sends go (the autopilot's precision landing).
+  using LandingTargetSink = std::function<void(const onboard::mavlink::LandingTarget&)>;
+  void SetLandingTargetSink(LandingTargetSink sink) { landing_target_sink_ = std::move(sink); }
   // The bridge's tick at t and the autopilot taking what it sent.
   void Tick(double t);
 
@@ -61,6 +67,7 @@ class AutopilotLink {
   onboard::mavlink::Parser to_bridge_, to_autopilot_;
   controller::Trpy command_;
   bool armed_ = true;
+  LandingTargetSink landing_target_sink_;
 };
 
 }  // namespace quadland::sim

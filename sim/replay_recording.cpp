@@ -104,8 +104,11 @@ ReplayRecorder::ReplayRecorder(const std::string& dir, const SampledScene& scene
   std::ofstream args(fs::path(dir) / "onboard_args.txt");
   args << std::setprecision(17) << "--camera file:frames.mkv --events events.csv"
        << " --calibration calibration.yaml --flight flight.yaml --board "
-       << fs::absolute(scene.scene.board_path).string() << " --hover-thrust " << hover_throttle
-       << "\n";
+       << fs::absolute(scene.scene.board_path).string() << " --hover-thrust " << hover_throttle;
+  if (scene.scene.trial.landing_control == LandingControl::kAutopilotPrecland) {
+    args << " --output landing-target";
+  }
+  args << "\n";
   if (!args) throw std::runtime_error("cannot write " + dir + "/onboard_args.txt");
   Check();
 }

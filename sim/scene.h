@@ -14,8 +14,8 @@
 //   wind: optional, sim/wind.h ParseWindParams
 //   duration: [s] (0, 36000], required
 //   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
-//   controller, estimator, fusion, trial, faults: optional, the closed loop's sections (see the
-//            headers named beside the fields below)
+//   controller, estimator, fusion, trial, faults, precland: optional, the closed loop's
+//            sections (see the headers named beside the fields below)
 //   randomize: optional, per-trial draws (sim/randomize.h)
 #pragma once
 
@@ -27,6 +27,7 @@
 #include "estimator/fusion.h"
 #include "sim/camera_sim.h"
 #include "sim/dynamics.h"
+#include "sim/precland.h"
 #include "sim/vehicle.h"
 #include "sim/trial_params.h"
 #include "sim/wind.h"
@@ -62,6 +63,7 @@ struct Scene {
   estimator::FusionConfig fusion;           // `fusion:` (estimator/fusion.h)
   TrialParams trial;                        // `trial:` (sim/trial_params.h)
   FaultParams faults;                       // `faults:` (sim/trial_params.h)
+  PrecLandParams precland;                  // `precland:` (sim/precland.h)
 
   // World of VehicleSim for this scene (contact on).
   WorldParams World() const;

@@ -9,6 +9,7 @@
 #include "flight/flight_stack.h"
 #include "onboard/mavlink_bridge.h"
 #include "sim/autopilot_link.h"
+#include "sim/precland.h"
 #include "sim/replay_recording.h"
 #include "sim/trial_monitor.h"
 #include "sim/trial_observers.h"
@@ -66,8 +67,16 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   TrialWorld world(scene, seed, camera, board);
   const flight::FlightConfig flight_config = FlightConfigFor(scene);
   flight::FlightStack stack(board, believed, flight_config);
+  const controller::HoverParams& hover = flight_config.controller.hover;
+  // The autopilot's own precision landing, fed LANDING_TARGET by the bridge, or none (thesis).
+  std::optional<PrecLandAutopilot> precland;
+  if (scene.trial.landing_control == LandingControl::kAutopilotPrecland) {
+    precland.emplace(scene.precland, hover.mass, hover.gravity, scene.vehicle.barometer.datum,
+                     flight_config.controller.landing.target_yaw, seed);
+  }
   onboard::BridgeParams bridge_params;
   bridge_params.hover_thrust = scene.trial.hover_throttle;
+  if (precland) bridge_params.output = onboard::OutputMode::kLandingTarget;
   onboard::MavlinkBridge bridge(bridge_params, &stack, 0.0);
   TrialMonitor monitor(scene);
 
@@ -79,7 +88,6 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     replay.emplace(options.replay_dir, sampled, flight_config, believed, scene.trial.hover_throttle,
                    fps);
   }
-  const controller::HoverParams& hover = flight_config.controller.hover;
   controller::Trpy initial_setpoint;  // what holds the vehicle at rest at the start
   initial_setpoint.roll = world.initial_attitude().roll;
   initial_setpoint.pitch = world.initial_attitude().pitch;
@@ -87,6 +95,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   AutopilotLink link(scene.trial.flight_link, &bridge,
                      hover.mass * hover.gravity / scene.trial.hover_throttle, initial_setpoint,
                      replay ? &*replay : nullptr);
+  if (precland) link.SetLandingTargetSink([&](const auto& m) { precland->OnLandingTarget(m); });
 
   const double dt = world.dt();
   bool landed = false;
@@ -110,20 +119,32 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
 
     t0 = Clock::now();
     if (const auto s = world.SampleImu(t)) link.SendSensors(*s, t);
-    if (const auto s = world.SampleAltitude(t)) link.SendAltitude(*s, t);
+    if (const auto s = world.SampleAltitude(t)) {
+      link.SendAltitude(*s, t);
+      if (precland) precland->OnAltitude(*s);
+    }
     timing.fusion += Since(t0);
 
     if (bridge.StepDue(t)) {
       t0 = Clock::now();
       link.Tick(t);
       const flight::StepRecord& r = stack.last_step();
-      monitor.OnControl(t, r.landing, link.armed());
+      if (precland) {
+        const VehicleState& st = world.state();
+        precland->Step(t, {st.p_G_B, st.v_G}, world.autopilot().estimate);
+        link.SendLocalPosition(precland->LocalPosition(), t);
+        monitor.OnControl(t, controller::LandingOutputs{}, precland->armed());
+      } else {
+        monitor.OnControl(t, r.landing, link.armed());
+      }
       timing.controller += Since(t0);
       trace.Write(world.state(), world.autopilot(), r);
     }
 
     t0 = Clock::now();
-    const RotorSpeeds omega = world.AutopilotStep(t, dt, link.command(), link.armed());
+    const RotorSpeeds omega =
+        precland ? world.AutopilotStep(t, dt, precland->command(), precland->armed())
+                 : world.AutopilotStep(t, dt, link.command(), link.armed());
     timing.autopilot += Since(t0);
     t0 = Clock::now();
     world.Physics(dt, omega);
@@ -133,12 +154,14 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     if (monitor.gear_contact() != landed) {
       landed = monitor.gear_contact();
       link.SendLanded(t + dt, landed);
+      if (precland) precland->OnLanded(landed);
     }
   }
 
   trace.Finish();
   if (replay) replay->Finish();
   monitor.Finish(world.state(), &run);
+  if (precland) run.final_state = ToString(precland->state());
   run.result.frames_used = stack.frames_used();
   timing.total = Since(t_wall0);
   return run;

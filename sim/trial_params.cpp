@@ -21,6 +21,10 @@ TrialParams ParseTrialParams(config::Map& m) {
   p.estimator_delay = m.Number("estimator_delay", p.estimator_delay, Range::Closed(0, 1));
   const std::string link = m.Choice("flight_link", {"direct", "mavlink"}, "direct");
   p.flight_link = link == "mavlink" ? FlightLink::kMavlink : FlightLink::kDirect;
+  const std::string control =
+      m.Choice("landing_control", {"thesis", "autopilot_precland"}, "thesis");
+  p.landing_control =
+      control == "thesis" ? LandingControl::kThesis : LandingControl::kAutopilotPrecland;
   p.hover_throttle = m.Number("hover_throttle", p.hover_throttle, Range{0, 1, true, true});
   p.calib_focal_error = m.Number("calib_focal_error", 0.0, Range::Closed(-0.5, 0.5));
   p.calib_cx_error = m.Number("calib_cx_error", 0.0, Range::Closed(-100, 100));

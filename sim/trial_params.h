@@ -15,6 +15,10 @@ namespace quadland::sim {
 // MAVLink 2 bytes and parses them on the other side.
 enum class FlightLink { kDirect, kMavlink };
 
+// Who flies the landing: the thesis' controller in the flight stack (SET_ATTITUDE_TARGET), or the
+// autopilot's own precision landing fed with LANDING_TARGET (sim/precland.h).
+enum class LandingControl { kThesis, kAutopilotPrecland };
+
 struct TrialParams {
   double control_rate = 50.0;      // [Hz] controller and fusion output rate, (0, 1000]
   double target_tolerance = 0.05;  // [m] touchdown error counted as on target, (0, 10]
@@ -32,6 +36,8 @@ struct TrialParams {
   double hover_settle = 5.0;      // [s] [0, 600]
   double estimator_delay = 0.0;   // [s] processing time added to a frame's delivery, [0, 1]
   FlightLink flight_link = FlightLink::kDirect;  // flight_link: direct | mavlink
+  // landing_control: thesis | autopilot_precland
+  LandingControl landing_control = LandingControl::kThesis;
   // [-] the autopilot's normalised throttle that gives the controller's m g, (0, 1) (the bridge's
   // hover_thrust: SET_ATTITUDE_TARGET.thrust = hover_throttle * thrust / (m g)).
   double hover_throttle = 0.5;
