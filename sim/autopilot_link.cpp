@@ -11,6 +11,16 @@ namespace mav = onboard::mavlink;
 
 namespace {
 
+// The failsafe's climb loop (PX4 altitude-hold style): a PI on the climb error in units of g,
+// around the believed hover thrust, within half to one and a half of it.
+controller::PidGains FailsafeClimbGains() {
+  constexpr double kG = 9.81;
+  controller::PidGains g = controller::MakeGains(2.0 / kG, 1.0 / kG, 0.0, 2.0 / kG);
+  g.out_min = -0.5;
+  g.out_max = 0.5;
+  return g;
+}
+
 constexpr std::uint8_t kAutopilotSystem = 1;
 constexpr std::uint8_t kAutopilotComponent = 1;
 constexpr std::uint8_t kCompanionComponent = 191;  // MAV_COMP_ID_ONBOARD_COMPUTER
@@ -42,7 +52,8 @@ AutopilotLink::AutopilotLink(const AutopilotLinkParams& params, onboard::Mavlink
       bridge_(bridge),
       observer_(observer),
       autopilot_encoder_(kAutopilotSystem, kAutopilotComponent),
-      companion_encoder_(kAutopilotSystem, kCompanionComponent) {
+      companion_encoder_(kAutopilotSystem, kCompanionComponent),
+      failsafe_climb_(FailsafeClimbGains()) {
   command_ = initial;
 }
 
@@ -166,23 +177,18 @@ const controller::Trpy& AutopilotLink::Command(double t) {
     failsafe_active_ = true;
     failsafe_alt_ = alt_;
     failsafe_t_ = t;
-    failsafe_integral_ = 0.0;
+    failsafe_climb_.Reset();
   }
   failsafe_ = true;
   if (silent > p_.failsafe_land_after) failsafe_land_ = true;
-  // Level; climb rate from the altitude error (1 / s, at most 0.5 m/s), or the descent speed;
-  // thrust from a PI loop on the climb error around the believed hover thrust.
-  constexpr double kG = 9.81, kAltGain = 1.0, kGain = 2.0, kIntegralGain = 1.0;
+  // Level; climb rate from the altitude error (1 / s, at most 0.5 m/s), or the descent speed.
+  constexpr double kAltGain = 1.0;
   const double dt = std::clamp(t - failsafe_t_, 0.0, 0.1);
   failsafe_t_ = t;
   const double climb_d = failsafe_land_ ? -p_.failsafe_descent_speed
                                         : std::clamp(kAltGain * (failsafe_alt_ - alt_), -0.5, 0.5);
-  const double error = climb_d - climb_;
-  failsafe_integral_ = std::clamp(failsafe_integral_ + error * dt, -2.0, 2.0);
   failsafe_command_ = controller::Trpy{};
-  failsafe_command_.thrust =
-      p_.hover_thrust *
-      std::clamp(1.0 + (kGain * error + kIntegralGain * failsafe_integral_) / kG, 0.5, 1.5);
+  failsafe_command_.thrust = p_.hover_thrust * (1.0 + failsafe_climb_.Step(climb_d, climb_, dt));
   return failsafe_command_;
 }
 

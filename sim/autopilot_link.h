@@ -21,6 +21,7 @@
 #include <functional>
 #include <vector>
 
+#include "controller/pid.h"
 #include "controller/types.h"
 #include "onboard/mavlink.h"
 #include "onboard/mavlink_bridge.h"
@@ -91,7 +92,7 @@ class AutopilotLink {
   bool failsafe_land_ = false;
   double failsafe_alt_ = 0.0;       // [m] the altitude it holds
   double failsafe_t_ = 0.0;         // [s] its last step
-  double failsafe_integral_ = 0.0;  // [m] the climb loop's integral
+  controller::Pid failsafe_climb_;  // climb error [m/s] -> thrust, relative to the hover thrust
   controller::Trpy failsafe_command_;
   LandingTargetSink landing_target_sink_;
 };
