@@ -11,6 +11,11 @@ namespace {
 // Filtered attitudes older than this are dropped: longer than any latency a frame may have.
 constexpr double kPriorHistory = 2.0;  // [s]
 
+// A sample taken at t_sample is fresh at t when it is at most `gap` old and not from the future.
+bool Fresh(double t, double t_sample, double gap) {
+  return t - t_sample <= gap && t >= t_sample - 1e-9;
+}
+
 bool Finite(const controller::Trpy& u) {
   return std::isfinite(u.thrust) && std::isfinite(u.roll) && std::isfinite(u.pitch) &&
          std::isfinite(u.yaw_rate);
@@ -218,14 +223,16 @@ const StepRecord& FlightStack::Step(double t) {
   r.stepped = false;
   r.command.valid = false;
   const double gap = config_.stack.max_imu_gap;
-  const bool imu_fresh = last_imu_t_ && t - *last_imu_t_ <= gap && t >= *last_imu_t_ - 1e-9;
-  const bool altitude_fresh = altitude_ && t - altitude_->t <= gap && t >= altitude_->t - 1e-9;
+  const bool imu_fresh = last_imu_t_ && Fresh(t, *last_imu_t_, gap);
+  const bool altitude_fresh = altitude_ && Fresh(t, altitude_->t, gap);
   if (imu_fresh || (last_imu_t_ && altitude_fresh)) {
     // The controller's step: the nominal period on schedule, else the real interval.
     double dt = control_period_;
     if (last_step_t_) {
-      const double gap = t - *last_step_t_;
-      if (std::abs(gap - control_period_) > 0.5 * control_period_ && gap > 0) dt = gap;
+      const double interval = t - *last_step_t_;
+      if (std::abs(interval - control_period_) > 0.5 * control_period_ && interval > 0) {
+        dt = interval;
+      }
     }
     last_step_t_ = t;
     controller::LandingInputs in;
