@@ -21,7 +21,8 @@ void WriteKeyReference(std::ostream& os) {
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"
         "`tests/app/config_cli_test.cpp` checks that this file is current. Scenes hold the\n"
         "sections `estimator`, `fusion`, `controller`, `trial`, `wind` and `precland`;\n"
-        "`quadland-onboard --flight FILE` reads the first three and `stack`. A range bound\n"
+        "`quadland-onboard --flight FILE` reads the first three, `vehicle`, `pad` and `stack`\n"
+        "(in a scene the vehicle asset and the dock give `vehicle` and `pad`). A range bound\n"
         "may name another key of the section.\n";
   config::WriteReferenceTable(os, rows);
 }

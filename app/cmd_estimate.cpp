@@ -36,7 +36,7 @@ double Num(double v) { return std::isfinite(v) ? v : 0.0; }
 
 int RunEstimate(const EstimateOptions& o) {
   const estimator::Board board = estimator::LoadBoard(o.board);
-  const estimator::CameraModel camera = estimator::LoadCameraModel(o.camera);
+  const CameraModel camera = LoadCameraModel(o.camera);
   std::optional<Euler> attitude;
   if (!o.imu.empty()) {
     const std::vector<double> rp = ParseNumberList(o.imu, 2, "--imu");

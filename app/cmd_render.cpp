@@ -15,9 +15,9 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "app/commands.h"
+#include "common/camera_model.h"
 #include "common/geometry.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "sim/camera_sim.h"
 #include "sim/error_budget.h"
 #include "sim/scene.h"
@@ -25,7 +25,7 @@
 namespace quadland::app {
 namespace {
 
-nlohmann::json PixelJson(const cv::Point2d& p, bool in_front, const estimator::CameraModel& cam) {
+nlohmann::json PixelJson(const cv::Point2d& p, bool in_front, const CameraModel& cam) {
   nlohmann::json j;
   // In the frame: in front of the camera and inside the pixel area [-0.5, W - 0.5) x [-0.5,
   // H - 0.5) (OpenCV pixel centres).
@@ -52,7 +52,7 @@ int RunRender(const RenderOptions& o) {
   // laid, the camera as mounted.
   const Pose T_G_C =
       sim::CameraPoseInG(T_G_B, sim::TrueCameraMount(scene.errors, scene.vehicle.camera_mount()));
-  const estimator::CameraModel cam = estimator::LoadCameraModel(scene.camera_path);
+  const CameraModel cam = LoadCameraModel(scene.camera_path);
   const estimator::Board board =
       sim::TrueBoard(estimator::LoadBoard(scene.board_path), scene.errors, o.seed);
   const sim::SheetBow bow = sim::TrueSheetBow(board, scene.errors);

@@ -30,8 +30,7 @@ const std::vector<cv::Mat>& Frames() {
   static const std::vector<cv::Mat> frames = [] {
     cv::setNumThreads(1);
     const auto board = estimator::LoadBoard(QL_SOURCE_DIR "/assets/boards/default.board");
-    const auto cam =
-        estimator::LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml");
+    const auto cam = LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml");
     std::vector<cv::Mat> out;
     estimator::testing::SyntheticViewOptions o;
     o.supersample = 2;
@@ -55,7 +54,7 @@ const std::vector<cv::Mat>& Frames() {
 estimator::FrameEstimator MakeEstimator() {
   return estimator::FrameEstimator(
       estimator::LoadBoard(QL_SOURCE_DIR "/assets/boards/default.board"),
-      estimator::LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml"),
+      LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml"),
       estimator::CameraMount{}, estimator::EstimatorConfig{});
 }
 
@@ -125,7 +124,7 @@ void BM_OnboardFrameToMavlink(benchmark::State& state) {
   const auto& frames = Frames();
   flight::FlightStack stack(
       estimator::LoadBoard(QL_SOURCE_DIR "/assets/boards/default.board"),
-      estimator::LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml"),
+      LoadCameraModel(QL_SOURCE_DIR "/assets/cameras/quickcam_messenger.yaml"),
       flight::FlightConfig{});
   onboard::MavlinkBridge bridge(onboard::BridgeParams{}, &stack, 0.0);
   onboard::mavlink::Encoder enc(1, 191);

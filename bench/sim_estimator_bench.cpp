@@ -39,7 +39,7 @@ namespace {
 
 struct Frames {
   estimator::Board board;
-  estimator::CameraModel cam;
+  CameraModel cam;
   std::vector<cv::Mat> images;
   std::vector<Euler> att;
   std::vector<Pose> poses;  // T_G_C of each image
@@ -51,8 +51,7 @@ const Frames& FramesAt(double h) {
   if (it != cache.end()) return it->second;
   Frames f;
   f.board = estimator::LoadBoard(study::AssetBoard("default.board"));
-  f.cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
-                                     "/assets/cameras/quickcam_messenger.yaml");
+  f.cam = LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   sim::Renderer r(f.cam, f.board, study::DockFor(f.board));
   Rng noise(7, Stream::kCamera);
   // Centre the view on the board's middle at 3 m, on the reference point lower down.
@@ -157,7 +156,7 @@ void BM_Stock(benchmark::State& state) {
 // The frames and priors of one landing trial (see the header), recorded once per seed.
 struct TrialFrames {
   estimator::Board board;
-  estimator::CameraModel cam;
+  CameraModel cam;
   estimator::CameraMount mount;
   estimator::EstimatorConfig config;
   std::vector<cv::Mat> images;
@@ -179,7 +178,7 @@ const TrialFrames& TrialFramesFor(std::uint64_t seed) {
   sim::RunTrial(scene, seed, opt);
   TrialFrames f;
   f.board = estimator::LoadBoard(scene.scene.board_path);
-  f.cam = estimator::LoadCameraModel((dir / "replay" / "calibration.yaml").string());
+  f.cam = LoadCameraModel((dir / "replay" / "calibration.yaml").string());
   f.mount.p_B_C = scene.scene.vehicle.p_B_C;
   f.config = scene.scene.estimator;
   cv::VideoCapture in((dir / "replay" / "frames.mkv").string(), cv::CAP_FFMPEG);

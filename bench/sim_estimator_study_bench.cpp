@@ -38,8 +38,8 @@ const double kNoise = 2.0;  // [grey] sensor noise sigma (see Capture)
 
 void Envelope(int poses, std::uint64_t seed, const std::string& board_file) {
   const Board board = estimator::LoadBoard(board_file);
-  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
-                                                     "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   sim::Renderer r(cam, board, DockFor(board));
   Rng pose_rng(seed, Stream::kScene), noise_rng(seed, Stream::kCamera), imu_rng(seed, Stream::kImu);
   const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
@@ -114,8 +114,8 @@ double MeanAbsZ(sim::Renderer& r, const Board& board, const CameraModel& believe
 // (trial i's calibration error and errors: section, i = 0..setups-1 of --seed), each seen with
 // 10 frames per height: the mean over the setups and the worst setup.
 void Fig54(std::uint64_t seed, const std::string& budget, int setups) {
-  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
-                                                     "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   const bool exact = budget.empty();
   if (exact) setups = 1;
   if (exact) {
@@ -188,8 +188,8 @@ void Fig54(std::uint64_t seed, const std::string& budget, int setups) {
 }
 
 void VbheaTrials(std::uint64_t seed) {
-  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
-                                                     "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   struct Trial {
     const char* name;
     const char* board;

@@ -70,7 +70,7 @@ BENCHMARK(BM_BaselineWarpPerspective)->MeasureProcessCPUTime()->Unit(benchmark::
 
 void BM_BareRender(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   Renderer r(cam, board, DockParams{}, LightingParams{}, SceneAlbedo{}, false);
   int i = 0;
   for (auto _ : state) benchmark::DoNotOptimize(r.RenderPinhole(HoverPose(i++)).data);
@@ -79,7 +79,7 @@ BENCHMARK(BM_BareRender)->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond)
 
 void BM_RenderDistorted(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   Renderer r(cam, board, DockParams{});
   cv::Mat img;
   int i = 0;
@@ -92,7 +92,7 @@ BENCHMARK(BM_RenderDistorted)->MeasureProcessCPUTime()->Unit(benchmark::kMillise
 // "samples": exposure samples per frame (renders in subrender mode).
 void BM_FullPipeline(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   CameraSimParams params;
   params.blur_mode = state.range(2) == 0 ? BlurMode::kImage : BlurMode::kSubrender;
   CameraSim sim(params, cam, board, DockParams{}, 1);
@@ -125,7 +125,7 @@ BENCHMARK(BM_FullPipeline)
 
 void BM_NewRendererFirstFrame(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   cv::Mat img;
   int i = 0;
   for (auto _ : state) {
@@ -137,7 +137,7 @@ BENCHMARK(BM_NewRendererFirstFrame)->MeasureProcessCPUTime()->Unit(benchmark::kM
 
 void BM_ResetRendererFirstFrame(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   Renderer r(cam, board, DockParams{});
   cv::Mat img;
   int i = 0;
@@ -150,7 +150,7 @@ BENCHMARK(BM_ResetRendererFirstFrame)->MeasureProcessCPUTime()->Unit(benchmark::
 
 void BM_Rss10000(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   for (auto _ : state) {
     CameraSim sim(CameraSimParams{}, cam, board, DockParams{}, 1);
     cv::Mat img;

@@ -106,7 +106,7 @@ Pose BodyPoseAt(const std::vector<TraceRow>& rows, double t) {
 // One seed's trial: the scene and the camera poses of the frames its loop renders.
 struct TrialFrames {
   sim::SampledScene scene;
-  estimator::CameraModel camera;
+  CameraModel camera;
   estimator::Board board;
   std::vector<Pose> T_G_C;                   // mid-exposure camera pose of each rendered frame
   std::vector<std::int64_t> index;           // its frame index k
@@ -120,7 +120,7 @@ const TrialFrames& FramesFor(std::uint64_t seed) {
   namespace fs = std::filesystem;
   TrialFrames f{sim::LoadSampledScene(kScene, seed), {}, {}, {}, {}, {}, {}};
   const sim::Scene& s = f.scene.scene;
-  f.camera = estimator::LoadCameraModel(s.camera_path);
+  f.camera = LoadCameraModel(s.camera_path);
   f.board = estimator::LoadBoard(s.board_path);
   const fs::path dir = fs::temp_directory_path() / ("ql_trial_bench_" + std::to_string(seed) + "_" +
                                                     std::to_string(static_cast<long>(::getpid())));

@@ -154,6 +154,17 @@ class Schema {
     return Numbers(key, std::move(refs), unit, range, doc);
   }
 
+  // A fixed-size Eigen vector inside a member struct (`p_B_C` of a CameraMount member).
+  template <class S, class V>
+  Schema& Vector(const char* key, S T::*outer, V S::*inner, const char* unit, const char* range,
+                 const char* doc) {
+    std::vector<std::function<double&(T&)>> refs;
+    for (int i = 0; i < V::RowsAtCompileTime; ++i) {
+      refs.push_back([outer, inner, i](T& t) -> double& { return ((t.*outer).*inner)(i); });
+    }
+    return Numbers(key, std::move(refs), unit, range, doc);
+  }
+
   // Scalar members written as one sequence: `target: [x, y]` for (target_x, target_y).
   Schema& Tuple(const char* key, std::vector<double T::*> members, const char* unit,
                 const char* range, const char* doc) {

@@ -39,8 +39,8 @@ const char* ToString(LandingState s) {
   return "unknown";
 }
 
-const config::Schema<LandingParams>& LandingParamsSchema() {
-  using P = LandingParams;
+const config::Schema<LandingTuning>& LandingTuningSchema() {
+  using P = LandingTuning;
   static const config::Schema<P> schema = [] {
     config::Schema<P> s("landing params");
     s.Choice("mode", &P::mode, {{"land", Mode::kLand}, {"hover", Mode::kHover}},
@@ -90,24 +90,8 @@ const config::Schema<LandingParams>& LandingParamsSchema() {
     s.Integer("max_final_retries", &P::max_final_retries, "", "[0, 100]",
               "realign -> final descent attempts");
     s.Number("realign_timeout", &P::realign_timeout, "s", "(0, 60]", "longest realign");
-    s.Vector("pad_min", &P::pad_min, "m", "[-10, 10]",
-             "landing pad corner (x, y) in G, with pad_max; absent: no footprint check");
-    s.Vector("pad_max", &P::pad_max, "m", "[-10, 10]", "landing pad's opposite corner");
-    s.Together(&P::has_pad, 2);
     s.Number("pad_margin", &P::pad_margin, "m", "[0, 0.5]",
              "feet at least this inside the pad's edges");
-    s.Number("gear_spread", &P::gear_spread, "m", "(0, 1]", "feet at (+-spread, +-spread) in B");
-    s.Number("foot_radius", &P::foot_radius, "m", "[0, 0.1]", "foot sphere radius");
-    s.Vector("camera_position_B", &P::camera_position_B, "m", "[-1, 1]",
-             "camera centre in B (|.| <= 1 m)");
-    s.Number("gear_below_camera", &P::gear_below_camera, "m", "[0, 1]",
-             "gear bottom below the camera");
-    s.Integer("image_width", &P::image_width, "px", "[16, 10000]", "pinhole of (b): width");
-    s.Integer("image_height", &P::image_height, "px", "[16, 10000]", "height");
-    s.Number("fx", &P::fx, "px", "(0, 1e5]", "focal length x");
-    s.Number("fy", &P::fy, "px", "(0, 1e5]", "focal length y");
-    s.Number("cx", &P::cx, "px", "[0, image_width)", "principal point x");
-    s.Number("cy", &P::cy, "px", "[0, image_height)", "principal point y");
     s.Number("lost_timeout", &P::lost_timeout, "s", "(0, 10]",
              "detection age meaning \"board lost\"");
     s.Number("max_pose_age", &P::max_pose_age, "s", "(0, 10]", "older estimates are not used");
@@ -146,35 +130,105 @@ const config::Schema<LandingParams>& LandingParamsSchema() {
              "dead-reckoned blind excursion beyond which the search gives up");
     s.Number("max_blind_climb_disagreement", &P::max_blind_climb_disagreement, "m/s", "(0, 10]",
              "blind: a propagated climb rate this far from the baro's is not trusted");
-    s.Rule({"pad_max"}, [](const P& p) {
-      return !p.has_pad || (p.pad_min.array() < p.pad_max.array()).all()
-                 ? ""
-                 : "must exceed pad_min in X and Y";
-    });
-    s.Rule({"pad_min"}, [](const P& p) {
-      return !p.has_pad || (p.target_x > p.pad_min.x() && p.target_x < p.pad_max.x() &&
-                            p.target_y > p.pad_min.y() && p.target_y < p.pad_max.y())
-                 ? ""
-                 : "the target must lie inside the pad [pad_min, pad_max]";
-    });
-    s.Rule({"camera_position_B"}, [](const P& p) {
-      return p.camera_position_B.norm() <= 1 ? "" : "|camera_position_B| must be <= 1 m";
-    });
-    s.Rule({"gear_below_camera", "camera_position_B"}, [](const P& p) {
-      return p.gear_below_cm() >= 0.0 && p.gear_below_cm() < p.min_height
-                 ? ""
-                 : "the landing gear must be below the CM and less than min_height below it: "
-                   "-camera_position_B.z + gear_below_camera = " +
-                       config::FormatNumber(p.gear_below_cm()) + " m";
+    const char* vehicle =
+        "moved to the vehicle geometry: the vehicle asset in a scene, section "
+        "`vehicle` of a flight file";
+    for (const char* k : {"camera_position_B", "gear_below_camera", "gear_spread", "foot_radius"}) {
+      s.Removed(k, vehicle);
+    }
+    const char* pad =
+        "moved to the pad geometry: the dock in a scene, section `pad` of a flight "
+        "file";
+    for (const char* k : {"pad_min", "pad_max"}) s.Removed(k, pad);
+    const char* camera =
+        "moved: the controller projects through the camera calibration the flight "
+        "code is given";
+    for (const char* k : {"image_width", "image_height", "fx", "fy", "cx", "cy"}) {
+      s.Removed(k, camera);
+    }
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<VehicleGeometry>& VehicleGeometrySchema() {
+  using V = VehicleGeometry;
+  static const config::Schema<V> schema = [] {
+    config::Schema<V> s("vehicle geometry");
+    s.Vector("p_B_C", &V::camera, &CameraMount::p_B_C, "m", "[-1, 1]",
+             "camera centre in B (|.| <= 1 m); R_B_C: the downward camera (SPEC 2)");
+    s.Number("gear_below_camera", &V::gear_below_camera, "m", "[0, 1]",
+             "gear bottom below the camera");
+    s.Number("gear_spread", &V::gear_spread, "m", "(0, 1]", "feet at (+-spread, +-spread) in B");
+    s.Number("foot_radius", &V::foot_radius, "m", "[0, 0.1]", "foot sphere radius");
+    s.Rule({"p_B_C"},
+           [](const V& v) { return v.camera.p_B_C.norm() <= 1 ? "" : "|p_B_C| must be <= 1 m"; });
+    s.Rule({"gear_below_camera", "p_B_C"}, [](const V& v) {
+      return v.gear_below_cm() >= 0.0 ? "" : "the landing gear must be below the CM";
     });
     return s;
   }();
   return schema;
 }
 
-void ValidateLandingParams(const LandingParams& p) { LandingParamsSchema().Validate(p); }
+PadGeometry Pad(const Eigen::Vector2d& min_G, const Eigen::Vector2d& max_G) {
+  PadGeometry p;
+  p.present = true;
+  p.min_G = min_G;
+  p.max_G = max_G;
+  return p;
+}
 
-LandingParams ParseLandingParams(config::Map& m) { return LandingParamsSchema().Parse(m); }
+const config::Schema<PadGeometry>& PadGeometrySchema() {
+  using P = PadGeometry;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("pad geometry");
+    s.Vector("min", &P::min_G, "m", "[-10, 10]",
+             "landing pad corner (x, y) in G, with max; absent: no footprint check");
+    s.Vector("max", &P::max_G, "m", "[-10, 10]", "landing pad's opposite corner");
+    s.Together(&P::present, 2);
+    s.Rule({"max"}, [](const P& p) {
+      return !p.present || (p.min_G.array() < p.max_G.array()).all() ? ""
+                                                                     : "must exceed min in X and Y";
+    });
+    return s;
+  }();
+  return schema;
+}
+
+std::string GearRule(const LandingTuning& tuning, const VehicleGeometry& vehicle) {
+  const double below = vehicle.gear_below_cm();
+  return below >= 0.0 && below < tuning.min_height
+             ? ""
+             : "the landing gear must be below the CM and less than min_height below it: "
+               "-p_B_C.z + gear_below_camera = " +
+                   config::FormatNumber(below) + " m";
+}
+
+std::string PadRule(const LandingTuning& tuning, const PadGeometry& pad) {
+  return !pad.present || (tuning.target_x > pad.min_G.x() && tuning.target_x < pad.max_G.x() &&
+                          tuning.target_y > pad.min_G.y() && tuning.target_y < pad.max_G.y())
+             ? ""
+             : "the target must lie inside the pad [min, max]";
+}
+
+void ValidateLandingParams(const LandingParams& p) {
+  LandingTuningSchema().Validate(p.tuning);
+  VehicleGeometrySchema().Validate(p.vehicle);
+  PadGeometrySchema().Validate(p.pad);
+  for (const std::string& broken : {GearRule(p.tuning, p.vehicle), PadRule(p.tuning, p.pad)}) {
+    if (!broken.empty()) throw std::invalid_argument("landing params: " + broken);
+  }
+  const CameraModel& c = p.camera;
+  if (!(c.width >= 16 && c.height >= 16 && c.fx > 0.0 && c.fy > 0.0 && c.cx > -0.5 &&
+        c.cx < c.width - 0.5 && c.cy > -0.5 && c.cy < c.height - 0.5)) {
+    throw std::invalid_argument(
+        "landing params: camera: size, focal lengths or principal point "
+        "out of range");
+  }
+}
+
+LandingTuning ParseLandingTuning(config::Map& m) { return LandingTuningSchema().Parse(m); }
 
 LandingController::LandingController(const HoverParams& hover, const LandingParams& landing)
     : hover_params_(hover), params_(landing), hover_(hover) {
@@ -187,14 +241,15 @@ bool LandingController::PoseUsable(double t, const LandingInputs& in) const {
   // reckoning for max_dead_reckoning after the last detection only.
   return pose.valid && std::isfinite(pose.t) && pose.p_G_B.allFinite() && std::isfinite(pose.yaw) &&
          std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
-         (!pose.has_velocity || pose.v_G_B.allFinite()) && t - pose.t <= params_.max_pose_age &&
-         std::isfinite(in.t_detection) && t - in.t_detection <= params_.max_dead_reckoning;
+         (!pose.has_velocity || pose.v_G_B.allFinite()) &&
+         t - pose.t <= params_.tuning.max_pose_age && std::isfinite(in.t_detection) &&
+         t - in.t_detection <= params_.tuning.max_dead_reckoning;
 }
 
 bool LandingController::VelocityUsable(double t, const LandingInputs& in) const {
   const PoseEstimate& pose = in.pose;
   return pose.valid && pose.has_velocity && std::isfinite(pose.t) && pose.v_G_B.allFinite() &&
-         t - pose.t <= params_.max_pose_age;
+         t - pose.t <= params_.tuning.max_pose_age;
 }
 
 bool LandingController::BaroVertical(double t, const LandingInputs& in) {
@@ -202,7 +257,7 @@ bool LandingController::BaroVertical(double t, const LandingInputs& in) {
   if (!have_seen_p_ || !VelocityUsable(t, in)) return true;
   // A propagated velocity that disagrees with the baro's climb is off (taught a wrong bias): the
   // baro for the rest of this phase.
-  if (std::abs(in.pose.v_G_B.z() - in.climb_rate) > params_.max_blind_climb_disagreement) {
+  if (std::abs(in.pose.v_G_B.z() - in.climb_rate) > params_.tuning.max_blind_climb_disagreement) {
     blind_baro_ = true;
   }
   return blind_baro_;
@@ -215,8 +270,8 @@ Trpy LandingController::BlindStep(double t, const LandingInputs& in, double clim
   if (altitude && climb > 0.0) {
     if (std::isnan(blind_alt_ref_)) blind_alt_ref_ = in.altitude;
     const double error = blind_alt_ref_ + climb - in.altitude;
-    cmd = hover_.BlindVertical(t, in.climb_rate,
-                               std::clamp(params_.blind_altitude_gain * error, -v_max, v_max));
+    cmd = hover_.BlindVertical(
+        t, in.climb_rate, std::clamp(params_.tuning.blind_altitude_gain * error, -v_max, v_max));
   } else if (altitude) {
     cmd = hover_.BlindVertical(t, in.climb_rate, 0.0);  // a hold: stop, do not spring back
   } else if (VelocityUsable(t, in)) {
@@ -246,7 +301,7 @@ double LandingController::BlindExcursion(double t, const LandingInputs& in) cons
 }
 
 bool LandingController::BoardVisible(double t, const LandingInputs& in) const {
-  return PoseUsable(t, in) && t - in.t_detection <= params_.lost_timeout;
+  return PoseUsable(t, in) && t - in.t_detection <= params_.tuning.lost_timeout;
 }
 
 Vec3 LandingController::PositionNow(double t, const PoseEstimate& pose) const {
@@ -256,26 +311,27 @@ Vec3 LandingController::PositionNow(double t, const PoseEstimate& pose) const {
 }
 
 double LandingController::ClampZd(double z) const {
-  return std::clamp(z, params_.gear_below_cm(), params_.max_height);
+  return std::clamp(z, params_.vehicle.gear_below_cm(), params_.tuning.max_height);
 }
 
 bool ProjectReferencePoint(const PoseEstimate& pose, const CameraMount& mount,
-                           const LandingParams& p, Eigen::Vector2d* px) {
+                           const CameraModel& camera, Eigen::Vector2d* px) {
   const Mat3 R_G_B = RotationFromEuler({pose.roll, pose.pitch, pose.yaw});
   const Vec3 p_G_cam = pose.p_G_B + R_G_B * mount.p_B_C;
   const Mat3 R_G_C = R_G_B * mount.R_B_C;
   const Vec3 p_C = R_G_C.transpose() * (Vec3::Zero() - p_G_cam);
   if (!(p_C.z() > 1e-6)) return false;
-  *px = Eigen::Vector2d(p.fx * p_C.x() / p_C.z() + p.cx, p.fy * p_C.y() / p_C.z() + p.cy);
+  *px = camera.ProjectPinhole(p_C);
   return px->allFinite();
 }
 
 bool LandingController::ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const {
-  return ProjectReferencePoint(pose, params_.camera_mount(), params_, px);
+  return ProjectReferencePoint(pose, params_.vehicle.camera, params_.camera, px);
 }
 
 void LandingController::UpdatePerception(double t, double dt, const LandingInputs& in) {
-  const LandingParams& P = params_;
+  const LandingTuning& P = params_.tuning;
+  const CameraModel& cam = params_.camera;
   // (a) command variability: deviation of the last command from its slow mean, low-passed.
   const Eigen::Vector2d c(cmd_.roll, cmd_.pitch);
   cmd_mean_ += Alpha(dt, P.mean_tau) * (c - cmd_mean_);
@@ -331,10 +387,10 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
   cond_.pixel = last_pixel_;
   cond_.image_speed = image_speed_;
   if (visible && have_frame_) {
-    const double half_w = 0.5 * P.center_region_fraction * P.image_width;
-    const double half_h = 0.5 * P.center_region_fraction * P.image_height;
-    cond_.centered = std::abs(last_pixel_.x() - 0.5 * (P.image_width - 1)) <= half_w &&
-                     std::abs(last_pixel_.y() - 0.5 * (P.image_height - 1)) <= half_h;
+    const double half_w = 0.5 * P.center_region_fraction * cam.width;
+    const double half_h = 0.5 * P.center_region_fraction * cam.height;
+    cond_.centered = std::abs(last_pixel_.x() - 0.5 * (cam.width - 1)) <= half_w &&
+                     std::abs(last_pixel_.y() - 0.5 * (cam.height - 1)) <= half_h;
   }
   cond_.image_slow = visible && have_speed_ && image_speed_ <= P.max_image_speed;
   if (PoseUsable(t, in)) {
@@ -367,9 +423,9 @@ void LandingController::Transition(LandingState next, double t, const char* reas
   const double z_now = usable ? PositionNow(t, in.pose).z() : (have_last_p_ ? last_p_G_.z() : z_d_);
   switch (next) {
     case LandingState::kAlign:
-      z_d_ = params_.hover_height > 0.0 ? params_.hover_height : z_now;
-      z_d_ = std::clamp(z_d_, std::max(params_.min_height, params_.gear_below_cm()),
-                        params_.max_height);
+      z_d_ = params_.tuning.hover_height > 0.0 ? params_.tuning.hover_height : z_now;
+      z_d_ = std::clamp(z_d_, std::max(params_.tuning.min_height, params_.vehicle.gear_below_cm()),
+                        params_.tuning.max_height);
       conditions_since_ = std::numeric_limits<double>::quiet_NaN();
       // (a) must settle again: start the mean at the current command and the variability high.
       cmd_mean_ = Eigen::Vector2d(cmd_.roll, cmd_.pitch);
@@ -387,7 +443,7 @@ void LandingController::Transition(LandingState next, double t, const char* reas
     case LandingState::kRealign:
       ++final_retries_used_;
       // Back up a step: off the surface with margin against a gust pushing the gear into it.
-      z_d_ = ClampZd(z_now + params_.z_step);
+      z_d_ = ClampZd(z_now + params_.tuning.z_step);
       break;
     case LandingState::kHoldLost:
       resume_state_ = prev;
@@ -395,13 +451,15 @@ void LandingController::Transition(LandingState next, double t, const char* reas
       break;
     case LandingState::kClimbSearch:
       ++retries_used_;
-      climb_target_z_ = std::min(std::max(z_d_, z_now) + params_.search_climb, params_.max_height);
+      climb_target_z_ =
+          std::min(std::max(z_d_, z_now) + params_.tuning.search_climb, params_.tuning.max_height);
       blind_climb_ = std::max(0.0, climb_target_z_ - z_now);
       blind_since_ = t;
       break;
     case LandingState::kLandInPlace:
     case LandingState::kAbortHover:
-      hold_p_G_ = have_last_p_ ? last_p_G_ : Vec3(params_.target_x, params_.target_y, z_d_);
+      hold_p_G_ =
+          have_last_p_ ? last_p_G_ : Vec3(params_.tuning.target_x, params_.tuning.target_y, z_d_);
       if (usable) hold_p_G_ = PositionNow(t, in.pose);
       // Horizontally, the last vision-confirmed point: the dead-reckoned one has drifted.
       if (have_seen_p_) hold_p_G_.head<2>() = seen_p_G_.head<2>();
@@ -415,8 +473,8 @@ void LandingController::Transition(LandingState next, double t, const char* reas
 }
 
 void LandingController::EnterLastResort(double t, const char* reason, const LandingInputs& in) {
-  Transition(params_.last_resort == LastResort::kLand ? LandingState::kLandInPlace
-                                                      : LandingState::kAbortHover,
+  Transition(params_.tuning.last_resort == LastResort::kLand ? LandingState::kLandInPlace
+                                                             : LandingState::kAbortHover,
              t, reason, in);
 }
 
@@ -427,7 +485,7 @@ bool LandingController::HandleLoss(double t, const LandingInputs& in) {
   const bool on_pad =
       have_last_p_ && FootprintOnPad(PredictedTouchdown(last_p_G_, last_v_G_), last_yaw_);
   if (descending && std::isfinite(last_gear_height_) &&
-      last_gear_height_ <= params_.blind_cut_height && on_pad) {
+      last_gear_height_ <= params_.tuning.blind_cut_height && on_pad) {
     // Climbing back from a few centimetres is riskier than dropping them (thesis 3.4.3:
     // cutting at up to 15 cm is safe).
     Transition(LandingState::kMotorsOff, t, "board lost below blind_cut_height: rotors cut", in);
@@ -439,8 +497,8 @@ bool LandingController::HandleLoss(double t, const LandingInputs& in) {
 
 HoverTarget LandingController::Target(double z) const {
   HoverTarget target;
-  target.p_G_d = Vec3(params_.target_x, params_.target_y, z);
-  target.yaw_d = params_.target_yaw;
+  target.p_G_d = Vec3(params_.tuning.target_x, params_.tuning.target_y, z);
+  target.yaw_d = params_.tuning.target_yaw;
   target.v_G_d = Vec3(0.0, 0.0, z_d_rate_);
   return target;
 }
@@ -453,20 +511,20 @@ void LandingController::Lower(double dz) {
 
 void LandingController::StepAcquire(double t, double dt, const LandingInputs& in) {
   if (BoardVisible(t, in)) return Transition(LandingState::kAlign, t, "board acquired", in);
-  if (t - state_entry_t_ >= params_.acquire_timeout) {
+  if (t - state_entry_t_ >= params_.tuning.acquire_timeout) {
     return EnterLastResort(t, "board never seen: acquire_timeout", in);
   }
   const double tau = t - state_entry_t_;
-  const double a = params_.acquire_climb_accel, v_max = params_.acquire_climb_speed;
+  const double a = params_.tuning.acquire_climb_accel, v_max = params_.tuning.acquire_climb_speed;
   // On the autopilot's altitude the climb starts after lost_timeout, as the turn below does: a
   // start with the board in view sees it first.
-  const double climb = tau >= params_.lost_timeout ? params_.acquire_climb : 0.0;
-  cmd_ = BlindStep(t, in, climb, v_max, ClimbSpeed(tau, params_.acquire_climb, a, v_max),
-                   ClimbProfile(tau, params_.acquire_climb, a, v_max));
+  const double climb = tau >= params_.tuning.lost_timeout ? params_.tuning.acquire_climb : 0.0;
+  cmd_ = BlindStep(t, in, climb, v_max, ClimbSpeed(tau, params_.tuning.acquire_climb, a, v_max),
+                   ClimbProfile(tau, params_.tuning.acquire_climb, a, v_max));
   // Search by turning (header): not in the first lost_timeout, in which the first frames of a
   // start with the board in view arrive (no blur, no turn to undo).
-  if (tau >= params_.lost_timeout) {
-    cmd_.yaw_rate = std::min(params_.acquire_yaw_rate, hover_params_.max_yaw_rate);
+  if (tau >= params_.tuning.lost_timeout) {
+    cmd_.yaw_rate = std::min(params_.tuning.acquire_yaw_rate, hover_params_.max_yaw_rate);
   }
 }
 
@@ -498,9 +556,9 @@ double LandingController::ClimbProfile(double tau, double climb, double a, doubl
 
 void LandingController::StepAlign(double t, double dt, const LandingInputs& in) {
   if (HandleLoss(t, in)) return;
-  if (params_.mode == Mode::kLand && cond_.All()) {
+  if (params_.tuning.mode == Mode::kLand && cond_.All()) {
     if (std::isnan(conditions_since_)) conditions_since_ = t;
-    if (t - conditions_since_ >= params_.align_time) {
+    if (t - conditions_since_ >= params_.tuning.align_time) {
       return Transition(LandingState::kDescend, t, "aligned: descent conditions held", in);
     }
   } else {
@@ -515,16 +573,16 @@ void LandingController::StepAlign(double t, double dt, const LandingInputs& in) 
 
 void LandingController::StepDescend(double t, double dt, const LandingInputs& in) {
   if (HandleLoss(t, in)) return;
-  if (last_gear_height_ <= params_.final_height) {
+  if (last_gear_height_ <= params_.tuning.final_height) {
     return Transition(LandingState::kFinalDescent, t, "final_height reached", in);
   }
   // Fig. 3.11: lower Z_d by Z_step only when all conditions hold; near the surface, less often
   // (speed limit h_gear / descent_time_constant, floor final_descent_speed).
-  const double v_limit =
-      std::max(params_.final_descent_speed, last_gear_height_ / params_.descent_time_constant);
-  const double period = std::max(params_.step_period, params_.z_step / v_limit);
+  const double v_limit = std::max(params_.tuning.final_descent_speed,
+                                  last_gear_height_ / params_.tuning.descent_time_constant);
+  const double period = std::max(params_.tuning.step_period, params_.tuning.z_step / v_limit);
   if (cond_.All() && t - last_step_t_ >= period) {
-    Lower(params_.z_step);
+    Lower(params_.tuning.z_step);
     last_step_t_ = t;
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
@@ -532,9 +590,10 @@ void LandingController::StepDescend(double t, double dt, const LandingInputs& in
 
 bool LandingController::HorizontalGuard(double t, const LandingInputs& in) const {
   const Vec3 p = PositionNow(t, in.pose);
-  const double xy_error = std::hypot(params_.target_x - p.x(), params_.target_y - p.y());
-  return xy_error <= params_.final_max_xy_error &&
-         VelocityNow(in).head<2>().norm() <= params_.final_max_xy_speed;
+  const double xy_error =
+      std::hypot(params_.tuning.target_x - p.x(), params_.tuning.target_y - p.y());
+  return xy_error <= params_.tuning.final_max_xy_error &&
+         VelocityNow(in).head<2>().norm() <= params_.tuning.final_max_xy_speed;
 }
 
 Vec3 LandingController::VelocityNow(const LandingInputs& in) const {
@@ -549,16 +608,18 @@ Eigen::Vector2d LandingController::PredictedTouchdown(const Vec3& p, const Vec3&
 }
 
 bool LandingController::FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const {
-  if (!params_.has_pad) return true;
-  const double c = std::cos(yaw), s = std::sin(yaw), d = params_.gear_spread;
-  const double inset = params_.foot_radius + params_.pad_margin;
+  if (!params_.pad.present) return true;
+  const double c = std::cos(yaw), s = std::sin(yaw), d = params_.vehicle.gear_spread;
+  const double inset = params_.vehicle.foot_radius + params_.tuning.pad_margin;
   for (const double sx : {-1.0, 1.0}) {
     for (const double sy : {-1.0, 1.0}) {
       // Foot (sx d, sy d) of B rotated into G by the heading.
       const Eigen::Vector2d foot =
           p_xy + Eigen::Vector2d(c * sx * d - s * sy * d, s * sx * d + c * sy * d);
-      if (!(foot.x() - inset >= params_.pad_min.x() && foot.x() + inset <= params_.pad_max.x() &&
-            foot.y() - inset >= params_.pad_min.y() && foot.y() + inset <= params_.pad_max.y())) {
+      if (!(foot.x() - inset >= params_.pad.min_G.x() &&
+            foot.x() + inset <= params_.pad.max_G.x() &&
+            foot.y() - inset >= params_.pad.min_G.y() &&
+            foot.y() + inset <= params_.pad.max_G.y())) {
         return false;
       }
     }
@@ -569,7 +630,7 @@ bool LandingController::FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) 
 void LandingController::StepFinalDescent(double t, double dt, const LandingInputs& in) {
   if (HandleLoss(t, in)) return;
   const bool guard = HorizontalGuard(t, in);
-  if (last_gear_height_ <= params_.cut_height) {
+  if (last_gear_height_ <= params_.tuning.cut_height) {
     // What the vehicle does at the cut is where it lands: wait (Z_d held) for the guard; after
     // final_cut_wait accept any cut whose predicted touchdown is near the target with the feet
     // on the pad; failing that too, back up and try again (kRealign) rather than cut blind.
@@ -581,33 +642,33 @@ void LandingController::StepFinalDescent(double t, double dt, const LandingInput
     if (guard && on_pad) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
     }
-    if (below >= params_.final_cut_wait && on_pad &&
-        (p_td - Eigen::Vector2d(params_.target_x, params_.target_y)).norm() <=
-            params_.cut_max_xy_error) {
+    if (below >= params_.tuning.final_cut_wait && on_pad &&
+        (p_td - Eigen::Vector2d(params_.tuning.target_x, params_.tuning.target_y)).norm() <=
+            params_.tuning.cut_max_xy_error) {
       return Transition(LandingState::kMotorsOff, t,
                         "rotors cut: predicted touchdown within cut_max_xy_error", in);
     }
-    if (below >= params_.final_cut_wait + params_.final_relaxed_wait) {
-      if (final_retries_used_ < params_.max_final_retries) {
+    if (below >= params_.tuning.final_cut_wait + params_.tuning.final_relaxed_wait) {
+      if (final_retries_used_ < params_.tuning.max_final_retries) {
         return Transition(LandingState::kRealign, t, "cut not safe in time: re-aligning", in);
       }
       EnterLastResort(t, "final descent retries exhausted", in);
       // Hold the target, not the drifted point of the last attempt.
-      hold_p_G_.head<2>() = Eigen::Vector2d(params_.target_x, params_.target_y);
+      hold_p_G_.head<2>() = Eigen::Vector2d(params_.tuning.target_x, params_.tuning.target_y);
       return;
     }
   } else if (guard && cond_.height_ok) {
-    Lower(params_.final_descent_speed * dt);
+    Lower(params_.tuning.final_descent_speed * dt);
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
 }
 
 void LandingController::StepRealign(double t, double dt, const LandingInputs& in) {
   if (HandleLoss(t, in)) return;
-  if (last_gear_height_ > params_.cut_height && HorizontalGuard(t, in)) {
+  if (last_gear_height_ > params_.tuning.cut_height && HorizontalGuard(t, in)) {
     return Transition(LandingState::kFinalDescent, t, "re-aligned: retrying the final descent", in);
   }
-  if (t - state_entry_t_ >= params_.realign_timeout) {
+  if (t - state_entry_t_ >= params_.tuning.realign_timeout) {
     return Transition(LandingState::kFinalDescent, t, "realign_timeout: retrying the final descent",
                       in);
   }
@@ -618,26 +679,26 @@ void LandingController::StepHoldLost(double t, double dt, const LandingInputs& i
   if (BoardVisible(t, in)) {
     return Transition(resume_state_, t, "board reacquired: resuming", in, /*run_entry=*/false);
   }
-  if (t - state_entry_t_ >= params_.hold_timeout) {
-    if (retries_used_ < params_.max_retries) {
+  if (t - state_entry_t_ >= params_.tuning.hold_timeout) {
+    if (retries_used_ < params_.tuning.max_retries) {
       return Transition(LandingState::kClimbSearch, t, "hold_timeout: climbing to search", in);
     }
     return EnterLastResort(t, "board lost: retries exhausted", in);
   }
-  if (BlindExcursion(t, in) > params_.max_blind_excursion) {
+  if (BlindExcursion(t, in) > params_.tuning.max_blind_excursion) {
     return EnterLastResort(t, "board lost: max_blind_excursion", in);
   }
   cmd_ = PoseUsable(t, in) ? hover_.Step(t, dt, Target(z_d_), in.pose)
-                           : BlindStep(t, in, 0.0, params_.climb_speed, 0.0, 0.0);
+                           : BlindStep(t, in, 0.0, params_.tuning.climb_speed, 0.0, 0.0);
 }
 
 void LandingController::StepClimbSearch(double t, double dt, const LandingInputs& in) {
   if (BoardVisible(t, in))
     return Transition(LandingState::kAlign, t, "board reacquired: retry", in);
-  if (t - state_entry_t_ >= params_.search_timeout) {
+  if (t - state_entry_t_ >= params_.tuning.search_timeout) {
     return EnterLastResort(t, "board not found: search_timeout", in);
   }
-  if (BlindExcursion(t, in) > params_.max_blind_excursion) {
+  if (BlindExcursion(t, in) > params_.tuning.max_blind_excursion) {
     return EnterLastResort(t, "board not found: max_blind_excursion", in);
   }
   if (PoseUsable(t, in)) {
@@ -648,7 +709,7 @@ void LandingController::StepClimbSearch(double t, double dt, const LandingInputs
     return;
   }
   const double tau = t - blind_since_;
-  const double a = params_.search_climb_accel, v_max = params_.climb_speed;
+  const double a = params_.tuning.search_climb_accel, v_max = params_.tuning.climb_speed;
   cmd_ = BlindStep(t, in, blind_climb_, v_max, ClimbSpeed(tau, blind_climb_, a, v_max),
                    ClimbProfile(tau, blind_climb_, a, v_max));
 }
@@ -658,7 +719,7 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     const Vec3 p = PositionNow(t, in.pose);
     // Below cut_height the cut waits (Z_d held, the position loop re-centring on the hold
     // point) while the feet would land off the pad: where it tips over the edge.
-    const bool low = last_gear_height_ <= params_.cut_height;
+    const bool low = last_gear_height_ <= params_.tuning.cut_height;
     if (low && FootprintOnPad(PredictedTouchdown(p, VelocityNow(in)), in.pose.yaw)) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height (land in place)",
                         in);
@@ -668,11 +729,11 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     const double xy_error = (hold_p_G_.head<2>() - p.head<2>()).norm();
     bool pause = low;
     // (The pose is re-anchored by a detection since entry: the board was seen again.)
-    if (in.t_detection > state_entry_t_ && xy_error > 2.0 * params_.final_max_xy_error) {
+    if (in.t_detection > state_entry_t_ && xy_error > 2.0 * params_.tuning.final_max_xy_error) {
       if (std::isnan(land_pause_since_)) land_pause_since_ = t;
-      pause = t - land_pause_since_ < params_.final_cut_wait;
+      pause = t - land_pause_since_ < params_.tuning.final_cut_wait;
     }
-    if (!pause) Lower(params_.land_speed * dt);
+    if (!pause) Lower(params_.tuning.land_speed * dt);
     HoverTarget target;
     target.p_G_d = Vec3(hold_p_G_.x(), hold_p_G_.y(), z_d_);
     target.yaw_d = in.pose.yaw;  // no heading demand: land as we are
@@ -690,22 +751,24 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     // land_speed; below the learnt hover thrust (by blind_land_margin) until the estimate says
     // we do, so the descent cannot stall.
     const double v_z = altitude ? in.climb_rate : in.pose.v_G_B.z();
-    const double v_d = altitude ? params_.blind_land_speed : params_.land_speed;
-    const double a_z_max = v_z > -v_d ? hover_.trim().z() - params_.blind_land_margin
+    const double v_d = altitude ? params_.tuning.blind_land_speed : params_.tuning.land_speed;
+    const double a_z_max = v_z > -v_d ? hover_.trim().z() - params_.tuning.blind_land_margin
                                       : std::numeric_limits<double>::infinity();
     cmd_ = hover_.BlindVertical(t, v_z, -v_d, 0.0, a_z_max);
     HoldBlindHeading(in, &cmd_);
     // Turning, faster than kAcquire's sweep (no image to blur): the autopilot's body-fixed
     // attitude drift averages out instead of carrying the blind vehicle one way.
     if (never_seen) {
-      cmd_.yaw_rate = std::min(2.0 * params_.acquire_yaw_rate, hover_params_.max_yaw_rate);
+      cmd_.yaw_rate = std::min(2.0 * params_.tuning.acquire_yaw_rate, hover_params_.max_yaw_rate);
     }
     return;
   }
   // Blind open loop: accelerate down to land_speed, then coast at constant speed until
   // touchdown.
   const double tau = t - blind_since_;
-  cmd_ = hover_.Blind(t, tau < params_.land_speed / params_.land_accel ? -params_.land_accel : 0.0);
+  cmd_ = hover_.Blind(t, tau < params_.tuning.land_speed / params_.tuning.land_accel
+                             ? -params_.tuning.land_accel
+                             : 0.0);
   HoldBlindHeading(in, &cmd_);
 }
 
@@ -716,7 +779,7 @@ void LandingController::StepAbortHover(double t, double dt, const LandingInputs&
     target.yaw_d = in.pose.yaw;
     cmd_ = hover_.Step(t, dt, target, in.pose);
   } else {
-    cmd_ = BlindStep(t, in, 0.0, params_.climb_speed, 0.0, 0.0);
+    cmd_ = BlindStep(t, in, 0.0, params_.tuning.climb_speed, 0.0, 0.0);
   }
 }
 
@@ -790,7 +853,7 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
     // descent forward for ~0.4 s after the ramp pauses and carry the vehicle below Z_d.
     z_d_rate_ = -lowered_ / dt;
   } else {
-    const double tau = std::max(2.0 * params_.step_period, 0.2);
+    const double tau = std::max(2.0 * params_.tuning.step_period, 0.2);
     z_d_rate_ += Alpha(dt, tau) * (-lowered_ / dt - z_d_rate_);
   }
 

@@ -4,7 +4,7 @@
 // Frames: G has its origin at the board's reference point on the board's top surface, Z_G up
 // (SPEC §2), so the landing surface is the plane Z_G = 0. The pose estimate is that of the
 // centre of mass (CM); the rotor cut-off rule uses the landing gear height
-//     h_gear = Z_CM - gear_below_cm,   gear_below_cm = -camera_position_B.z + gear_below_camera
+//     h_gear = Z_CM - gear_below_cm,   gear_below_cm = -p_B_C.z + gear_below_camera
 // (camera below the CM, gear 8 cm below the camera, thesis 3.5.1), i.e. the height of the
 // lowest point of the level vehicle above the surface.
 //
@@ -82,7 +82,7 @@
 //      center_region_fraction of the width and height, centred on ((W-1)/2, (H-1)/2). The pixel
 //      is the input's ref_pixel when given, else the projection (Eq. 2.31, pinhole, no
 //      distortion) of G's origin through the pose estimate (roll, pitch, yaw) and the camera
-//      mount (camera_position_B, R_B_C = DownwardCameraRotation()).
+//      mount (VehicleGeometry::camera, T_B_C).
 //  (c) image slow: Eq. 3.11, v = |u_i - u_{i-1}| / (t_i - t_{i-1}) over consecutive detections
 //      (gaps > max_frame_gap restart it), applied to the pixel track low-passed with
 //      image_speed_tau (so per-frame attitude jitter does not count as motion), the result
@@ -134,6 +134,7 @@
 
 #include <limits>
 
+#include "common/camera_model.h"
 #include "common/config.h"
 #include "common/schema.h"
 #include "controller/hover.h"
@@ -158,7 +159,8 @@ const char* ToString(LandingState s);
 enum class Mode { kLand, kHover };        // kHover: thesis Case 1, never leaves kAlign
 enum class LastResort { kLand, kHover };  // PLND_STRICT 0 (land) / 2 (hover)
 
-struct LandingParams {
+// The landing state machine's tuning: the scene's and the flight file's `controller.landing`.
+struct LandingTuning {
   Mode mode = Mode::kLand;
   double target_x = 0.0;      // [m] hover/landing point in G
   double target_y = 0.0;      // [m]
@@ -196,26 +198,9 @@ struct LandingParams {
   double final_relaxed_wait = 1.0;  // [s]
   int max_final_retries = 3;        // kRealign -> kFinalDescent attempts
   double realign_timeout = 3.0;     // [s] longest kRealign
-  // Landing pad (the dock's top face, a rectangle in G's X-Y plane) and landing gear (four feet
-  // at (+-gear_spread, +-gear_spread) in B, sphere radius foot_radius), for the footprint
-  // check of the cut rule. has_pad = false (no pad keys): the footprint check is skipped.
-  bool has_pad = false;
-  Eigen::Vector2d pad_min = Eigen::Vector2d::Zero();  // [m] in G
-  Eigen::Vector2d pad_max = Eigen::Vector2d::Zero();  // [m] in G
-  double pad_margin = 0.01;                        // [m] feet at least this inside the pad's edges
-  double gear_spread = 0.12;                       // [m]
-  double foot_radius = 0.01;                       // [m]
-  double cut_height = 0.05;                        // [m] h_gear at which the rotors are cut
-  double blind_cut_height = 0.10;                  // [m] board lost below this h_gear: cut
-  Vec3 camera_position_B = Vec3(0.0, 0.0, -0.05);  // [m] camera centre in B
-  double gear_below_camera = 0.08;                 // [m] gear bottom below the camera
-  // Pinhole for (b) when no pixel is given (plain numbers from the calibration).
-  int image_width = 640;   // [px]
-  int image_height = 480;  // [px]
-  double fx = 772.5;       // [px]
-  double fy = 772.5;       // [px]
-  double cx = 319.5;       // [px]
-  double cy = 239.5;       // [px]
+  double pad_margin = 0.01;         // [m] feet at least this inside the pad's edges
+  double cut_height = 0.05;         // [m] h_gear at which the rotors are cut
+  double blind_cut_height = 0.10;   // [m] board lost below this h_gear: cut
   // Failsafes.
   double lost_timeout = 0.5;  // [s] detection age meaning "board lost"
   double max_pose_age = 0.4;  // [s] older estimates are not used
@@ -264,45 +249,60 @@ struct LandingParams {
   // [m/s] blind flight's propagated climb rate this far from the baro's is not trusted (10 sigma
   // of the autopilot's climb noise).
   double max_blind_climb_disagreement = 0.5;
+};
 
-  double gear_below_cm() const { return -camera_position_B.z() + gear_below_camera; }
-  CameraMount camera_mount() const { return DownwardMount(camera_position_B); }
-  // Fills the camera geometry used by condition (b) from the calibration and the mount (the
-  // simulator and the onboard program both configure it this way).
-  // The pad rectangle [min, max] in G and the gear's feet (simulator: from the dock and the
-  // vehicle asset).
-  void SetPad(const Eigen::Vector2d& min_G, const Eigen::Vector2d& max_G) {
-    has_pad = true;
-    pad_min = min_G;
-    pad_max = max_G;
-  }
-  void SetGear(double spread, double radius) {
-    gear_spread = spread;
-    foot_radius = radius;
-  }
-  void SetCamera(int width, int height, double fx_px, double fy_px, double cx_px, double cy_px,
-                 const Vec3& p_B_C) {
-    image_width = width;
-    image_height = height;
-    fx = fx_px;
-    fy = fy_px;
-    cx = cx_px;
-    cy = cy_px;
-    camera_position_B = p_B_C;
-  }
+// The vehicle as the controller sees it: the camera mount T_B_C (the one the renderer and the
+// estimator use) and the landing gear, four feet at (+-gear_spread, +-gear_spread) in B of
+// sphere radius foot_radius, their bottom gear_below_camera below the camera (simulator: the
+// vehicle asset; the flight file: its `vehicle` section).
+struct VehicleGeometry {
+  CameraMount camera = DownwardMount(Vec3(0.0, 0.0, -0.05));
+  double gear_below_camera = 0.08;  // [m] gear bottom below the camera
+  double gear_spread = 0.12;        // [m]
+  double foot_radius = 0.01;        // [m]
+  // [m] the gear's bottom below the CM, h_gear = Z_CM - gear_below_cm().
+  double gear_below_cm() const { return -camera.p_B_C.z() + gear_below_camera; }
+};
+
+// The landing pad (the dock's top face), a rectangle [min_G, max_G] in G's X-Y plane, for the
+// footprint check of the cut rule; present = false: the check is skipped (simulator: the dock;
+// the flight file: its `pad` section).
+struct PadGeometry {
+  bool present = false;
+  Eigen::Vector2d min_G = Eigen::Vector2d::Zero();  // [m]
+  Eigen::Vector2d max_G = Eigen::Vector2d::Zero();  // [m]
+};
+// The pad [min_G, max_G].
+PadGeometry Pad(const Eigen::Vector2d& min_G, const Eigen::Vector2d& max_G);
+
+// Everything the landing controller is configured with. The camera is the calibration the
+// flight code is given; condition (b) uses its pinhole (no distortion).
+struct LandingParams {
+  LandingTuning tuning;
+  VehicleGeometry vehicle;
+  PadGeometry pad;
+  CameraModel camera;
 };
 
 // The keys of section `controller.landing` with their units, ranges and rules (landing.cpp).
-const config::Schema<LandingParams>& LandingParamsSchema();
-// Throws std::invalid_argument when a value is out of its range or a rule is broken.
+const config::Schema<LandingTuning>& LandingTuningSchema();
+// The keys of the flight file's `vehicle` and `pad` sections.
+const config::Schema<VehicleGeometry>& VehicleGeometrySchema();
+const config::Schema<PadGeometry>& PadGeometrySchema();
+// The rules that tie the parts together ("" when they hold): the gear below the CM and less
+// than min_height below it; the target inside the pad.
+std::string GearRule(const LandingTuning& tuning, const VehicleGeometry& vehicle);
+std::string PadRule(const LandingTuning& tuning, const PadGeometry& pad);
+// Throws std::invalid_argument when a value is out of its range or a rule is broken (the
+// camera: size and intrinsics as the calibration reader accepts them).
 void ValidateLandingParams(const LandingParams& p);
 
 // Condition (b)'s pixel of the reference point (G's origin) for a pose estimate: Eq. 2.31, the
-// pinhole of p (fx, fy, cx, cy) without distortion, through the mount. False behind the camera.
+// camera's pinhole without distortion, through the mount. False behind the camera.
 bool ProjectReferencePoint(const PoseEstimate& pose, const CameraMount& mount,
-                           const LandingParams& p, Eigen::Vector2d* px);
+                           const CameraModel& camera, Eigen::Vector2d* px);
 // Absent keys keep the defaults. Calls Finish().
-LandingParams ParseLandingParams(config::Map& m);
+LandingTuning ParseLandingTuning(config::Map& m);
 
 struct LandingInputs {
   PoseEstimate pose;
@@ -392,7 +392,7 @@ class LandingController {
   bool BoardVisible(double t, const LandingInputs& in) const;
   // CM position brought forward to t with the velocity in use (as the hover controller does).
   Vec3 PositionNow(double t, const PoseEstimate& pose) const;
-  double GearHeight(double z_cm) const { return z_cm - params_.gear_below_cm(); }
+  double GearHeight(double z_cm) const { return z_cm - params_.vehicle.gear_below_cm(); }
   bool ProjectReference(const PoseEstimate& pose, Eigen::Vector2d* px) const;
   double ClampZd(double z) const;
   // Cut rule helpers (kFinalDescent): where the CM lands after a cut now (p_xy + v_xy t_fall,

@@ -6,7 +6,7 @@ const config::Schema<ControllerParams>& ControllerParamsSchema() {
   static const config::Schema<ControllerParams> schema = [] {
     config::Schema<ControllerParams> s("controller params");
     s.Section("hover", &ControllerParams::hover, HoverParamsSchema());
-    s.Section("landing", &ControllerParams::landing, LandingParamsSchema());
+    s.Section("landing", &ControllerParams::landing, LandingTuningSchema());
     return s;
   }();
   return schema;

@@ -4,7 +4,7 @@
 //     hover:   {mass: 1.0, max_tilt: 0.25, ..., xy: {kp: .., ki: .., kd: ..}, z: {...}, yaw: {...}}
 //     landing: {mode: land, z_step: 0.05, z_thresh: 0.12, ..., last_resort: land}
 // Both sub-sections are optional; every key has a documented default, unit and range (see
-// HoverParams in hover.h and LandingParams in landing.h). Unknown keys are errors.
+// HoverParams in hover.h and LandingTuning in landing.h). Unknown keys are errors.
 #pragma once
 
 #include "common/config.h"
@@ -16,7 +16,7 @@ namespace quadland::controller {
 
 struct ControllerParams {
   HoverParams hover;
-  LandingParams landing;
+  LandingTuning landing;
 };
 
 const config::Schema<ControllerParams>& ControllerParamsSchema();

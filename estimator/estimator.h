@@ -10,12 +10,12 @@
 #include <opencv2/core.hpp>
 #include <optional>
 
+#include "common/camera_model.h"
 #include "common/config.h"
 #include "common/geometry.h"
 #include "common/schema.h"
 #include "estimator/attitude_filter.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "estimator/detector.h"
 #include "estimator/fusion.h"
 #include "estimator/vbhea.h"

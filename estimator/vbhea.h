@@ -28,9 +28,9 @@
 #include <optional>
 #include <string>
 
+#include "common/camera_model.h"
 #include "common/geometry.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "estimator/detector.h"
 #include "estimator/vbpea.h"
 

@@ -23,11 +23,11 @@
 #include <string>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "common/config.h"
 #include "common/geometry.h"
 #include "common/schema.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "estimator/detector.h"
 
 namespace quadland::estimator {

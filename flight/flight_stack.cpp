@@ -16,14 +16,11 @@ bool Finite(const controller::Trpy& u) {
          std::isfinite(u.yaw_rate);
 }
 
-// The controller's pinhole for condition (b) comes from the calibration the stack is given.
-FlightConfig WithCamera(FlightConfig c, const estimator::CameraModel& cam) {
-  controller::LandingParams& l = c.controller.landing;
-  l.SetCamera(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, l.camera_position_B);
-  return c;
+// The landing controller's parts: tuning, vehicle and pad from the configuration, the camera
+// the calibration the stack is given.
+controller::LandingParams LandingParamsOf(const FlightConfig& c, const CameraModel& camera) {
+  return {c.controller.landing, c.vehicle, c.pad, camera};
 }
-
-CameraMount MountOf(const FlightConfig& c) { return c.controller.landing.camera_mount(); }
 
 }  // namespace
 
@@ -56,7 +53,12 @@ const config::Schema<FlightConfig>& FlightConfigSchema() {
     s.Section("estimator", &F::estimator, estimator::EstimatorConfigSchema());
     s.Section("fusion", &F::fusion, estimator::FusionConfigSchema());
     s.Section("controller", &F::controller, controller::ControllerParamsSchema());
+    s.Section("vehicle", &F::vehicle, controller::VehicleGeometrySchema());
+    s.Section("pad", &F::pad, controller::PadGeometrySchema());
     s.Section("stack", &F::stack, StackParamsSchema());
+    s.Rule({"vehicle"},
+           [](const F& f) { return controller::GearRule(f.controller.landing, f.vehicle); });
+    s.Rule({"pad"}, [](const F& f) { return controller::PadRule(f.controller.landing, f.pad); });
     return s;
   }();
   return schema;
@@ -66,13 +68,13 @@ StackParams ParseStackParams(config::Map& m) { return StackParamsSchema().Parse(
 
 FlightConfig ParseFlightConfig(config::Map& m) { return FlightConfigSchema().Parse(m); }
 
-FlightStack::FlightStack(const estimator::Board& board, const estimator::CameraModel& camera,
+FlightStack::FlightStack(const estimator::Board& board, const CameraModel& camera,
                          const FlightConfig& config)
-    : config_(WithCamera(config, camera)),
-      estimator_(board, camera, MountOf(config_), config_.estimator),
+    : config_(config),
+      estimator_(board, camera, config_.vehicle.camera, config_.estimator),
       fusion_(config_.fusion),
       attitude_filter_(config_.estimator.attitude_filter),
-      controller_(config_.controller.hover, config_.controller.landing),
+      controller_(config_.controller.hover, LandingParamsOf(config_, camera)),
       control_period_(1.0 / config.stack.control_rate) {
   FlightConfigSchema().Validate(config_);
   record_.fusion = &fusion_.state();

@@ -50,6 +50,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 
+#include "common/camera_model.h"
 #include "common/config.h"
 #include "common/geometry.h"
 #include "common/schema.h"
@@ -57,7 +58,6 @@
 #include "controller/params.h"
 #include "estimator/attitude_filter.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "estimator/estimator.h"
 #include "estimator/fusion.h"
 
@@ -81,19 +81,20 @@ struct StackParams {
 };
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
-// The camera mount is controller.landing.camera_position_B (p_B_C; R_B_C =
-// DownwardCameraRotation()), used by the estimator and the controller alike; the controller's
-// pinhole is set from the calibration the stack is given.
+// vehicle.camera is the camera mount T_B_C of the estimator and the controller alike; the
+// controller projects through the calibration the stack is given.
 struct FlightConfig {
   estimator::EstimatorConfig estimator;
   estimator::FusionConfig fusion;
   controller::ControllerParams controller;
+  controller::VehicleGeometry vehicle;
+  controller::PadGeometry pad;
   StackParams stack;
 };
 
-// Reads {estimator: {...}, fusion: {...}, controller: {hover, landing}, stack: {control_rate,
-// imu_rate, max_imu_gap}} (each optional, the keys of the headers that parse them) and calls
-// m.Finish(). Throws config::ConfigError (file, line, key).
+// Reads {estimator: {...}, fusion: {...}, controller: {hover, landing}, vehicle: {...}, pad: {...},
+// stack: {control_rate, imu_rate, max_imu_gap}} (each optional, the keys of the headers that parse
+// them) and calls m.Finish(). Throws config::ConfigError (file, line, key).
 const config::Schema<FlightConfig>& FlightConfigSchema();
 const config::Schema<StackParams>& StackParamsSchema();
 FlightConfig ParseFlightConfig(config::Map& m);
@@ -147,8 +148,7 @@ struct StepRecord {
 class FlightStack {
  public:
   // Throws std::invalid_argument for invalid parameters.
-  FlightStack(const estimator::Board& board, const estimator::CameraModel& camera,
-              const FlightConfig& config);
+  FlightStack(const estimator::Board& board, const CameraModel& camera, const FlightConfig& config);
   FlightStack(const FlightStack&) = delete;  // the step record points into the stack
   FlightStack& operator=(const FlightStack&) = delete;
 

@@ -4,15 +4,15 @@
 #include <cstdint>
 #include <string>
 
+#include "common/camera_model.h"
 #include "common/config.h"
-#include "estimator/camera_model.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace quadland;
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     config::Map m(config::ParseYaml(text, "fuzz_camera.yaml"), "fuzz_camera.yaml", "");
-    const estimator::CameraModel cam = estimator::ParseCameraModel(m);
+    const CameraModel cam = ParseCameraModel(m);
     // A loaded model round-trips its principal point.
     const Eigen::Vector2d c(cam.cx, cam.cy);
     const Eigen::Vector2d xu = cam.Undistort(c);

@@ -21,8 +21,8 @@ using namespace quadland;
 estimator::FrameEstimator& EstimatorFor(int w, int h) {
   static const estimator::Board board =
       estimator::LoadBoard(std::string(QL_SOURCE_DIR) + "/assets/boards/default.board");
-  static const estimator::CameraModel base = estimator::LoadCameraModel(
-      std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  static const CameraModel base =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   static std::map<std::pair<int, int>, std::unique_ptr<estimator::FrameEstimator>> cache;
   auto& slot = cache[{w, h}];
   if (!slot) {
@@ -30,7 +30,7 @@ estimator::FrameEstimator& EstimatorFor(int w, int h) {
       cache.clear();
       return EstimatorFor(w, h);
     }
-    estimator::CameraModel cam = base;
+    CameraModel cam = base;
     const double sx = static_cast<double>(w) / base.width;
     const double sy = static_cast<double>(h) / base.height;
     cam.width = w;

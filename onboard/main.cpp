@@ -31,9 +31,9 @@
 #include <mutex>
 #include <thread>
 
+#include "common/camera_model.h"
 #include "common/config.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "flight/flight_stack.h"
 #include "flight/step_log.h"
 #include "onboard/camera_input.h"
@@ -114,7 +114,7 @@ double Percentile(std::vector<double> v, double q) {
 int Run(const Options& o) {
   // Inputs first: every bad file or option is reported before anything opens.
   const estimator::Board board = estimator::LoadBoard(o.board);
-  const estimator::CameraModel camera = estimator::LoadCameraModel(o.calibration);
+  const CameraModel camera = LoadCameraModel(o.calibration);
   const LinkSpec link_spec = ParseLinkSpec(o.link);
   CameraSpec camera_spec = ParseCameraSpec(o.camera);
   if (o.fps > 0) camera_spec.fps = o.fps;

@@ -162,8 +162,8 @@ void MavlinkBridge::TargetFromFrame(double t_capture, const estimator::FrameEsti
   const Vec3 p_B_T = -(R_B_G * T_G_B.translation());
   const Vec3 p_frd = FrdToFlu(p_B_T);
   const Mat3 R_frd_T = Flip() * R_B_G * Flip();  // target frame: x board top, z down
-  const controller::LandingParams& l = stack_->config().controller.landing;
-  const Vec3 p_C_T = DownwardCameraRotation().transpose() * (p_B_T - l.camera_position_B);
+  const CameraMount& mount = stack_->config().vehicle.camera;
+  const Vec3 p_C_T = mount.R_B_C.transpose() * (p_B_T - mount.p_B_C);
 
   mavlink::LandingTarget m;
   const double us = std::max(0.0, (t_capture - t0_) * 1e6);

@@ -477,7 +477,7 @@ CameraSimParams IdealCameraSimParams() {
   return p;
 }
 
-CameraSim::CameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
+CameraSim::CameraSim(const CameraSimParams& params, const CameraModel& camera,
                      const estimator::Board& board, const DockParams& dock, std::uint64_t seed)
     : p_(params),
       seed_(seed),
@@ -485,7 +485,7 @@ CameraSim::CameraSim(const CameraSimParams& params, const estimator::CameraModel
   MakeGainMap(camera);
 }
 
-void CameraSim::Reset(const CameraSimParams& params, const estimator::CameraModel& camera,
+void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
                       const estimator::Board& board, const DockParams& dock, std::uint64_t seed) {
   const bool same_map =
       params.vignetting == p_.vignetting && params.gain == p_.gain &&
@@ -499,7 +499,7 @@ void CameraSim::Reset(const CameraSimParams& params, const estimator::CameraMode
   if (!same_map) MakeGainMap(camera);
 }
 
-void CameraSim::MakeGainMap(const estimator::CameraModel& camera) {
+void CameraSim::MakeGainMap(const CameraModel& camera) {
   gain_map_.release();
   if (p_.vignetting > 0.0) {
     gain_map_.create(camera.height, camera.width, CV_32F);
@@ -525,7 +525,7 @@ bool CameraSim::Dropped(std::int64_t k) const {
 }
 
 double CameraSim::ImageMotion(const Pose& a, const Pose& b) const {
-  const estimator::CameraModel& cam = renderer_.camera();
+  const CameraModel& cam = renderer_.camera();
   const Pose b_inv = b.inverse();
   const Eigen::Vector2d probes[5] = {{0, 0},
                                      {cam.width - 1.0, 0},
@@ -594,7 +594,7 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
 
 void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid,
                              int n) {
-  const estimator::CameraModel& cam = renderer_.camera();
+  const CameraModel& cam = renderer_.camera();
   const cv::Size size = renderer_.canvas_size();
   const double cx = cam.cx + renderer_.margin(), cy = cam.cy + renderer_.margin();
   const int tiles_x = (size.width + kTileW - 1) / kTileW;
@@ -648,7 +648,7 @@ void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv:
     }
     return;
   }
-  const estimator::CameraModel& cam = renderer_.camera();
+  const CameraModel& cam = renderer_.camera();
   out->create(cam.height, cam.width, CV_8UC1);
   const cv::Mat src = in.isContinuous() ? in : in.clone();
   row_.resize(static_cast<std::size_t>(cam.width));

@@ -93,13 +93,13 @@ CameraSimParams IdealCameraSimParams();
 
 class CameraSim {
  public:
-  CameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
-            const estimator::Board& board, const DockParams& dock, std::uint64_t seed);
+  CameraSim(const CameraSimParams& params, const CameraModel& camera, const estimator::Board& board,
+            const DockParams& dock, std::uint64_t seed);
 
   // Re-targets this camera to another trial: afterwards it behaves exactly like a CameraSim
   // constructed with these arguments (same images), but keeps the renderer's OSMesa context,
   // compiled shaders, textures and distortion tables (Renderer::Reset).
-  void Reset(const CameraSimParams& params, const estimator::CameraModel& camera,
+  void Reset(const CameraSimParams& params, const CameraModel& camera,
              const estimator::Board& board, const DockParams& dock, std::uint64_t seed);
 
   double ExposureStart(std::int64_t k) const { return static_cast<double>(k) / p_.rate; }  // [s]
@@ -125,7 +125,7 @@ class CameraSim {
   // Steps 2-4 of the header in one pass per row: the distortion remap of the canvas `in`
   // (when `distort`; else `in` is already the image), exposure, noise and quantisation.
   void PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out);
-  void MakeGainMap(const estimator::CameraModel& camera);
+  void MakeGainMap(const CameraModel& camera);
   // Image mode: flow_ for the n exposure samples (header, step 1).
   void ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid, int n);
 

@@ -61,7 +61,7 @@ std::vector<cv::Mat> FullChain(const cv::Mat& m) {
   return MipChain(m, levels);
 }
 
-bool SameCamera(const estimator::CameraModel& a, const estimator::CameraModel& b) {
+bool SameCamera(const CameraModel& a, const CameraModel& b) {
   return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy &&
          a.cx == b.cx && a.cy == b.cy && a.skew == b.skew && a.dist == b.dist;
 }
@@ -227,9 +227,8 @@ struct Renderer::Gl {
   float anisotropy = 1.0f;
 };
 
-Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board& board,
-                   const DockParams& dock, const LightingParams& lighting,
-                   const SceneAlbedo& albedo, bool distortion) {
+Renderer::Renderer(const CameraModel& camera, const estimator::Board& board, const DockParams& dock,
+                   const LightingParams& lighting, const SceneAlbedo& albedo, bool distortion) {
   // llvmpipe reads LP_NUM_THREADS when the first context is made: one thread unless told.
   setenv("LP_NUM_THREADS", "1", 0);
   gl_ = std::make_unique<Gl>();
@@ -274,7 +273,7 @@ Renderer::Renderer(const estimator::CameraModel& camera, const estimator::Board&
   Reset(camera, board, dock, lighting, albedo, distortion);
 }
 
-void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Board& board,
+void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
                      const DockParams& dock, const LightingParams& lighting,
                      const SceneAlbedo& albedo, bool distortion) {
   const bool want_distort = distortion && std::any_of(camera.dist.begin(), camera.dist.end(),

@@ -38,9 +38,9 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "common/geometry.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "sim/board_texture.h"
 #include "sim/dynamics.h"
 
@@ -87,18 +87,18 @@ class Renderer {
   // Throws std::runtime_error when OSMesa cannot create a context. The board's positioned
   // markers, the sheet and the dock are drawn; the camera's intrinsics (and distortion unless
   // `distortion` is false) define the image.
-  Renderer(const estimator::CameraModel& camera, const estimator::Board& board,
-           const DockParams& dock, const LightingParams& lighting = {},
-           const SceneAlbedo& albedo = {}, bool distortion = true);
+  Renderer(const CameraModel& camera, const estimator::Board& board, const DockParams& dock,
+           const LightingParams& lighting = {}, const SceneAlbedo& albedo = {},
+           bool distortion = true);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
   // Makes this renderer draw another scene: afterwards it renders exactly what a Renderer
   // constructed with these arguments would (same pixels), without making a new OSMesa context.
-  void Reset(const estimator::CameraModel& camera, const estimator::Board& board,
-             const DockParams& dock, const LightingParams& lighting = {},
-             const SceneAlbedo& albedo = {}, bool distortion = true);
+  void Reset(const CameraModel& camera, const estimator::Board& board, const DockParams& dock,
+             const LightingParams& lighting = {}, const SceneAlbedo& albedo = {},
+             bool distortion = true);
 
   // Ideal pinhole image (no distortion) for the camera at T_G_C: CV_8UC1 of canvas_size(), a
   // view of the internal buffer valid until the next render. Pixel (u, v) of the camera image
@@ -123,7 +123,7 @@ class Renderer {
 
   int margin() const { return margin_; }
   cv::Size canvas_size() const { return {canvas_w_, canvas_h_}; }
-  const estimator::CameraModel& camera() const { return camera_; }
+  const CameraModel& camera() const { return camera_; }
   bool distortion() const { return distort_; }
   void set_lighting(const LightingParams& l) { lighting_ = l; }
   // Bows the board (flat after construction and Reset): markers are drawn as 4 x 4 facets.
@@ -135,7 +135,7 @@ class Renderer {
   void DrawScene(const Pose& T_G_C);
   void ReadPixels(cv::Mat* dst);  // the framebuffer -> dst (canvas-sized CV_8UC1)
 
-  estimator::CameraModel camera_;
+  CameraModel camera_;
   estimator::Board board_;
   DockParams dock_;
   LightingParams lighting_;

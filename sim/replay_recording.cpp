@@ -13,7 +13,7 @@
 namespace quadland::sim {
 namespace {
 
-void WriteCalibration(const std::string& path, const estimator::CameraModel& c) {
+void WriteCalibration(const std::string& path, const CameraModel& c) {
   std::ofstream o(path);
   if (!o) throw std::runtime_error("cannot write " + path);
   o << std::setprecision(17);
@@ -39,7 +39,7 @@ std::string FlightYaml(const flight::FlightConfig& flight) {
 
 ReplayRecorder::ReplayRecorder(const std::string& dir, const SampledScene& scene,
                                const flight::FlightConfig& flight,
-                               const estimator::CameraModel& believed_camera, double hover_throttle,
+                               const CameraModel& believed_camera, double hover_throttle,
                                double fps)
     : dir_(dir) {
   namespace fs = std::filesystem;

@@ -12,7 +12,7 @@
 //                      fusion, controller with the vehicle's camera mount and gear and the dock's
 //                      pad, stack), every key at its value: the trial's draws included
 //   calibration.yaml   the calibration the flight code was told (with the scene's calibration
-//                      error), in the ROS/OpenCV format of estimator::LoadCameraModel
+//                      error), in the ROS/OpenCV format of LoadCameraModel
 //   onboard_args.txt   one line: the quadland-onboard options that replay this (paths relative to
 //                      the directory)
 #pragma once
@@ -21,7 +21,7 @@
 #include <opencv2/videoio.hpp>
 #include <string>
 
-#include "estimator/camera_model.h"
+#include "common/camera_model.h"
 #include "sim/autopilot_link.h"
 #include "sim/randomize.h"
 
@@ -32,7 +32,7 @@ class ReplayRecorder : public BridgeInputObserver {
   // Creates DIR (and parents) and its files; throws std::runtime_error when it cannot.
   // fps: the camera's nominal rate [1/s] (the container's; events.csv has the real times).
   ReplayRecorder(const std::string& dir, const SampledScene& scene,
-                 const flight::FlightConfig& flight, const estimator::CameraModel& believed_camera,
+                 const flight::FlightConfig& flight, const CameraModel& believed_camera,
                  double hover_throttle, double fps);
 
   void OnMavlink(double t, const std::vector<std::uint8_t>& frame) override;

@@ -4,7 +4,7 @@
 //
 // Top-level keys:
 //   vehicle: PATH            required, vehicle asset (sim/vehicle.h), relative to the scene file
-//   camera: PATH             required, camera calibration YAML (estimator::LoadCameraModel)
+//   camera: PATH             required, camera calibration YAML (LoadCameraModel)
 //   board: PATH              required, marker board file (estimator board loader)
 //   physics: {rate [Hz] (0, 100000], default 1000; gravity [m/s^2] [0, 100], default 9.81}
 //   dock: {size [m] 3-vector (x, y, height), default [0.5, 0.5, 0.3]; centre [m] (x, y) of the
@@ -33,8 +33,8 @@
 #include "sim/dynamics.h"
 #include "sim/error_budget.h"
 #include "sim/precland.h"
-#include "sim/vehicle.h"
 #include "sim/trial_params.h"
+#include "sim/vehicle.h"
 #include "sim/wind.h"
 
 namespace quadland::sim {

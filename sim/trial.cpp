@@ -4,8 +4,8 @@
 #include <cmath>
 #include <optional>
 
+#include "common/camera_model.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "flight/flight_stack.h"
 #include "onboard/mavlink_bridge.h"
 #include "sim/autopilot_link.h"
@@ -26,8 +26,8 @@ double Since(Clock::time_point t0) {
 
 }  // namespace
 
-estimator::CameraModel BelievedCamera(const Scene& scene, const estimator::CameraModel& truth) {
-  estimator::CameraModel c = truth;
+CameraModel BelievedCamera(const Scene& scene, const CameraModel& truth) {
+  CameraModel c = truth;
   c.fx *= 1.0 + scene.trial.calib_focal_error;
   c.fy *= 1.0 + scene.trial.calib_focal_error;
   c.cx += scene.trial.calib_cx_error;
@@ -41,13 +41,14 @@ flight::FlightConfig FlightConfigFor(const Scene& s) {
   c.estimator = s.estimator;
   c.fusion = s.fusion;
   c.controller = s.controller;
-  controller::LandingParams& l = c.controller.landing;
-  l.camera_position_B = s.vehicle.p_B_C;
-  l.gear_below_camera = s.vehicle.gear.drop;
+  c.vehicle.camera = s.vehicle.camera_mount();
+  c.vehicle.gear_below_camera = s.vehicle.gear.drop;
   // The cut rule keeps the feet on the dock's top face (controller/landing.h).
-  l.SetGear(s.vehicle.gear.spread, s.vehicle.gear.foot_radius);
-  l.SetPad({s.dock.centre_x - 0.5 * s.dock.size_x, s.dock.centre_y - 0.5 * s.dock.size_y},
-           {s.dock.centre_x + 0.5 * s.dock.size_x, s.dock.centre_y + 0.5 * s.dock.size_y});
+  c.vehicle.gear_spread = s.vehicle.gear.spread;
+  c.vehicle.foot_radius = s.vehicle.gear.foot_radius;
+  c.pad = controller::Pad(
+      {s.dock.centre_x - 0.5 * s.dock.size_x, s.dock.centre_y - 0.5 * s.dock.size_y},
+      {s.dock.centre_x + 0.5 * s.dock.size_x, s.dock.centre_y + 0.5 * s.dock.size_y});
   c.stack.control_rate = s.trial.control_rate;
   c.stack.imu_rate = s.vehicle.imu.rate_hz;
   return c;
@@ -60,9 +61,9 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   run.result.seed = seed;
   for (const auto& [path, value] : sampled.sampled) run.result.sampled[path] = value;
 
-  const estimator::CameraModel camera = estimator::LoadCameraModel(scene.camera_path);
+  const CameraModel camera = LoadCameraModel(scene.camera_path);
   // What the flight code is told (with the scene's calibration error).
-  const estimator::CameraModel believed = BelievedCamera(scene, camera);
+  const CameraModel believed = BelievedCamera(scene, camera);
   const estimator::Board board = estimator::LoadBoard(scene.board_path);
   TrialWorld world(scene, seed, camera, board);
   const flight::FlightConfig flight_config = FlightConfigFor(scene);

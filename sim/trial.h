@@ -24,7 +24,7 @@
 #include <cstdint>
 #include <string>
 
-#include "estimator/camera_model.h"
+#include "common/camera_model.h"
 #include "flight/flight_stack.h"
 #include "sim/randomize.h"
 #include "sim/trial_result.h"
@@ -67,7 +67,7 @@ struct TrialRun {
 };
 
 // The calibration the flight code is told: the true one with the scene's calibration error.
-estimator::CameraModel BelievedCamera(const Scene& scene, const estimator::CameraModel& truth);
+CameraModel BelievedCamera(const Scene& scene, const CameraModel& truth);
 // The flight configuration of a scene: its estimator, fusion and controller sections, the camera
 // mount and gear of its vehicle, its dock as the pad, and its control and IMU rates.
 flight::FlightConfig FlightConfigFor(const Scene& scene);

@@ -36,7 +36,7 @@ Euler RestAttitude(const Vec3& thrust_G, double yaw) {
 // One camera simulation per thread, reset for each trial: a sweep worker runs its trials in
 // sequence, and a new OSMesa renderer costs ~54 ms and ~280 KiB that a reset does not
 // (sim/renderer.h Reset: images identical to a new renderer's).
-CameraSim* ThreadCameraSim(const CameraSimParams& params, const estimator::CameraModel& camera,
+CameraSim* ThreadCameraSim(const CameraSimParams& params, const CameraModel& camera,
                            const estimator::Board& board, const DockParams& dock,
                            std::uint64_t seed) {
   thread_local std::unique_ptr<CameraSim> cached;
@@ -57,7 +57,7 @@ CameraSim* ThreadCameraSim(const CameraSimParams& params, const estimator::Camer
 
 }  // namespace
 
-TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::CameraModel& camera,
+TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel& camera,
                        const estimator::Board& board)
     : scene_(scene),
       dt_(scene.dt()),

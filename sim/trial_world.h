@@ -10,8 +10,8 @@
 #include <optional>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "flight/flight_stack.h"
 #include "sim/autopilot.h"
 #include "sim/barometer.h"
@@ -35,7 +35,7 @@ class TrialWorld {
   // camera: the true calibration (the renderer's); board: the board file, which the world
   // prints and mounts with the scene's errors (sim/error_budget.h). Throws config::ConfigError
   // for bad assets.
-  TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::CameraModel& camera,
+  TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel& camera,
              const estimator::Board& board);
 
   // Per physics step at t, in this order: Capture (renders a frame whose exposure ended),

@@ -103,8 +103,8 @@ inline bool Visited(const RunResult& r, LandingState s) {
 // controller's target (hover tests).
 inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& plant,
                            const CameraConfig& cam, const RunConfig& run, double hold_from = 1e9) {
-  LandingController ctl(params.hover, params.landing);
-  const LandingParams& L = params.landing;
+  const LandingParams L{params.landing};  // the default vehicle, no pad, the default camera
+  LandingController ctl(params.hover, L);
   Rng att_rng(run.seed, Stream::kAutopilot);
   Rng cam_rng(run.seed, Stream::kCamera);
 
@@ -134,15 +134,15 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
   // Pixel of a point of G through the true pose; false when behind the camera.
   auto project_truth = [&](const Vec3& p_G, Eigen::Vector2d* px) {
     const Mat3 R_G_B = RotationFromEuler({roll, pitch, yaw});
-    const Vec3 p_cam = p + R_G_B * L.camera_position_B;
+    const Vec3 p_cam = p + R_G_B * L.vehicle.camera.p_B_C;
     const Vec3 p_C = (R_G_B * R_B_C).transpose() * (p_G - p_cam);
     if (p_C.z() < 0.02) return false;
-    *px = Eigen::Vector2d(L.fx * p_C.x() / p_C.z() + L.cx, L.fy * p_C.y() / p_C.z() + L.cy);
+    *px = L.camera.ProjectPinhole(p_C);
     return true;
   };
   auto in_image = [&](const Eigen::Vector2d& px) {
-    return px.x() >= 0 && px.x() <= L.image_width - 1 && px.y() >= 0 &&
-           px.y() <= L.image_height - 1;
+    return px.x() >= 0 && px.x() <= L.camera.width - 1 && px.y() >= 0 &&
+           px.y() <= L.camera.height - 1;
   };
   // The board is detected when the centre of any marker of the SPEC §3.1 default board is in
   // the image (the estimator needs one marker); the reference pixel may lie outside.
@@ -255,7 +255,7 @@ inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& pl
     v += dt * f / plant.mass;
     p += dt * v;
     res.max_tilt = std::max(res.max_tilt, TiltAngle(R));
-    if (p.z() - L.gear_below_cm() <= 0.0) {
+    if (p.z() - L.vehicle.gear_below_cm() <= 0.0) {
       res.contact = true;
       res.t_contact = t;
       res.p_contact = p;

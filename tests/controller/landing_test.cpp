@@ -126,8 +126,8 @@ TEST(Landing, AcquireGuardNeedsFreshDetectionAndUsablePose) {
 TEST(Landing, BoardNeverSeenGoesToTheLastResortAtAcquireTimeout) {
   for (LastResort lr : {LastResort::kLand, LastResort::kHover}) {
     LandingParams p;
-    p.acquire_timeout = 4.0;
-    p.last_resort = lr;
+    p.tuning.acquire_timeout = 4.0;
+    p.tuning.last_resort = lr;
     Driver d(p);
     ASSERT_TRUE(d.Stays(3.98, [&] { return d.NoPose(); }));
     const LandingState expected =
@@ -172,13 +172,13 @@ TEST(Landing, AcquireTurnsToSearchOnceTheBoardIsNotSeenForLostTimeout) {
   EXPECT_NEAR(o.trpy.yaw_rate, 0.0, 1e-9) << "at the target heading: no turn";
   // The rate is capped by the hover controller's max_yaw_rate, and 0 turns it off.
   LandingParams p;
-  p.acquire_yaw_rate = 2.0;
+  p.tuning.acquire_yaw_rate = 2.0;
   HoverParams h;
   h.max_yaw_rate = 0.8;
   Driver d2(p, h);
   while (d2.t < 1.0) d2.NoPose();
   EXPECT_DOUBLE_EQ(d2.out.trpy.yaw_rate, 0.8);
-  p.acquire_yaw_rate = 0.0;
+  p.tuning.acquire_yaw_rate = 0.0;
   Driver d3(p);
   while (d3.t < 1.0) EXPECT_EQ(d3.NoPose().trpy.yaw_rate, 0.0);
 }
@@ -213,8 +213,8 @@ TEST(Landing, AlignEntersDescendOnceConditionsHeldForAlignTime) {
 
 TEST(Landing, HoverModeNeverDescends) {
   LandingParams p;
-  p.mode = Mode::kHover;
-  p.hover_height = 1.2;
+  p.tuning.mode = Mode::kHover;
+  p.tuning.hover_height = 1.2;
   Driver d(p);
   ToAlign(d);
   EXPECT_NEAR(d.out.target.p_G_d.z(), 1.2, 1e-12);
@@ -267,7 +267,7 @@ TEST(Landing, ConditionCImageVelocityBlocksDescent) {
 
 TEST(Landing, ConditionDHeightBlocksDescent) {
   LandingParams p;
-  p.hover_height = 1.0;
+  p.tuning.hover_height = 1.0;
   Driver d(p);
   // Z = 1.13 > Z_d + Z_thresh = 1.12.
   ASSERT_EQ(d.Seen(Vec3(0, 0, 1.13)).state, LandingState::kAlign);
@@ -343,7 +343,7 @@ TEST(Landing, DescentRateSlowsNearTheSurface) {
   Driver d;
   ToDescend(d);
   // Follow Z_d exactly and measure the time per z_step at a gear height of ~0.2 m.
-  const double gear_below_cm = LandingParams{}.gear_below_cm();
+  const double gear_below_cm = VehicleGeometry{}.gear_below_cm();
   double t_first = NAN, t_last = NAN;
   int steps = 0;
   double prev = d.out.target.p_G_d.z();
@@ -365,7 +365,7 @@ TEST(Landing, DescentRateSlowsNearTheSurface) {
 TEST(Landing, DescendEntersFinalDescentAtFinalHeight) {
   Driver d;
   ToDescend(d);
-  const double gear = LandingParams{}.gear_below_cm();  // 0.13 m
+  const double gear = VehicleGeometry{}.gear_below_cm();  // 0.13 m
   EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0, 0, gear + 0.16)); }));
   const LandingOutputs o = d.Seen(Vec3(0, 0, gear + 0.149));
   EXPECT_EQ(o.state, LandingState::kFinalDescent);
@@ -378,14 +378,14 @@ TEST(Landing, DescendEntersFinalDescentAtFinalHeight) {
 
 void ToFinal(Driver& d) {
   ToDescend(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   ASSERT_EQ(d.Seen(Vec3(0, 0, gear + 0.14)).state, LandingState::kFinalDescent);
 }
 
 TEST(Landing, FinalDescentRampsAndCutsRotorsAtCutHeight) {
   Driver d;
   ToFinal(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   const double z0 = d.out.target.p_G_d.z();
   for (int i = 0; i < 50; ++i) d.Seen(Vec3(0, 0, gear + 0.14));
   EXPECT_NEAR(z0 - d.out.target.p_G_d.z(), 0.1 * 1.0, 0.01) << "final_descent_speed";
@@ -403,7 +403,7 @@ TEST(Landing, FinalDescentRampsAndCutsRotorsAtCutHeight) {
 TEST(Landing, CutWaitsForTheHorizontalGuardAtMostFinalCutWait) {
   Driver d;
   ToFinal(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   // Below cut_height but 2 cm off centre (> final_max_xy_error): the rotors stay on, Z_d holds.
   const LandingOutputs o1 = d.Seen(Vec3(0.02, 0, gear + 0.045));
   EXPECT_EQ(o1.state, LandingState::kFinalDescent);
@@ -429,13 +429,14 @@ TEST(Landing, CutWaitsForTheHorizontalGuardAtMostFinalCutWait) {
 // (+-12, +-12) cm with 1 cm radius, 1 cm margin: on the pad for X_td >= -2 cm at yaw 0.
 LandingParams WithPad() {
   LandingParams p;
-  p.SetPad(Eigen::Vector2d(-0.16, -0.20), Eigen::Vector2d(0.34, 0.30));
-  p.SetGear(0.12, 0.01);
+  p.pad = Pad(Eigen::Vector2d(-0.16, -0.20), Eigen::Vector2d(0.34, 0.30));
+  p.vehicle.gear_spread = 0.12;
+  p.vehicle.foot_radius = 0.01;
   return p;
 }
 
 TEST(Landing, RelaxedCutNeedsThePredictedTouchdownNearTheTarget) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   // 4 cm off (> cut_max_xy_error): no cut at final_cut_wait; kRealign after
   // final_cut_wait + final_relaxed_wait (4 s).
   Driver d;
@@ -456,7 +457,7 @@ TEST(Landing, RelaxedCutNeedsThePredictedTouchdownNearTheTarget) {
 }
 
 TEST(Landing, CutNeedsTheFootprintOnThePad) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   // 2.5 cm south: within cut_max_xy_error, but the south feet would be 5 mm over the edge
   // (with the margin): no cut, kRealign instead.
   Driver d(WithPad());
@@ -475,7 +476,7 @@ TEST(Landing, CutNeedsTheFootprintOnThePad) {
   // Centred but at a heading of 45 deg the feet reach 17 cm + 2 cm along X: over the south
   // edge; even the strict guard does not cut.
   LandingParams p = WithPad();
-  p.target_yaw = M_PI / 4;
+  p.tuning.target_yaw = M_PI / 4;
   Driver d3(p);
   ASSERT_EQ(d3.Seen(kAbove, M_PI / 4).state, LandingState::kAlign);
   ASSERT_TRUE(d3.Until(LandingState::kDescend, 10.0, [&] { return d3.Seen(kAbove, M_PI / 4); }));
@@ -484,7 +485,7 @@ TEST(Landing, CutNeedsTheFootprintOnThePad) {
 }
 
 TEST(Landing, RealignBacksUpAStepAndRetriesOnceCentred) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   Driver d;
   ToFinal(d);
   const Vec3 off(0.04, 0, gear + 0.045);
@@ -510,7 +511,7 @@ TEST(Landing, RealignBacksUpAStepAndRetriesOnceCentred) {
 }
 
 TEST(Landing, RealignTimeoutRetriesTheFinalDescent) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   Driver d;
   ToFinal(d);
   const Vec3 off(0.04, 0, gear + 0.045);
@@ -526,11 +527,11 @@ TEST(Landing, RealignTimeoutRetriesTheFinalDescent) {
 }
 
 TEST(Landing, FinalRetriesExhaustedGoToTheLastResortAtTheTarget) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   for (LastResort lr : {LastResort::kLand, LastResort::kHover}) {
     LandingParams p = WithPad();
-    p.max_final_retries = 1;
-    p.last_resort = lr;
+    p.tuning.max_final_retries = 1;
+    p.tuning.last_resort = lr;
     Driver d(p);
     ToFinal(d);
     const Vec3 off(-0.04, 0.01, gear + 0.045);  // south feet over the pad's edge
@@ -560,7 +561,7 @@ TEST(Landing, FinalRetriesExhaustedGoToTheLastResortAtTheTarget) {
 }
 
 TEST(Landing, LossInRealignHoldsAndResumesRealignWithoutACut) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   Driver d;
   ToFinal(d);
   const Vec3 off(0.04, 0, gear + 0.045);
@@ -574,7 +575,7 @@ TEST(Landing, LossInRealignHoldsAndResumesRealignWithoutACut) {
 }
 
 TEST(Landing, BlindCutNeedsTheFootprintOnThePad) {
-  const double gear = LandingParams{}.gear_below_cm();
+  const double gear = VehicleGeometry{}.gear_below_cm();
   // Board lost 9 cm up (<= blind_cut_height) 4 cm south of the point: the feet would land over
   // the edge, so hold instead of cutting.
   Driver d(WithPad());
@@ -593,7 +594,7 @@ TEST(Landing, BlindCutNeedsTheFootprintOnThePad) {
 TEST(Landing, CutRuleUsesGearHeightFromTheCameraMount) {
   // Camera 10 cm below the CM and gear 8 cm below the camera: cut when Z_CM <= 0.18 + 0.05.
   LandingParams p;
-  p.camera_position_B = Vec3(0, 0, -0.10);
+  p.vehicle.camera.p_B_C = Vec3(0, 0, -0.10);
   Driver d(p);
   ToFinal(d);
   EXPECT_EQ(d.Seen(Vec3(0, 0, 0.2305)).state, LandingState::kFinalDescent);
@@ -603,7 +604,7 @@ TEST(Landing, CutRuleUsesGearHeightFromTheCameraMount) {
 TEST(Landing, FinalDescentPausesWhileOffCentre) {
   Driver d;
   ToFinal(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   const double z0 = d.out.target.p_G_d.z();
   // 2 cm horizontal error > final_max_xy_error (1 cm): Z_d holds.
   EXPECT_TRUE(d.Stays(1.0, [&] { return d.Seen(Vec3(0.02, 0, gear + 0.14)); }));
@@ -693,7 +694,7 @@ TEST(Landing, HoldTimeoutClimbsToSearchThenRetriesInAlign) {
 
 TEST(Landing, SearchTimeoutGoesToLastResort) {
   LandingParams p;
-  p.search_timeout = 3.0;
+  p.tuning.search_timeout = 3.0;
   Driver d(p);
   ToAlign(d);
   ASSERT_TRUE(d.Until(LandingState::kClimbSearch, 3.0, [&] { return d.NoPose(); }));
@@ -704,8 +705,8 @@ TEST(Landing, SearchTimeoutGoesToLastResort) {
 
 TEST(Landing, RetriesAreLimitedByMaxRetries) {
   LandingParams p;
-  p.max_retries = 2;
-  p.last_resort = LastResort::kHover;
+  p.tuning.max_retries = 2;
+  p.tuning.last_resort = LastResort::kHover;
   Driver d(p);
   ToAlign(d);
   for (int attempt = 1; attempt <= 2; ++attempt) {
@@ -725,7 +726,7 @@ TEST(Landing, RetriesAreLimitedByMaxRetries) {
 
 TEST(Landing, ZeroRetriesGoesStraightToLastResortAfterHold) {
   LandingParams p;
-  p.max_retries = 0;
+  p.tuning.max_retries = 0;
   Driver d(p);
   ToAlign(d);
   ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
@@ -736,7 +737,7 @@ TEST(Landing, ZeroRetriesGoesStraightToLastResortAfterHold) {
 TEST(Landing, LossBelowBlindCutHeightCutsTheRotors) {
   Driver d;
   ToFinal(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   d.Seen(Vec3(0, 0, gear + 0.09));  // gear 9 cm <= blind_cut_height 10 cm
   ASSERT_TRUE(d.Until(LandingState::kMotorsOff, 1.0, [&] { return d.NoPose(); }));
   EXPECT_STREQ(d.out.reason, "board lost below blind_cut_height: rotors cut");
@@ -745,7 +746,7 @@ TEST(Landing, LossBelowBlindCutHeightCutsTheRotors) {
 TEST(Landing, LossAboveBlindCutHeightHolds) {
   Driver d;
   ToFinal(d);
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   d.Seen(Vec3(0, 0, gear + 0.11));
   ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
 }
@@ -753,7 +754,7 @@ TEST(Landing, LossAboveBlindCutHeightHolds) {
 TEST(Landing, LossInAlignNearTheSurfaceDoesNotCut) {
   // The blind cut applies to a descent only: a vehicle aligning low is not dropped.
   Driver d;
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   ASSERT_EQ(d.Seen(Vec3(0, 0, gear + 0.08)).state, LandingState::kAlign);
   ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return d.NoPose(); }));
 }
@@ -763,7 +764,7 @@ TEST(Landing, LossInAlignNearTheSurfaceDoesNotCut) {
 
 TEST(Landing, BlindLandInPlaceCoastsDownUntilTouchdown) {
   LandingParams p;
-  p.acquire_timeout = 1.0;
+  p.tuning.acquire_timeout = 1.0;
   Driver d(p);
   ASSERT_TRUE(d.Until(LandingState::kLandInPlace, 1.1, [&] { return d.NoPose(); }));
   // Blind descent: thrust below hover while accelerating down to land_speed (0.6 s), then
@@ -784,8 +785,8 @@ TEST(Landing, BlindLandInPlaceCoastsDownUntilTouchdown) {
 // hover thrust until the vehicle descends at land_speed (a biased trim cannot hold it up).
 TEST(Landing, BlindFlightUsesThePropagatedVerticalVelocity) {
   LandingParams p;
-  p.max_retries = 0;
-  p.hold_timeout = 4.0;  // the hold outlasts max_dead_reckoning (3 s): blind part on v_z
+  p.tuning.max_retries = 0;
+  p.tuning.hold_timeout = 4.0;  // the hold outlasts max_dead_reckoning (3 s): blind part on v_z
   Driver d(p);
   ToAlign(d);
   ASSERT_TRUE(d.Stays(2.0, [&] { return d.Seen(kAbove); }));
@@ -797,7 +798,7 @@ TEST(Landing, BlindFlightUsesThePropagatedVerticalVelocity) {
     return d.StepNow();
   };
   ASSERT_TRUE(d.Until(LandingState::kHoldLost, 1.0, [&] { return coast(0.0); }));
-  while (d.t < t_seen + p.max_dead_reckoning + 0.6) coast(0.0);  // blind now, brake over
+  while (d.t < t_seen + p.tuning.max_dead_reckoning + 0.6) coast(0.0);  // blind now, brake over
   // kHoldLost blind: climbing at 0.2 m/s => less than hover thrust; sinking => more.
   EXPECT_LT(coast(0.2).trpy.thrust, hover_thrust - 0.3);
   EXPECT_GT(coast(-0.2).trpy.thrust, hover_thrust + 0.3);
@@ -806,7 +807,7 @@ TEST(Landing, BlindFlightUsesThePropagatedVerticalVelocity) {
   // blind_land_margin at least (the velocity loop alone would give ~hover thrust near
   // land_speed); the cap goes once the estimate says land_speed down, and the loop brakes a
   // faster descent.
-  const double cap = hover_thrust - p.blind_land_margin;
+  const double cap = hover_thrust - p.tuning.blind_land_margin;
   EXPECT_LE(coast(0.0).trpy.thrust, cap + 1e-9);
   EXPECT_LE(coast(-0.29).trpy.thrust, cap + 1e-9);
   EXPECT_GT(coast(-0.6).trpy.thrust, hover_thrust + 0.3);
@@ -817,8 +818,8 @@ TEST(Landing, BlindFlightUsesThePropagatedVerticalVelocity) {
 
 TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {
   LandingParams p;
-  p.max_retries = 0;
-  p.hold_timeout = 0.0;
+  p.tuning.max_retries = 0;
+  p.tuning.hold_timeout = 0.0;
   Driver d(p);
   ToAlign(d);
   // Lose the detections but keep a fresh (e.g. IMU-propagated) pose: hold 0 s, last resort.
@@ -831,19 +832,19 @@ TEST(Landing, LandInPlaceWithAPoseDescendsAndCutsAtCutHeight) {
   const double z0 = d.out.target.p_G_d.z();
   for (int i = 0; i < 50; ++i) propagated(kAbove);
   EXPECT_NEAR(z0 - d.out.target.p_G_d.z(), 0.3, 0.01) << "land_speed";
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   EXPECT_EQ(propagated(Vec3(0, 0, gear + 0.0499)).state, LandingState::kMotorsOff);
   EXPECT_STREQ(d.out.reason, "rotors cut at cut_height (land in place)");
 }
 
 TEST(Landing, DeadReckonedPoseIsTrustedOnlyForMaxDeadReckoning) {
   LandingParams p;
-  p.max_retries = 0;
-  p.hold_timeout = 0.0;
+  p.tuning.max_retries = 0;
+  p.tuning.hold_timeout = 0.0;
   Driver d(p);
   ToAlign(d);
   const double last_detection = d.in.t_detection;
-  const double gear = d.ctl.params().gear_below_cm();
+  const double gear = d.ctl.params().vehicle.gear_below_cm();
   // A fresh (IMU-propagated) pose keeps coming but no detection: the land in place uses it up
   // to max_dead_reckoning (3 s) after the last detection ...
   const auto propagated = [&](double z) {
@@ -882,7 +883,7 @@ TEST(Landing, TouchdownDetectedCutsFromAnyAirborneState) {
 TEST(Landing, MotorsOffIsFinal) {
   Driver d;
   ToFinal(d);
-  d.Seen(Vec3(0, 0, d.ctl.params().gear_below_cm() + 0.04));
+  d.Seen(Vec3(0, 0, d.ctl.params().vehicle.gear_below_cm() + 0.04));
   ASSERT_EQ(d.out.state, LandingState::kMotorsOff);
   EXPECT_TRUE(d.Stays(5.0, [&] { return d.Seen(kAbove); }));
   EXPECT_FALSE(d.out.motors_on);
@@ -1003,59 +1004,95 @@ TEST(Landing, RandomInputsGiveFiniteCommandsWithinLimits) {
 // ---------------------------------------------------------------------------------------------
 // Configuration
 
-TEST(LandingParams, ParsesAndRejects) {
+TEST(LandingTuning, ParsesAndRejects) {
   config::Map m(YAML::Load("mode: hover\ntarget: [0.1, -0.2]\nz_step: 0.04\nlast_resort: hover\n"
-                           "max_retries: 5\ncamera_position_B: [0, 0, -0.06]\n"),
+                           "max_retries: 5\n"),
                 "scene.yaml", "controller.landing");
-  const LandingParams p = ParseLandingParams(m);
+  const LandingTuning p = ParseLandingTuning(m);
   EXPECT_EQ(p.mode, Mode::kHover);
   EXPECT_DOUBLE_EQ(p.target_x, 0.1);
   EXPECT_DOUBLE_EQ(p.target_y, -0.2);
   EXPECT_DOUBLE_EQ(p.z_step, 0.04);
   EXPECT_EQ(p.last_resort, LastResort::kHover);
   EXPECT_EQ(p.max_retries, 5);
-  EXPECT_NEAR(p.gear_below_cm(), 0.14, 1e-12);
-  EXPECT_DOUBLE_EQ(p.z_thresh, LandingParams{}.z_thresh);
-  EXPECT_FALSE(p.has_pad);
-  config::Map m2(YAML::Load("pad_min: [-0.16, -0.2]\npad_max: [0.34, 0.3]\npad_margin: 0.02\n"
-                            "gear_spread: 0.1\nfoot_radius: 0.005\nmax_final_retries: 2\n"
+  EXPECT_DOUBLE_EQ(p.z_thresh, LandingTuning{}.z_thresh);
+  config::Map m2(YAML::Load("pad_margin: 0.02\nmax_final_retries: 2\n"
                             "cut_max_xy_error: 0.025\nacquire_yaw_rate: 0.3\n"),
                  "scene.yaml", "controller.landing");
-  const LandingParams q = ParseLandingParams(m2);
-  EXPECT_TRUE(q.has_pad);
-  EXPECT_DOUBLE_EQ(q.pad_min.x(), -0.16);
-  EXPECT_DOUBLE_EQ(q.pad_max.y(), 0.3);
+  const LandingTuning q = ParseLandingTuning(m2);
   EXPECT_DOUBLE_EQ(q.pad_margin, 0.02);
-  EXPECT_DOUBLE_EQ(q.gear_spread, 0.1);
-  EXPECT_DOUBLE_EQ(q.foot_radius, 0.005);
   EXPECT_EQ(q.max_final_retries, 2);
   EXPECT_DOUBLE_EQ(q.cut_max_xy_error, 0.025);
   EXPECT_DOUBLE_EQ(q.acquire_yaw_rate, 0.3);
-  for (const char* bad : {"cut_height: 0.2",
-                          "z_step: 0",
-                          "mode: crash",
-                          "max_retries: 1.5",
-                          "max_retries: -1",
-                          "target: [1]",
-                          "zstep: 0.1",
-                          "final_height: 0.01",
-                          "cx: 700",
-                          "gear_below_camera: 0.5",
-                          "last_resort: pray",
-                          "center_region_fraction: 0",
-                          "pad_min: [-0.2, -0.2]",
-                          "pad_min: [-0.2, -0.2]\npad_max: [-0.3, 0.3]",
-                          "pad_min: [0.1, -0.2]\npad_max: [0.3, 0.3]",
-                          "cut_max_xy_error: 0",
-                          "max_final_retries: -1",
-                          "realign_timeout: 0",
-                          "acquire_yaw_rate: 3",
-                          "acquire_climb_speed: 0",
-                          "gear_spread: 0",
-                          "foot_radius: 0.2"}) {
+  for (const char* bad :
+       {"cut_height: 0.2", "z_step: 0", "mode: crash", "max_retries: 1.5", "max_retries: -1",
+        "target: [1]", "zstep: 0.1", "final_height: 0.01", "last_resort: pray",
+        "center_region_fraction: 0", "cut_max_xy_error: 0", "max_final_retries: -1",
+        "realign_timeout: 0", "acquire_yaw_rate: 3", "acquire_climb_speed: 0"}) {
     config::Map b(YAML::Load(bad), "scene.yaml", "controller.landing");
-    EXPECT_THROW(ParseLandingParams(b), config::ConfigError) << bad;
+    EXPECT_THROW(ParseLandingTuning(b), config::ConfigError) << bad;
   }
+}
+
+TEST(LandingTuning, MovedKeysNameTheirNewPlace) {
+  const std::pair<const char*, const char*> moved[] = {
+      {"camera_position_B: [0, 0, -0.06]", "section `vehicle` of a flight file"},
+      {"gear_below_camera: 0.5", "section `vehicle` of a flight file"},
+      {"gear_spread: 0.1", "section `vehicle` of a flight file"},
+      {"pad_min: [-0.2, -0.2]", "section `pad` of a flight file"},
+      {"cx: 700", "the camera calibration"}};
+  for (const auto& [text, where] : moved) {
+    config::Map b(YAML::Load(text), "scene.yaml", "controller.landing");
+    try {
+      ParseLandingTuning(b);
+      ADD_FAILURE() << text;
+    } catch (const config::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("scene.yaml:1"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(where), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(VehicleAndPadGeometry, ParseAndReject) {
+  config::Map m(YAML::Load("p_B_C: [0, 0, -0.06]\ngear_spread: 0.1\nfoot_radius: 0.005\n"),
+                "flight.yaml", "vehicle");
+  const VehicleGeometry v = VehicleGeometrySchema().Parse(m);
+  EXPECT_NEAR(v.gear_below_cm(), 0.14, 1e-12);
+  EXPECT_DOUBLE_EQ(v.gear_spread, 0.1);
+  EXPECT_DOUBLE_EQ(v.foot_radius, 0.005);
+  EXPECT_TRUE(v.camera.R_B_C.isApprox(DownwardCameraRotation(), 0.0));
+  config::Map m2(YAML::Load("min: [-0.16, -0.2]\nmax: [0.34, 0.3]\n"), "flight.yaml", "pad");
+  const PadGeometry q = PadGeometrySchema().Parse(m2);
+  EXPECT_TRUE(q.present);
+  EXPECT_DOUBLE_EQ(q.min_G.x(), -0.16);
+  EXPECT_DOUBLE_EQ(q.max_G.y(), 0.3);
+  config::Map m3(YAML::Load("{}"), "flight.yaml", "pad");
+  EXPECT_FALSE(PadGeometrySchema().Parse(m3).present);
+  for (const char* bad : {"gear_below_camera: 2", "p_B_C: [0, 0, 0.5]\ngear_below_camera: 0",
+                          "gear_spread: 0", "foot_radius: 0.2", "p_B_C: [0.8, 0.8, -0.1]"}) {
+    config::Map b(YAML::Load(bad), "flight.yaml", "vehicle");
+    EXPECT_THROW(VehicleGeometrySchema().Parse(b), config::ConfigError) << bad;
+  }
+  for (const char* bad : {"min: [-0.2, -0.2]", "min: [-0.2, -0.2]\nmax: [-0.3, 0.3]"}) {
+    config::Map b(YAML::Load(bad), "flight.yaml", "pad");
+    EXPECT_THROW(PadGeometrySchema().Parse(b), config::ConfigError) << bad;
+  }
+  LandingTuning tuning;
+  VehicleGeometry low;
+  low.gear_below_camera = 0.5;  // 0.55 m below the CM, min_height 0.3 m
+  EXPECT_NE(GearRule(tuning, low), "");
+  EXPECT_EQ(GearRule(tuning, VehicleGeometry{}), "");
+  EXPECT_NE(PadRule(tuning, Pad({0.1, -0.2}, {0.3, 0.3})), "");
+  EXPECT_EQ(PadRule(tuning, Pad({-0.1, -0.2}, {0.3, 0.3})), "");
+}
+
+TEST(LandingParams, ControllerRejectsAnInvalidCamera) {
+  LandingParams p;
+  p.camera.cx = 700;
+  EXPECT_THROW(LandingController(HoverParams{}, p), std::invalid_argument);
+  p = LandingParams{};
+  p.vehicle.gear_below_camera = 0.5;
+  EXPECT_THROW(LandingController(HoverParams{}, p), std::invalid_argument);
 }
 
 TEST(ControllerParams, ParsesTheControllerSection) {

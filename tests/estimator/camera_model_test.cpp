@@ -1,4 +1,4 @@
-#include "estimator/camera_model.h"
+#include "common/camera_model.h"
 
 #include <gtest/gtest.h>
 

@@ -12,10 +12,10 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "common/geometry.h"
 #include "common/rng.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 
 namespace quadland::estimator::testing {
 

@@ -19,7 +19,7 @@ class BridgeTest : public ::testing::Test {
  protected:
   BridgeTest()
       : board_(estimator::LoadBoard(testing::BoardFile())),
-        camera_(estimator::LoadCameraModel(testing::CalibrationFile())),
+        camera_(LoadCameraModel(testing::CalibrationFile())),
         stack_(board_, camera_, flight::FlightConfig{}),
         bridge_(params_, &stack_, 0.0) {}
 
@@ -47,7 +47,7 @@ class BridgeTest : public ::testing::Test {
 
   BridgeParams params_;
   estimator::Board board_;
-  estimator::CameraModel camera_;
+  CameraModel camera_;
   flight::FlightStack stack_;
   MavlinkBridge bridge_;
 };
@@ -137,7 +137,7 @@ class TargetBridgeTest : public ::testing::Test {
  protected:
   explicit TargetBridgeTest(TargetFrame frame = TargetFrame::kBodyFrd)
       : board_(estimator::LoadBoard(testing::BoardFile())),
-        camera_(estimator::LoadCameraModel(testing::CalibrationFile())),
+        camera_(LoadCameraModel(testing::CalibrationFile())),
         stack_(board_, camera_, flight::FlightConfig{}),
         bridge_(Params(frame), &stack_, 0.0) {}
   static BridgeParams Params(TargetFrame frame) {
@@ -177,8 +177,7 @@ class TargetBridgeTest : public ::testing::Test {
         sent = true;
         Pose T_G_C;
         T_G_C.linear() = R_G_B() * DownwardCameraRotation();
-        T_G_C.translation() =
-            p_G_B_ + R_G_B() * flight::FlightConfig{}.controller.landing.camera_position_B;
+        T_G_C.translation() = p_G_B_ + R_G_B() * flight::FlightConfig{}.vehicle.camera.p_B_C;
         estimator::testing::SyntheticViewOptions o;
         o.supersample = 2;
         o.distort = true;
@@ -193,7 +192,7 @@ class TargetBridgeTest : public ::testing::Test {
   }
 
   estimator::Board board_;
-  estimator::CameraModel camera_;
+  CameraModel camera_;
   flight::FlightStack stack_;
   MavlinkBridge bridge_;
   std::optional<mavlink::LocalPositionNed> local_position_;
@@ -225,7 +224,7 @@ TEST_F(TargetBridgeTest, BodyFrdTargetIsTheBoardSeenFromTheCm) {
   EXPECT_NEAR(m.distance, want.norm(), 0.01);
   // ArduPilot's line of sight from the angles, (-tan(angle_y), tan(angle_x), 1) in body FRD
   // (AC_PrecLand_Companion::handle_msg), points at the target seen from the camera.
-  const Vec3 p_C = FrdToFlu(want) - flight::FlightConfig{}.controller.landing.camera_position_B;
+  const Vec3 p_C = FrdToFlu(want) - flight::FlightConfig{}.vehicle.camera.p_B_C;
   const Vec3 los(-std::tan(m.angle_y), std::tan(m.angle_x), 1.0);
   EXPECT_NEAR((los.normalized() - FrdToFlu(p_C).normalized()).norm(), 0.0, 0.01);
   // q: the board's orientation in FRD: its top lies kYawG to the right of the nose.

@@ -21,8 +21,8 @@
 #include <tuple>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "onboard/mavlink.h"
 #include "tests/estimator/synthetic_view.h"
 
@@ -47,7 +47,7 @@ inline Pose HoverCameraPose(int i) {
 // (OpenCV's own AVI writer, no codec library needed). Returns false when writing fails.
 inline bool WriteBoardVideo(const std::string& path, int n, double fps) {
   const estimator::Board board = estimator::LoadBoard(BoardFile());
-  const estimator::CameraModel cam = estimator::LoadCameraModel(CalibrationFile());
+  const CameraModel cam = LoadCameraModel(CalibrationFile());
   cv::VideoWriter w(path, cv::CAP_OPENCV_MJPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps,
                     cv::Size(cam.width, cam.height), true);
   if (!w.isOpened()) return false;

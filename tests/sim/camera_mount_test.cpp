@@ -14,8 +14,8 @@ namespace quadland::sim {
 namespace {
 
 // The pixel of G's origin seen from the body pose T_G_B through the renderer's camera pose.
-Eigen::Vector2d RendererPixel(const estimator::CameraModel& cam, const CameraMount& mount,
-                              const Pose& T_G_B, Vec3* p_C) {
+Eigen::Vector2d RendererPixel(const CameraModel& cam, const CameraMount& mount, const Pose& T_G_B,
+                              Vec3* p_C) {
   *p_C = CameraPoseInG(T_G_B, mount).inverse() * Vec3::Zero();
   return cam.Project(*p_C);
 }
@@ -25,7 +25,7 @@ TEST(CameraMount, RendererEstimatorAndControllerProjectTheReferencePointAlike) {
   const auto u = [&](double lo, double hi) {
     return std::uniform_real_distribution<double>(lo, hi)(engine);
   };
-  estimator::CameraModel cam;  // pinhole: condition (b) ignores the lens distortion
+  CameraModel cam;  // pinhole: condition (b) ignores the lens distortion
   cam.fx = 700.0;
   cam.fy = 705.0;
   cam.cx = 321.3;
@@ -43,8 +43,6 @@ TEST(CameraMount, RendererEstimatorAndControllerProjectTheReferencePointAlike) {
     const Eigen::Vector2d px_renderer = RendererPixel(cam, mount, T_G_B, &p_C);
     if (!(p_C.z() > 0.1)) continue;  // the reference point behind the camera
 
-    controller::LandingParams lp;
-    lp.SetCamera(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, mount.p_B_C);
     controller::PoseEstimate pose;
     pose.valid = true;
     pose.p_G_B = p_G_B;
@@ -52,7 +50,7 @@ TEST(CameraMount, RendererEstimatorAndControllerProjectTheReferencePointAlike) {
     pose.pitch = e.pitch;
     pose.yaw = e.yaw;
     Eigen::Vector2d px_controller;
-    ASSERT_TRUE(controller::ProjectReferencePoint(pose, mount, lp, &px_controller));
+    ASSERT_TRUE(controller::ProjectReferencePoint(pose, mount, cam, &px_controller));
 
     const estimator::ReferencePixel ref{px_renderer,
                                         Eigen::Vector2d(p_C.x() / p_C.z(), p_C.y() / p_C.z())};

@@ -50,7 +50,7 @@ struct Motion {
 
 TEST(CameraSimBlur, ImageBlurMatchesTheSubrenderReference) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSim image(Blur(BlurMode::kImage), cam, board, DockParams{}, 1);
   CameraSim ref(Blur(BlurMode::kSubrender), cam, board, DockParams{}, 1);
   const Motion motions[] = {
@@ -87,7 +87,7 @@ TEST(CameraSimBlur, ImageBlurMatchesTheSubrenderReference) {
 
 TEST(CameraSimBlur, StillCameraGivesTheUnblurredImage) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams off = Blur(BlurMode::kImage);
   off.motion_blur = false;
   CameraSim blur(Blur(BlurMode::kImage), cam, board, DockParams{}, 1);
@@ -113,7 +113,7 @@ TEST(CameraSimBlur, StillCameraGivesTheUnblurredImage) {
 // Determinism and reuse with motion: the same frame gives the same bytes, also after Reset.
 TEST(CameraSimBlur, MovingFramesAreDeterministicAcrossReset) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams p;  // defaults: image blur, noise
   CameraSim reused(IdealCameraSimParams(), cam, board, DockParams{}, 3);
   cv::Mat a, b;
@@ -130,7 +130,7 @@ TEST(CameraSimBlur, MovingFramesAreDeterministicAcrossReset) {
 // SSE2/scalar ones.
 TEST(CameraSimBlur, Avx2AndSse2PathsGiveTheSameBytes) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams p;  // defaults: image blur, read + shot noise
   p.vignetting = 0.3;
   p.gain = 1.3;

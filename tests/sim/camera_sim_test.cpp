@@ -47,7 +47,7 @@ TEST(CameraSimParams, ParsesAndRejects) {
 
 TEST(CameraSim, TimingDropsAndDeterminism) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams p;
   p.drop_probability = 0.25;
   CameraSim a(p, cam, board, DockParams{}, 42), b(p, cam, board, DockParams{}, 42),
@@ -80,7 +80,7 @@ TEST(CameraSim, TimingDropsAndDeterminism) {
 // Issue 3, reuse: CameraSim::Reset gives the images of a new CameraSim for that trial.
 TEST(CameraSim, ResetBehavesLikeANewCameraSim) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams first = IdealCameraSimParams(), second;
   second.vignetting = 0.5;
   second.gain = 1.2;
@@ -98,7 +98,7 @@ TEST(CameraSim, ResetBehavesLikeANewCameraSim) {
 
 TEST(CameraSim, NoiseHasTheConfiguredSigma) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams ideal = IdealCameraSimParams(), noisy = IdealCameraSimParams();
   noisy.read_noise = 3.0;
   noisy.shot_noise = 0.0;
@@ -116,7 +116,7 @@ TEST(CameraSim, NoiseHasTheConfiguredSigma) {
 
 TEST(CameraSim, MotionBlurFollowsTheMotion) {
   const auto board = estimator::LoadBoard(kBoard);
-  const auto cam = estimator::LoadCameraModel(kCamera);
+  const auto cam = LoadCameraModel(kCamera);
   CameraSimParams p = IdealCameraSimParams();
   p.motion_blur = true;
   CameraSim sim(p, cam, board, DockParams{}, 1);

@@ -38,7 +38,7 @@ std::string LoadError(const std::string& path, std::optional<std::uint64_t> seed
 }
 
 TEST(ConfigSchema, OneRangeForParserValidatorRandomisationAndReference) {
-  const auto& schema = controller::LandingParamsSchema();
+  const auto& schema = controller::LandingTuningSchema();
   const std::string range = schema.RangeText("z_step");
   ASSERT_EQ(range, "(0, 0.5]");
   const std::string stated = "must be in " + range;
@@ -55,7 +55,7 @@ TEST(ConfigSchema, OneRangeForParserValidatorRandomisationAndReference) {
   std::remove(drawn.c_str());
   // Set in code.
   controller::LandingParams p;
-  p.z_step = 0.6;
+  p.tuning.z_step = 0.6;
   try {
     controller::ValidateLandingParams(p);
     ADD_FAILURE();
@@ -64,7 +64,7 @@ TEST(ConfigSchema, OneRangeForParserValidatorRandomisationAndReference) {
   }
   // The reference.
   std::vector<config::ReferenceRow> rows;
-  schema.Rows(controller::LandingParams{}, "", &rows);
+  schema.Rows(controller::LandingTuning{}, "", &rows);
   bool found = false;
   for (const auto& r : rows) found = found || (r.key == "z_step" && r.range == range);
   EXPECT_TRUE(found);

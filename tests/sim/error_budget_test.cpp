@@ -16,8 +16,8 @@ namespace {
 using namespace study;
 
 const CameraModel& Camera() {
-  static const CameraModel cam = estimator::LoadCameraModel(
-      std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
+  static const CameraModel cam =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   return cam;
 }
 
@@ -189,13 +189,13 @@ TEST(ErrorBudget, MountMisalignmentMovesXYAndThePriorBiasRemovesIt) {
 // The trial world of the default scene with `errors` (the board and camera as in the file).
 struct World {
   sim::Scene scene;
-  estimator::CameraModel camera;
+  CameraModel camera;
   estimator::Board board;
   std::unique_ptr<sim::TrialWorld> world;
   explicit World(const sim::ErrorBudget& e) {
     scene = sim::LoadScene(std::string(QL_SOURCE_DIR) + "/scenes/landing.yaml");
     scene.errors = e;
-    camera = estimator::LoadCameraModel(scene.camera_path);
+    camera = LoadCameraModel(scene.camera_path);
     board = estimator::LoadBoard(scene.board_path);
     world = std::make_unique<sim::TrialWorld>(scene, 11, camera, board);
   }

@@ -21,7 +21,7 @@ class EstimatorOnRenders : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     board_ = new Board(estimator::LoadBoard(AssetBoard("default.board")));
-    cam_ = new CameraModel(estimator::LoadCameraModel(kCamera));
+    cam_ = new CameraModel(LoadCameraModel(kCamera));
     renderer_ = new sim::Renderer(*cam_, *board_, DockFor(*board_));
   }
   static void TearDownTestSuite() {

@@ -24,8 +24,8 @@ struct HoverRun {
 // 150 frames of a small random wander (tilt <= 2 deg, +-3 cm) 1 m above the reference point.
 HoverRun Hover(bool estimate_bias, double prior_pitch_bias) {
   const Board board = estimator::LoadBoard(AssetBoard("default.board"));
-  const CameraModel cam = estimator::LoadCameraModel(std::string(QL_SOURCE_DIR) +
-                                                     "/assets/cameras/quickcam_messenger.yaml");
+  const CameraModel cam =
+      LoadCameraModel(std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml");
   sim::Renderer renderer(cam, board, DockFor(board));
   estimator::EstimatorConfig cfg;
   cfg.prior_bias.enabled = estimate_bias;

@@ -21,17 +21,16 @@
 #include <string>
 #include <vector>
 
+#include "common/camera_model.h"
 #include "common/geometry.h"
 #include "common/rng.h"
 #include "estimator/board.h"
-#include "estimator/camera_model.h"
 #include "estimator/estimator.h"
 #include "sim/renderer.h"
 
 namespace quadland::study {
 
 using estimator::Board;
-using estimator::CameraModel;
 
 // Camera image for T_G_C: the renderer plus sensor noise. (A stand-in Gaussian noise of
 // `noise_sigma` grey levels until sim/camera_sim's default post-processing is wired in.)
@@ -87,7 +86,7 @@ struct FrameErrors {
   bool detected_imu = false;  // VBPEA ok with the IMU prior
   double z_pct = 0, xy_vbpea = 0, xy_thesis = 0, xy_imu = 0, z_pct_imu = 0;
   double xy_aided = 0, z_pct_aided = 0;  // gravity-aided PnP (VbpeaResult::T_G_C_aided)
-  double tilt_err = 0, yaw_err = 0;  // [rad] VBPEA with the prior
+  double tilt_err = 0, yaw_err = 0;      // [rad] VBPEA with the prior
   int markers = 0;
   std::string reason;  // why VBPEA failed
   std::vector<int> ids_seen;

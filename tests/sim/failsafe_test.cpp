@@ -328,7 +328,7 @@ std::string Num(double v) {
 }
 
 // Default failsafe timing (controller/landing.h), used in the expectations below.
-const controller::LandingParams kDefaults;
+const controller::LandingTuning kDefaults;
 // Board loss is noticed lost_timeout after the capture of the last frame with the board; that
 // capture lies within one frame period (15 fps) plus the control period before the fault.
 constexpr double kLossSlack = 1.0 / 15 + 0.02 + 0.03;  // [s]

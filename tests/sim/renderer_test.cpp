@@ -43,7 +43,7 @@ struct Truth {
   std::map<int, std::vector<cv::Point2d>> corners;  // id -> 4 projected corners (distorted)
 };
 
-Truth Project(const estimator::Board& board, const estimator::CameraModel& cam, bool distort,
+Truth Project(const estimator::Board& board, const CameraModel& cam, bool distort,
               const Pose& T_G_C) {
   const Pose T_C_G = T_G_C.inverse();
   cv::Mat R, rvec, tvec;
@@ -101,7 +101,7 @@ Detection DetectLikeTheFlightCode(const estimator::MarkerDetector& detector, con
   return d;
 }
 
-bool Inside(const cv::Point2d& p, const estimator::CameraModel& cam, double border) {
+bool Inside(const cv::Point2d& p, const CameraModel& cam, double border) {
   return p.x >= border && p.y >= border && p.x <= cam.width - 1 - border &&
          p.y <= cam.height - 1 - border;
 }
@@ -135,7 +135,7 @@ class RendererGeometry : public testing::TestWithParam<bool> {};
 TEST_P(RendererGeometry, DetectedCornersMatchProjectPoints) {
   const bool distort = GetParam();
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   Renderer r(cam, board, DockParams{}, LightingParams{}, SceneAlbedo{}, distort);
   EXPECT_EQ(r.distortion(), distort);
   Rng rng(distort ? 11 : 12, Stream::kScene);
@@ -216,7 +216,7 @@ INSTANTIATE_TEST_SUITE_P(Distortion, RendererGeometry, testing::Values(false, tr
 // estimator sees, so it is what this asserts.)
 void ExpectEveryDetectedIdOnTheBoardAtItsPlace(const std::string& board_file, int n) {
   const estimator::Board board = estimator::LoadBoard(board_file);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   const estimator::MarkerDetector detector(board, estimator::DetectorConfig{}, cam);
   Renderer r(cam, board, DockParams{});
   Rng rng(21, Stream::kScene);
@@ -316,7 +316,7 @@ TEST(BoardTexture, MarkerCellsFollowEveryDictionary) {
 // Issue 3, reuse: a renderer re-targeted with Reset draws exactly what a new one draws.
 TEST(Renderer, ResetRendersLikeANewRenderer) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  const estimator::CameraModel cam = estimator::LoadCameraModel(kCamera);
+  const CameraModel cam = LoadCameraModel(kCamera);
   estimator::Board fewer = board;
   fewer.markers.erase(fewer.markers.begin());
   DockParams other;
@@ -341,9 +341,9 @@ TEST(Renderer, ResetRendersLikeANewRenderer) {
 // bytes, also for a strong lens whose border blocks do not fit the permute window.
 TEST(Renderer, DistortionFastPathsGiveTheScalarBytes) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
-  estimator::CameraModel strong = estimator::LoadCameraModel(kCamera);
+  CameraModel strong = LoadCameraModel(kCamera);
   strong.dist = {-0.35, 0.12, 0.001, -0.002, 0.0};
-  for (const estimator::CameraModel& cam : {estimator::LoadCameraModel(kCamera), strong}) {
+  for (const CameraModel& cam : {LoadCameraModel(kCamera), strong}) {
     Renderer r(cam, board, DockParams{});
     Rng rng(11, Stream::kScene);
     for (int i = 0; i < 4; ++i) {

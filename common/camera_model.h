@@ -17,7 +17,7 @@
 #include "common/config.h"
 #include "common/geometry.h"
 
-namespace quadland::estimator {
+namespace quadland {
 
 struct CameraModel {
   int width = 640;                               // [px]
@@ -33,6 +33,8 @@ struct CameraModel {
   Eigen::Matrix3d K() const;
   // Pixel of a point given in C (z > 0), with distortion. No bounds check.
   Eigen::Vector2d Project(const Vec3& p_C) const;
+  // Pixel of a point given in C (z > 0) through the ideal pinhole (no distortion, no skew).
+  Eigen::Vector2d ProjectPinhole(const Vec3& p_C) const;
   // Normalised undistorted image coordinates (x/z, y/z) of a distorted pixel (iterative).
   Eigen::Vector2d Undistort(const Eigen::Vector2d& pixel) const;
 };
@@ -44,4 +46,4 @@ CameraModel LoadCameraModel(const std::string& path);
 // The same from an opened calibration mapping (errors name m.file()).
 CameraModel ParseCameraModel(config::Map& m);
 
-}  // namespace quadland::estimator
+}  // namespace quadland

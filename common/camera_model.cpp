@@ -1,10 +1,10 @@
-#include "estimator/camera_model.h"
+#include "common/camera_model.h"
 
 #include <cmath>
 
 #include "common/config.h"
 
-namespace quadland::estimator {
+namespace quadland {
 namespace {
 
 using config::ConfigError;
@@ -44,6 +44,10 @@ Eigen::Matrix3d CameraModel::K() const {
 Eigen::Vector2d CameraModel::Project(const Vec3& p_C) const {
   const Eigen::Vector2d xd = Distort(dist, p_C.x() / p_C.z(), p_C.y() / p_C.z());
   return {fx * xd.x() + skew * xd.y() + cx, fy * xd.y() + cy};
+}
+
+Eigen::Vector2d CameraModel::ProjectPinhole(const Vec3& p_C) const {
+  return {fx * p_C.x() / p_C.z() + cx, fy * p_C.y() / p_C.z() + cy};
 }
 
 Eigen::Vector2d CameraModel::Undistort(const Eigen::Vector2d& pixel) const {
@@ -135,4 +139,4 @@ CameraModel ParseCameraModel(config::Map& m) {
   return cam;
 }
 
-}  // namespace quadland::estimator
+}  // namespace quadland
