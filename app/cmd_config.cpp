@@ -17,14 +17,27 @@ void WriteKeyReference(std::ostream& os) {
   sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
   sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
   sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
+  sim::PhysicsParamsSchema().Rows(sim::PhysicsParams{}, "physics.", &rows);
+  sim::InitialParamsSchema().Rows(sim::InitialParams{}, "initial.", &rows);
+  sim::CameraSimParamsSchema().Rows(sim::CameraSimParams{}, "camera_sim.", &rows);
+  std::vector<config::ReferenceRow> vehicle_rows;
+  sim::ImuParamsSchema().Rows(sim::ImuParams{}, "imu.", &vehicle_rows);
+  sim::BarometerParamsSchema().Rows(sim::BarometerParams{}, "barometer.", &vehicle_rows);
+  sim::AutopilotParamsSchema().Rows(sim::AutopilotParams{}, "autopilot.", &vehicle_rows);
   os << "# Configuration keys\n\n"
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"
-        "`tests/app/config_cli_test.cpp` checks that this file is current. Scenes hold the\n"
-        "sections `estimator`, `fusion`, `controller`, `trial`, `wind` and `precland`;\n"
-        "`quadland-onboard --flight FILE` reads the first three, `vehicle`, `pad` and `stack`\n"
-        "(in a scene the vehicle asset and the dock give `vehicle` and `pad`). A range bound\n"
-        "may name another key of the section.\n";
+        "`tests/app/config_cli_test.cpp` checks that this file is current. A flight file\n"
+        "(`quadland-onboard --flight FILE`, a replay's `flight.yaml`) holds the sections\n"
+        "`estimator`, `fusion`, `controller`, `vehicle`, `pad` and `stack`; a scene holds the\n"
+        "same as its section `flight:` without `vehicle` and `pad` (the vehicle asset and the\n"
+        "dock give them) and without `stack.control_rate` and `stack.imu_rate` "
+        "(`trial.control_rate`\n"
+        "and the vehicle's `imu.rate`), and the sections `physics`, `initial`, `camera_sim`,\n"
+        "`trial`, `wind` and `precland`. A range bound may name another key of the section.\n";
   config::WriteReferenceTable(os, rows);
+  os << "\n## Vehicle asset\n\n"
+        "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";
+  config::WriteReferenceTable(os, vehicle_rows);
 }
 
 }  // namespace

@@ -180,7 +180,7 @@ const TrialFrames& TrialFramesFor(std::uint64_t seed) {
   f.board = estimator::LoadBoard(scene.scene.board_path);
   f.cam = LoadCameraModel((dir / "replay" / "calibration.yaml").string());
   f.mount.p_B_C = scene.scene.vehicle.p_B_C;
-  f.config = scene.scene.estimator;
+  f.config = scene.scene.flight.estimator;
   cv::VideoCapture in((dir / "replay" / "frames.mkv").string(), cv::CAP_FFMPEG);
   cv::Mat frame;
   while (in.read(frame)) {

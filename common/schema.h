@@ -209,6 +209,12 @@ class Schema {
     return *this;
   }
 
+  // The field added last must be given (no default).
+  Schema& Required() {
+    fields_.back().required = true;
+    return *this;
+  }
+
   // A key no longer read: its presence is an error saying why.
   Schema& Removed(const char* key, const char* why) {
     removed_.emplace_back(key, why);
@@ -228,6 +234,7 @@ class Schema {
         if (!m.Has(f.key)) m.Fail(f.key, "required key is missing (given with the others)");
         out->*f.present = true;
       }
+      if (f.required && !m.Has(f.key)) m.Fail(f.key, "required key is missing");
       f.parse(m, *out);
     }
     for (const auto& r : rules_) {
@@ -311,7 +318,10 @@ class Schema {
     for (const Field& f : fields_) {
       if (f.sub) continue;
       rows->push_back({prefix + f.key, f.unit, f.range_text,
-                       f.present && !(defaults.*f.present) ? "absent" : f.text(defaults), f.doc});
+                       f.required                            ? "required"
+                       : f.present && !(defaults.*f.present) ? "absent"
+                                                             : f.text(defaults),
+                       f.doc});
     }
     for (const Field& f : fields_) {
       if (f.sub) f.sub(defaults, prefix, rows);
@@ -351,6 +361,7 @@ class Schema {
     std::string key, unit, doc, range_text;
     Bounds bounds;
     bool T::*present = nullptr;
+    bool required = false;
     std::function<double(const T&)> number;  // numeric fields: bounds may name them
     std::function<void(Map&, T&)> parse;
     std::function<std::string(const T&)> check;

@@ -22,6 +22,40 @@ controller::LandingParams LandingParamsOf(const FlightConfig& c, const CameraMod
   return {c.controller.landing, c.vehicle, c.pad, camera};
 }
 
+// The stack's keys a scene may set too (its rates come from the trial and the vehicle).
+void AddSceneStackFields(config::Schema<StackParams>& s) {
+  using S = StackParams;
+  s.Number("max_imu_gap", &S::max_imu_gap, "s", "(0, 5]",
+           "IMU silence that stops commands and resets the fusion");
+  s.Number("max_frame_lead", &S::max_frame_lead, "s", "[0, 5]",
+           "a frame captured further past the latest IMU sample is stale");
+  s.Number("max_specific_force_error", &S::max_specific_force_error, "m/s^2", "(0, 1000]",
+           "a specific force further than this from hover's is not flight");
+  s.Number("clock_step_tolerance", &S::clock_step_tolerance, "s", "(0, 1]",
+           "a frame delay further than this from the established one may be a clock step");
+  s.Integer("clock_step_frames", &S::clock_step_frames, "", "[1, 100]",
+            "frames in a row that agree on a new delay: a camera clock step");
+}
+
+const config::Schema<StackParams>& SceneStackParamsSchema() {
+  static const config::Schema<StackParams> schema = [] {
+    config::Schema<StackParams> s("flight stack");
+    AddSceneStackFields(s);
+    s.Removed("control_rate", "a scene sets it with trial.control_rate");
+    s.Removed("imu_rate", "a scene takes it from the vehicle asset's imu.rate");
+    return s;
+  }();
+  return schema;
+}
+
+// The sections a flight file and a scene's `flight:` have alike.
+void AddSharedSections(config::Schema<FlightConfig>& s) {
+  using F = FlightConfig;
+  s.Section("estimator", &F::estimator, estimator::EstimatorConfigSchema());
+  s.Section("fusion", &F::fusion, estimator::FusionConfigSchema());
+  s.Section("controller", &F::controller, controller::ControllerParamsSchema());
+}
+
 }  // namespace
 
 const config::Schema<StackParams>& StackParamsSchema() {
@@ -31,16 +65,7 @@ const config::Schema<StackParams>& StackParamsSchema() {
     s.Number("control_rate", &S::control_rate, "Hz", "(0, 1000]", "controller steps");
     s.Number("imu_rate", &S::imu_rate, "Hz", "(0, 10000]",
              "nominal IMU rate (the first sample's interval)");
-    s.Number("max_imu_gap", &S::max_imu_gap, "s", "(0, 5]",
-             "IMU silence that stops commands and resets the fusion");
-    s.Number("max_frame_lead", &S::max_frame_lead, "s", "[0, 5]",
-             "a frame captured further past the latest IMU sample is stale");
-    s.Number("max_specific_force_error", &S::max_specific_force_error, "m/s^2", "(0, 1000]",
-             "a specific force further than this from hover's is not flight");
-    s.Number("clock_step_tolerance", &S::clock_step_tolerance, "s", "(0, 1]",
-             "a frame delay further than this from the established one may be a clock step");
-    s.Integer("clock_step_frames", &S::clock_step_frames, "", "[1, 100]",
-              "frames in a row that agree on a new delay: a camera clock step");
+    AddSceneStackFields(s);
     return s;
   }();
   return schema;
@@ -50,15 +75,26 @@ const config::Schema<FlightConfig>& FlightConfigSchema() {
   using F = FlightConfig;
   static const config::Schema<F> schema = [] {
     config::Schema<F> s("flight config");
-    s.Section("estimator", &F::estimator, estimator::EstimatorConfigSchema());
-    s.Section("fusion", &F::fusion, estimator::FusionConfigSchema());
-    s.Section("controller", &F::controller, controller::ControllerParamsSchema());
+    AddSharedSections(s);
     s.Section("vehicle", &F::vehicle, controller::VehicleGeometrySchema());
     s.Section("pad", &F::pad, controller::PadGeometrySchema());
     s.Section("stack", &F::stack, StackParamsSchema());
     s.Rule({"vehicle"},
            [](const F& f) { return controller::GearRule(f.controller.landing, f.vehicle); });
     s.Rule({"pad"}, [](const F& f) { return controller::PadRule(f.controller.landing, f.pad); });
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<FlightConfig>& SceneFlightConfigSchema() {
+  using F = FlightConfig;
+  static const config::Schema<F> schema = [] {
+    config::Schema<F> s("flight config");
+    AddSharedSections(s);
+    s.Section("stack", &F::stack, SceneStackParamsSchema());
+    s.Removed("vehicle", "a scene takes it from the vehicle asset (camera_mount, landing_gear)");
+    s.Removed("pad", "a scene takes it from the dock");
     return s;
   }();
   return schema;

@@ -97,6 +97,10 @@ struct FlightConfig {
 // them) and calls m.Finish(). Throws config::ConfigError (file, line, key).
 const config::Schema<FlightConfig>& FlightConfigSchema();
 const config::Schema<StackParams>& StackParamsSchema();
+// A scene's `flight:` section: the same without `vehicle` and `pad` (the vehicle asset and the
+// dock give them) and without stack.control_rate and stack.imu_rate (trial.control_rate and the
+// vehicle's imu.rate set them).
+const config::Schema<FlightConfig>& SceneFlightConfigSchema();
 FlightConfig ParseFlightConfig(config::Map& m);
 StackParams ParseStackParams(config::Map& m);
 

@@ -24,15 +24,16 @@ wind:
 
 duration: 70.0               # [s]
 
-controller:
-  hover:
-    # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it
-    # relies on the fused estimate being IMU-propagated to the present (no latency left). The
-    # disturbance is the autopilot's own attitude noise and its pitch drift (30 mrad by 60 s).
-    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
-  landing:
-    mode: hover              # thesis Case 1: hold above the reference point, never descend
-    hover_height: 1.0        # [m] CM height Z_d
+flight:                      # the flight code: estimator, fusion, controller, stack
+  controller:
+    hover:
+      # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it
+      # relies on the fused estimate being IMU-propagated to the present (no latency left). The
+      # disturbance is the autopilot's own attitude noise and its pitch drift (30 mrad by 60 s).
+      xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+    landing:
+      mode: hover              # thesis Case 1: hold above the reference point, never descend
+      hover_height: 1.0        # [m] CM height Z_d
 
 trial:
   hover_tolerance: 0.03      # [m] per axis, from hover_settle after acquisition on

@@ -72,8 +72,9 @@ randomize:
   faults.link_loss.at: {uniform: [2.0, 8.0]}
   faults.link_loss.duration: {loguniform: [0.05, 10.0]}
 
-# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
-# on the fused estimate being IMU-propagated to the present (no latency left).
-controller:
-  hover:
-    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+flight:                      # the flight code: estimator, fusion, controller, stack
+  # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+  # on the fused estimate being IMU-propagated to the present (no latency left).
+  controller:
+    hover:
+      xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]

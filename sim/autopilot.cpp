@@ -17,33 +17,51 @@ AutopilotParams AutopilotParams::WithoutNoise() const {
   return p;
 }
 
-AutopilotParams ParseAutopilotParams(config::Map& m) {
-  using config::Range;
-  AutopilotParams p;
-  p.rate_hz = m.Number("rate", p.rate_hz, Range::Positive(1e4));
-  p.attitude_kp = m.Number("attitude_kp", p.attitude_kp, Range::Positive(1e4));
-  p.attitude_ki = m.Number("attitude_ki", p.attitude_ki, Range::NonNegative(1e5));
-  p.attitude_kd = m.Number("attitude_kd", p.attitude_kd, Range::NonNegative(1e3));
-  p.attitude_i_limit = m.Number("attitude_i_limit", p.attitude_i_limit, Range::Positive(100));
-  p.yaw_rate_kp = m.Number("yaw_rate_kp", p.yaw_rate_kp, Range::Positive(1e3));
-  p.yaw_rate_ki = m.Number("yaw_rate_ki", p.yaw_rate_ki, Range::NonNegative(1e4));
-  p.yaw_rate_i_limit = m.Number("yaw_rate_i_limit", p.yaw_rate_i_limit, Range::Positive(100));
-  if (auto n = m.OptionalSubMap("noise")) {
-    AutopilotNoiseParams& q = p.noise;
-    q.attitude_sigma = n->Number("attitude_sigma", q.attitude_sigma, Range::NonNegative(0.2));
-    q.attitude_tau = n->Number("attitude_tau", q.attitude_tau, Range::Positive(100));
-    q.rate_sigma = n->Number("rate_sigma", q.rate_sigma, Range::NonNegative(1.0));
-    q.rotor_speed_sigma =
-        n->Number("rotor_speed_sigma", q.rotor_speed_sigma, Range::NonNegative(0.1));
-    q.drift_initial_sigma =
-        n->Number("drift_initial_sigma", q.drift_initial_sigma, Range::NonNegative(0.2));
-    q.drift_rate = n->Number("drift_rate", q.drift_rate, Range::Closed(-0.1, 0.1));
-    q.drift_limit = n->Number("drift_limit", q.drift_limit, Range::NonNegative(0.5));
-    n->Finish();
-  }
-  m.Finish();
-  return p;
+const config::Schema<AutopilotNoiseParams>& AutopilotNoiseParamsSchema() {
+  using N = AutopilotNoiseParams;
+  static const config::Schema<N> schema = [] {
+    config::Schema<N> s("autopilot noise");
+    s.Number("attitude_sigma", &N::attitude_sigma, "rad", "[0, 0.2]",
+             "stationary sigma of the roll/pitch estimate error");
+    s.Number("attitude_tau", &N::attitude_tau, "s", "(0, 100]", "its correlation time");
+    s.Number("rate_sigma", &N::rate_sigma, "rad/s", "[0, 1]",
+             "white body-rate noise per loop sample");
+    s.Number("rotor_speed_sigma", &N::rotor_speed_sigma, "", "[0, 0.1]",
+             "relative white rotor-speed jitter per sample");
+    s.Number("drift_initial_sigma", &N::drift_initial_sigma, "rad", "[0, 0.2]",
+             "sigma of the initial pitch bias");
+    s.Number("drift_rate", &N::drift_rate, "rad/s", "[-0.1, 0.1]",
+             "growth rate of the pitch bias (signed)");
+    s.Number("drift_limit", &N::drift_limit, "rad", "[0, 0.5]", "bound on |pitch bias|");
+    return s;
+  }();
+  return schema;
 }
+
+const config::Schema<AutopilotParams>& AutopilotParamsSchema() {
+  using P = AutopilotParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("autopilot params");
+    s.Number("rate", &P::rate_hz, "Hz", "(0, 1e4]", "inner loop rate");
+    s.Number("attitude_kp", &P::attitude_kp, "1/s^2", "(0, 1e4]",
+             "angle error -> angular acceleration");
+    s.Number("attitude_ki", &P::attitude_ki, "1/s^3", "[0, 1e5]", "integral of the angle error");
+    s.Number("attitude_kd", &P::attitude_kd, "1/s", "[0, 1e3]",
+             "body rate -> angular acceleration (damping)");
+    s.Number("attitude_i_limit", &P::attitude_i_limit, "rad s", "(0, 100]",
+             "anti-windup bound on each angle integral");
+    s.Number("yaw_rate_kp", &P::yaw_rate_kp, "1/s", "(0, 1e3]",
+             "yaw rate error -> yaw acceleration");
+    s.Number("yaw_rate_ki", &P::yaw_rate_ki, "1/s^2", "[0, 1e4]", "integral of the yaw rate error");
+    s.Number("yaw_rate_i_limit", &P::yaw_rate_i_limit, "rad", "(0, 100]",
+             "anti-windup bound on the yaw rate integral");
+    s.Section("noise", &P::noise, AutopilotNoiseParamsSchema());
+    return s;
+  }();
+  return schema;
+}
+
+AutopilotParams ParseAutopilotParams(config::Map& m) { return AutopilotParamsSchema().Parse(m); }
 
 Autopilot::Autopilot(const AutopilotParams& params, const RotorParams& rotor, const Vec3& inertia_B,
                      std::uint64_t seed)

@@ -55,6 +55,7 @@
 #include "common/config.h"
 #include "common/geometry.h"
 #include "common/rng.h"
+#include "common/schema.h"
 #include "sim/mixer.h"
 
 namespace quadland::sim {
@@ -84,11 +85,10 @@ struct AutopilotParams {
   AutopilotParams WithoutNoise() const;
 };
 
-// Reads the `autopilot:` section of a vehicle asset. Every key is optional (defaults above);
-// unknown keys, wrong types, non-finite values and values out of the stated ranges are
-// ConfigErrors (config::Map). Keys: rate, attitude_kp, attitude_ki, attitude_kd,
-// attitude_i_limit, yaw_rate_kp, yaw_rate_ki, yaw_rate_i_limit, noise: {attitude_sigma,
-// attitude_tau, rate_sigma, rotor_speed_sigma, drift_initial_sigma, drift_rate, drift_limit}.
+// The `autopilot:` section of a vehicle asset and its `noise:` (autopilot.cpp): every key
+// optional (defaults above; `rate` for rate_hz).
+const config::Schema<AutopilotNoiseParams>& AutopilotNoiseParamsSchema();
+const config::Schema<AutopilotParams>& AutopilotParamsSchema();
 AutopilotParams ParseAutopilotParams(config::Map& m);
 
 // The trpy command (thesis 3.4: the controller's output, Paparazzi's interface).

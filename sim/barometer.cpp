@@ -6,21 +6,25 @@
 
 namespace quadland::sim {
 
-BarometerParams ParseBarometerParams(config::Map& m) {
-  using config::Range;
-  BarometerParams p;
-  p.rate_hz = m.Number("rate", p.rate_hz, Range::Positive(1000));
-  p.datum = m.Number("datum", p.datum, Range::Closed(-1000, 10000));
-  p.alt_noise = m.Number("alt_noise", p.alt_noise, Range::Closed(0, 10));
-  p.alt_bias_sigma = m.Number("alt_bias_sigma", p.alt_bias_sigma, Range::Closed(0, 100));
-  p.alt_bias_random_walk =
-      m.Number("alt_bias_random_walk", p.alt_bias_random_walk, Range::Closed(0, 10));
-  p.climb_noise = m.Number("climb_noise", p.climb_noise, Range::Closed(0, 10));
-  p.climb_correlation_time =
-      m.Number("climb_correlation_time", p.climb_correlation_time, Range::Positive(100));
-  m.Finish();
-  return p;
+const config::Schema<BarometerParams>& BarometerParamsSchema() {
+  using P = BarometerParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("barometer params");
+    s.Number("rate", &P::rate_hz, "Hz", "(0, 1000]", "sample rate (VFR_HUD)");
+    s.Number("datum", &P::datum, "m", "[-1000, 10000]", "altitude of the board's top face");
+    s.Number("alt_noise", &P::alt_noise, "m", "[0, 10]", "white noise of the altitude");
+    s.Number("alt_bias_sigma", &P::alt_bias_sigma, "m", "[0, 100]", "turn-on offset");
+    s.Number("alt_bias_random_walk", &P::alt_bias_random_walk, "m/sqrt(s)", "[0, 10]",
+             "slow drift of the offset");
+    s.Number("climb_noise", &P::climb_noise, "m/s", "[0, 10]", "error of the climb rate");
+    s.Number("climb_correlation_time", &P::climb_correlation_time, "s", "(0, 100]",
+             "its correlation time");
+    return s;
+  }();
+  return schema;
 }
+
+BarometerParams ParseBarometerParams(config::Map& m) { return BarometerParamsSchema().Parse(m); }
 
 Barometer::Barometer(const BarometerParams& params, std::uint64_t seed)
     : p_(params), rng_(seed, Stream::kBarometer) {

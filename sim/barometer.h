@@ -15,6 +15,7 @@
 
 #include "common/config.h"
 #include "common/rng.h"
+#include "common/schema.h"
 
 namespace quadland::sim {
 
@@ -28,7 +29,9 @@ struct BarometerParams {
   double climb_correlation_time = 0.5;  // [s] (0, 100]
 };
 
-// Reads the `barometer:` section of a vehicle asset (every key optional, defaults above).
+// The `barometer:` section of a vehicle asset (every key optional, defaults above; `rate` for
+// rate_hz).
+const config::Schema<BarometerParams>& BarometerParamsSchema();
 BarometerParams ParseBarometerParams(config::Map& m);
 
 struct BarometerSample {

@@ -435,38 +435,56 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
 
 }  // namespace
 
-CameraSimParams ParseCameraSimParams(config::Map& m) {
-  CameraSimParams p;
-  p.rate = m.Number("rate", p.rate, Range::Positive(1000.0));
-  p.exposure = m.Number("exposure", p.exposure, Range::Positive(1.0 / p.rate));
-  p.latency = m.Number("latency", p.latency, Range::Closed(0.0, 2.0));
-  p.drop_probability =
-      m.Number("drop_probability", p.drop_probability, Range{0.0, 1.0, false, true});
-  p.gain = m.Number("gain", p.gain, Range::Positive(20.0));
-  p.offset = m.Number("offset", p.offset, Range::Closed(-255.0, 255.0));
-  p.read_noise = m.Number("read_noise", p.read_noise, Range::Closed(0.0, 100.0));
-  p.shot_noise = m.Number("shot_noise", p.shot_noise, Range::Closed(0.0, 10.0));
-  p.motion_blur = m.Boolean("motion_blur", p.motion_blur);
-  p.blur_mode = m.Choice("blur_mode", {"image", "subrender"},
-                         p.blur_mode == BlurMode::kImage ? "image" : "subrender") == "image"
-                    ? BlurMode::kImage
-                    : BlurMode::kSubrender;
-  p.blur_max_subframes =
-      m.Integer("blur_max_subframes", p.blur_max_subframes, Range::Closed(1, 64));
-  p.blur_step = m.Number("blur_step", p.blur_step, Range::Positive(100.0));
-  p.vignetting = m.Number("vignetting", p.vignetting, Range::Closed(0.0, 1.0));
-  p.distortion = m.Boolean("distortion", p.distortion);
-  if (auto l = m.OptionalSubMap("lighting")) {
-    p.lighting.ambient = l->Number("ambient", p.lighting.ambient, Range::Closed(0.0, 2.0));
-    p.lighting.sun = l->Number("sun", p.lighting.sun, Range::Closed(0.0, 2.0));
-    const Vec3 d = l->Vec3("sun_direction", p.lighting.sun_direction_G, Range::Closed(-1e3, 1e3));
-    if (!(d.z() > 0.0)) l->Fail("sun_direction", "must point up (z > 0): the sun is above");
-    p.lighting.sun_direction_G = d.normalized();
-    l->Finish();
-  }
-  m.Finish();
-  return p;
+const config::Schema<LightingParams>& LightingParamsSchema() {
+  using L = LightingParams;
+  static const config::Schema<L> schema = [] {
+    config::Schema<L> s("lighting params");
+    s.Number("ambient", &L::ambient, "", "[0, 2]", "ambient irradiance, fraction of full scale");
+    s.Number("sun", &L::sun, "", "[0, 2]", "directional irradiance on a face towards the sun");
+    s.Vector("sun_direction", &L::sun_direction_G, "", "[-1e3, 1e3]",
+             "towards the sun in G (any length; the renderer normalises it)");
+    s.Rule({"sun_direction"}, [](const L& l) {
+      return l.sun_direction_G.z() > 0.0 ? "" : "must point up (z > 0): the sun is above";
+    });
+    return s;
+  }();
+  return schema;
 }
+
+const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
+  using P = CameraSimParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("camera_sim params");
+    s.Number("rate", &P::rate, "Hz", "(0, 1000]", "frame rate");
+    s.Number("exposure", &P::exposure, "s", "(0, 1]", "exposure time, at most 1 / rate");
+    s.Number("latency", &P::latency, "s", "[0, 2]", "end of exposure -> image delivered");
+    s.Number("drop_probability", &P::drop_probability, "", "[0, 1)", "probability a frame is lost");
+    s.Number("gain", &P::gain, "", "(0, 20]", "brightness multiplier");
+    s.Number("offset", &P::offset, "DN", "[-255, 255]", "black level added");
+    s.Number("read_noise", &P::read_noise, "DN", "[0, 100]", "Gaussian read noise sigma");
+    s.Number("shot_noise", &P::shot_noise, "DN/e", "[0, 10]", "shot-noise variance / signal");
+    s.Flag("motion_blur", &P::motion_blur, "motion blur on/off");
+    s.Choice("blur_mode", &P::blur_mode,
+             {{"image", BlurMode::kImage}, {"subrender", BlurMode::kSubrender}},
+             "blur from one render and the board-plane flow, or one render per sample");
+    s.Integer("blur_max_subframes", &P::blur_max_subframes, "", "[1, 64]",
+              "most exposure samples (renders or image samples)");
+    s.Number("blur_step", &P::blur_step, "px", "(0, 100]", "image motion per exposure sample");
+    s.Number("vignetting", &P::vignetting, "", "[0, 1]", "blend towards the cos^4 fall-off");
+    s.Flag("distortion", &P::distortion,
+           "apply the calibration's distortion (false: ideal pinhole)");
+    s.Section("lighting", &P::lighting, LightingParamsSchema());
+    s.Rule({"exposure"}, [](const P& p) {
+      return p.exposure <= 1.0 / p.rate
+                 ? ""
+                 : "must be at most 1 / rate = " + config::FormatNumber(1.0 / p.rate) + " s";
+    });
+    return s;
+  }();
+  return schema;
+}
+
+CameraSimParams ParseCameraSimParams(config::Map& m) { return CameraSimParamsSchema().Parse(m); }
 
 CameraSimParams IdealCameraSimParams() {
   CameraSimParams p;

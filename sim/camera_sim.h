@@ -56,6 +56,7 @@
 
 #include "common/config.h"
 #include "common/geometry.h"
+#include "common/schema.h"
 #include "sim/renderer.h"
 
 namespace quadland::sim {
@@ -85,7 +86,10 @@ struct CameraSimParams {
   LightingParams lighting;     // `lighting: {ambient, sun, sun_direction}` (renderer.h)
 };
 
-// Reads the section; rejects unknown keys (config::Map::Finish) and values out of range.
+// The section and its `lighting:` (camera_sim.cpp); Parse rejects unknown keys and values out
+// of range.
+const config::Schema<LightingParams>& LightingParamsSchema();
+const config::Schema<CameraSimParams>& CameraSimParamsSchema();
 CameraSimParams ParseCameraSimParams(config::Map& m);
 
 // No noise, no blur, no vignetting, gain 1, offset 0 (the geometry reference).

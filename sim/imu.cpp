@@ -40,29 +40,33 @@ ImuParams ImuParams::WithoutNoise() const {
   return p;
 }
 
-ImuParams ParseImuParams(config::Map& m) {
-  using config::Range;
-  ImuParams p;
-  p.rate_hz = m.Number("rate", p.rate_hz, Range::Positive(1e4));
-  p.gyro_noise_density =
-      m.Number("gyro_noise_density", p.gyro_noise_density, Range::NonNegative(1.0));
-  p.gyro_bias_random_walk =
-      m.Number("gyro_bias_random_walk", p.gyro_bias_random_walk, Range::NonNegative(1.0));
-  p.gyro_bias_correlation_time =
-      m.Number("gyro_bias_correlation_time", p.gyro_bias_correlation_time, Range::Positive(1e9));
-  p.gyro_turn_on_bias_sigma =
-      m.Number("gyro_turn_on_bias_sigma", p.gyro_turn_on_bias_sigma, Range::NonNegative(1.0));
-  p.accel_noise_density =
-      m.Number("accel_noise_density", p.accel_noise_density, Range::NonNegative(10.0));
-  p.accel_bias_random_walk =
-      m.Number("accel_bias_random_walk", p.accel_bias_random_walk, Range::NonNegative(10.0));
-  p.accel_bias_correlation_time =
-      m.Number("accel_bias_correlation_time", p.accel_bias_correlation_time, Range::Positive(1e9));
-  p.accel_turn_on_bias_sigma =
-      m.Number("accel_turn_on_bias_sigma", p.accel_turn_on_bias_sigma, Range::NonNegative(10.0));
-  m.Finish();
-  return p;
+const config::Schema<ImuParams>& ImuParamsSchema() {
+  using P = ImuParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("imu params");
+    s.Number("rate", &P::rate_hz, "Hz", "(0, 1e4]", "sample rate");
+    s.Number("gyro_noise_density", &P::gyro_noise_density, "rad/s/sqrt(Hz)", "[0, 1]",
+             "gyro white noise");
+    s.Number("gyro_bias_random_walk", &P::gyro_bias_random_walk, "rad/s^2/sqrt(Hz)", "[0, 1]",
+             "gyro bias diffusion");
+    s.Number("gyro_bias_correlation_time", &P::gyro_bias_correlation_time, "s", "(0, 1e9]",
+             "gyro bias Gauss-Markov time");
+    s.Number("gyro_turn_on_bias_sigma", &P::gyro_turn_on_bias_sigma, "rad/s", "[0, 1]",
+             "per-trial constant gyro bias sigma");
+    s.Number("accel_noise_density", &P::accel_noise_density, "m/s^2/sqrt(Hz)", "[0, 10]",
+             "accelerometer white noise");
+    s.Number("accel_bias_random_walk", &P::accel_bias_random_walk, "m/s^3/sqrt(Hz)", "[0, 10]",
+             "accelerometer bias diffusion");
+    s.Number("accel_bias_correlation_time", &P::accel_bias_correlation_time, "s", "(0, 1e9]",
+             "accelerometer bias Gauss-Markov time");
+    s.Number("accel_turn_on_bias_sigma", &P::accel_turn_on_bias_sigma, "m/s^2", "[0, 10]",
+             "per-trial constant accelerometer bias sigma");
+    return s;
+  }();
+  return schema;
 }
+
+ImuParams ParseImuParams(config::Map& m) { return ImuParamsSchema().Parse(m); }
 
 Imu::Imu(const ImuParams& params, std::uint64_t seed) : p_(params), rng_(seed, Stream::kImu) {
   if (!(p_.rate_hz > 0.0) || !std::isfinite(p_.rate_hz)) {

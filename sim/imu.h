@@ -24,6 +24,7 @@
 #include "common/config.h"
 #include "common/geometry.h"
 #include "common/rng.h"
+#include "common/schema.h"
 
 namespace quadland::sim {
 
@@ -42,9 +43,9 @@ struct ImuParams {
   ImuParams WithoutNoise() const;
 };
 
-// Reads the `imu:` section of a vehicle asset. Every key is optional (defaults above); keys are
-// the field names with `rate` for rate_hz. Unknown keys, wrong types, non-finite and out-of-range
-// values are ConfigErrors.
+// The `imu:` section of a vehicle asset: every key optional (defaults above), the field names
+// with `rate` for rate_hz (imu.cpp). Parse throws ConfigErrors.
+const config::Schema<ImuParams>& ImuParamsSchema();
 ImuParams ParseImuParams(config::Map& m);
 
 struct ImuSample {

@@ -49,7 +49,7 @@ namespace quadland::sim {
 struct LightingParams {
   double ambient = 0.45;  // [-] ambient irradiance, fraction of full scale, [0, 2]
   double sun = 0.55;      // [-] directional irradiance on a face towards the sun, [0, 2]
-  Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (normalised), z > 0
+  Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (any length), z > 0
 };
 
 struct SceneAlbedo {

@@ -15,21 +15,25 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
   out["camera"] = fs::absolute(scene.camera_path).lexically_normal().string();
   out["board"] = fs::absolute(scene.board_path).lexically_normal().string();
   const auto tabled = [&](const std::string& key) -> YAML::Node {
-    if (key == "controller") return controller::ControllerParamsSchema().Dump(scene.controller);
-    if (key == "estimator") return estimator::EstimatorConfigSchema().Dump(scene.estimator);
-    if (key == "fusion") return estimator::FusionConfigSchema().Dump(scene.fusion);
+    if (key == "flight") return flight::SceneFlightConfigSchema().Dump(scene.flight);
+    if (key == "physics") return PhysicsParamsSchema().Dump(scene.physics);
+    if (key == "camera_sim" && scene.camera_sim) {
+      return CameraSimParamsSchema().Dump(*scene.camera_sim);
+    }
+    if (key == "initial") return InitialParamsSchema().Dump(scene.initial);
     if (key == "trial") return TrialParamsSchema().Dump(scene.trial);
     if (key == "wind") return WindParamsSchema().Dump(scene.wind);
     if (key == "precland") return PrecLandParamsSchema().Dump(scene.precland);
     return YAML::Node();
   };
   for (auto it = s.root.begin(); it != s.root.end(); ++it) {
-    const std::string key = it->first.Scalar();
+    std::string key = it->first.Scalar();
+    if (key == "controller" || key == "estimator" || key == "fusion") key = "flight";
     if (out[key]) continue;
     const YAML::Node t = tabled(key);
     out[key] = t.IsNull() ? YAML::Clone(it->second) : t;
   }
-  for (const char* key : {"wind", "controller", "estimator", "fusion", "trial", "precland"}) {
+  for (const char* key : {"wind", "flight", "trial", "precland"}) {
     if (!out[key]) out[key] = tabled(key);
   }
   return "# The resolved trial (quadland config): quadland land on this file reruns it.\n" +

@@ -1,8 +1,8 @@
 #include "sim/scene.h"
 
-#include "sim/randomize.h"
-
 #include <cmath>
+
+#include "sim/randomize.h"
 
 namespace quadland::sim {
 
@@ -24,6 +24,54 @@ InitialState Scene::Initial() const {
   return s;
 }
 
+const config::Schema<PhysicsParams>& PhysicsParamsSchema() {
+  using P = PhysicsParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("physics params");
+    s.Number("rate", &P::rate, "Hz", "[1, 1e5]", "fixed physics step rate");
+    s.Number("gravity", &P::gravity, "m/s^2", "[0, 100]", "gravitational acceleration");
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<InitialParams>& InitialParamsSchema() {
+  using P = InitialParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("initial state");
+    s.Vector("position", &P::position, "m", "[-1000, 1000]", "CM in G").Required();
+    s.Vector("velocity", &P::velocity, "m/s", "[-100, 100]", "CM velocity in G");
+    s.Number("yaw", &P::yaw, "rad", "[-pi, pi]", "heading (level start)");
+    return s;
+  }();
+  return schema;
+}
+
+namespace {
+
+// The sections of `flight:` that earlier scenes wrote at the top level: read the same way; a
+// section in both places is an error.
+void ParseTopLevelFlightSections(config::Map& m, flight::FlightConfig* f) {
+  const auto in_flight = [&](const char* key) {
+    const YAML::Node n = m.Raw("flight");
+    return n.IsMap() && n[key];
+  };
+  for (const char* key : {"estimator", "fusion", "controller"}) {
+    if (m.Has(key) && m.Has("flight") && in_flight(key)) {
+      m.Fail(key, std::string("given twice: here and as flight.") + key + " (keep one)");
+    }
+  }
+  if (auto c = m.OptionalSubMap("estimator")) {
+    estimator::EstimatorConfigSchema().Parse(*c, &f->estimator);
+  }
+  if (auto c = m.OptionalSubMap("fusion")) estimator::FusionConfigSchema().Parse(*c, &f->fusion);
+  if (auto c = m.OptionalSubMap("controller")) {
+    controller::ControllerParamsSchema().Parse(*c, &f->controller);
+  }
+}
+
+}  // namespace
+
 Scene ParseScene(config::Map& m) {
   Scene s;
   s.file = m.file();
@@ -31,11 +79,7 @@ Scene ParseScene(config::Map& m) {
   s.camera_path = m.Path("camera");
   s.board_path = m.Path("board");
 
-  if (auto p = m.OptionalSubMap("physics")) {
-    s.physics.rate = p->Number("rate", s.physics.rate, Range::Closed(1.0, 1e5));
-    s.physics.gravity = p->Number("gravity", s.physics.gravity, Range::Closed(0.0, 100.0));
-    p->Finish();
-  }
+  if (auto p = m.OptionalSubMap("physics")) PhysicsParamsSchema().Parse(*p, &s.physics);
   if (auto d = m.OptionalSubMap("dock")) {
     const std::vector<double> size =
         d->Has("size") ? d->Numbers("size", 3, Range::Closed(0.01, 100.0))
@@ -43,9 +87,9 @@ Scene ParseScene(config::Map& m) {
     s.dock.size_x = size[0];
     s.dock.size_y = size[1];
     s.dock.height = size[2];
-    const std::vector<double> centre =
-        d->Has("centre") ? d->Numbers("centre", 2, Range::Closed(-100.0, 100.0))
-                         : std::vector<double>{s.dock.centre_x, s.dock.centre_y};
+    const std::vector<double> centre = d->Has("centre")
+                                           ? d->Numbers("centre", 2, Range::Closed(-100.0, 100.0))
+                                           : std::vector<double>{s.dock.centre_x, s.dock.centre_y};
     s.dock.centre_x = centre[0];
     s.dock.centre_y = centre[1];
     s.dock.friction = d->Number("friction", s.dock.friction, Range::Closed(0.0, 2.0));
@@ -53,18 +97,14 @@ Scene ParseScene(config::Map& m) {
   }
   {
     config::Map i = m.SubMap("initial");
-    s.initial.position = i.Vec3("position", Range::Closed(-1000.0, 1000.0));
-    s.initial.velocity = i.Vec3("velocity", s.initial.velocity, Range::Closed(-100.0, 100.0));
-    s.initial.yaw = i.Number("yaw", 0.0, Range::Closed(-M_PI, M_PI));
-    i.Finish();
+    InitialParamsSchema().Parse(i, &s.initial);
   }
   if (auto w = m.OptionalSubMap("wind")) s.wind = ParseWindParams(*w);
   s.duration = m.Number("duration", Range::Positive(36000.0));
   if (m.Has("seed")) s.seed = m.Unsigned64("seed", 0);
   if (auto c = m.OptionalSubMap("camera_sim")) s.camera_sim = ParseCameraSimParams(*c);
-  if (auto c = m.OptionalSubMap("controller")) s.controller = controller::ParseControllerParams(*c);
-  if (auto c = m.OptionalSubMap("estimator")) s.estimator = estimator::ParseEstimatorConfig(*c);
-  if (auto c = m.OptionalSubMap("fusion")) s.fusion = estimator::ParseFusionConfig(*c);
+  if (auto f = m.OptionalSubMap("flight")) flight::SceneFlightConfigSchema().Parse(*f, &s.flight);
+  ParseTopLevelFlightSections(m, &s.flight);
   if (auto c = m.OptionalSubMap("trial")) s.trial = ParseTrialParams(*c);
   if (auto c = m.OptionalSubMap("faults")) s.faults = ParseFaultParams(*c);
   if (auto c = m.OptionalSubMap("precland")) s.precland = ParsePrecLandParams(*c);

@@ -6,16 +6,17 @@
 //   vehicle: PATH            required, vehicle asset (sim/vehicle.h), relative to the scene file
 //   camera: PATH             required, camera calibration YAML (LoadCameraModel)
 //   board: PATH              required, marker board file (estimator board loader)
-//   physics: {rate [Hz] (0, 100000], default 1000; gravity [m/s^2] [0, 100], default 9.81}
+//   physics: {rate, gravity}, PhysicsParamsSchema (docs/config-keys.md)
 //   dock: {size [m] 3-vector (x, y, height), default [0.5, 0.5, 0.3]; centre [m] (x, y) of the
 //          top face in G, default [0.09, 0.05]; friction [-] [0, 2], default 0.9}
-//   initial: {position [m] 3-vector in G (required); velocity [m/s] 3-vector, default 0;
-//             yaw [rad] [-pi, pi], default 0}
+//   initial: {position (required), velocity, yaw}, InitialParamsSchema
 //   wind: optional, sim/wind.h ParseWindParams
 //   duration: [s] (0, 36000], required
 //   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
-//   controller, estimator, fusion, trial, faults, precland: optional, the closed loop's
-//            sections (see the headers named beside the fields below)
+//   flight: optional, {estimator, fusion, controller, stack}: the flight code's configuration
+//           (flight::SceneFlightConfigSchema); the top-level `estimator:`, `fusion:` and
+//           `controller:` of earlier scenes are read as its sections (not both places)
+//   trial, faults, precland: optional, the closed loop's sections (see the fields below)
 //   errors: optional, where the true world differs from the flight code's (sim/error_budget.h)
 //   randomize: optional, per-trial draws (sim/randomize.h)
 //   seed: optional, the trial seed of a resolved scene (sim/resolved_scene.h): `quadland land`
@@ -26,9 +27,7 @@
 #include <optional>
 #include <string>
 
-#include "controller/params.h"
-#include "estimator/estimator.h"
-#include "estimator/fusion.h"
+#include "flight/flight_stack.h"
 #include "sim/camera_sim.h"
 #include "sim/dynamics.h"
 #include "sim/error_budget.h"
@@ -50,6 +49,10 @@ struct InitialParams {
   double yaw = 0.0;        // [rad]
 };
 
+// Sections `physics:` and `initial:` (scene.cpp).
+const config::Schema<PhysicsParams>& PhysicsParamsSchema();
+const config::Schema<InitialParams>& InitialParamsSchema();
+
 struct Scene {
   std::string file;          // the scene file itself
   std::string vehicle_path;  // resolved asset paths
@@ -63,14 +66,13 @@ struct Scene {
   double duration = 10.0;             // [s]
   std::optional<std::uint64_t> seed;  // a resolved scene's trial seed
   std::optional<CameraSimParams> camera_sim;
-  // Closed loop (issue 5); each section optional with documented defaults.
-  controller::ControllerParams controller;  // `controller:` (controller/params.h)
-  estimator::EstimatorConfig estimator;     // `estimator:` (estimator/estimator.h)
-  estimator::FusionConfig fusion;           // `fusion:` (estimator/fusion.h)
-  TrialParams trial;                        // `trial:` (sim/trial_params.h)
-  FaultParams faults;                       // `faults:` (sim/trial_params.h)
-  PrecLandParams precland;                  // `precland:` (sim/precland.h)
-  ErrorBudget errors;                       // `errors:` (sim/error_budget.h)
+  // `flight:` (flight::SceneFlightConfigSchema): estimator, fusion, controller and stack; the
+  // trial fills in vehicle, pad and the stack's rates (sim/trial.h FlightConfigFor).
+  flight::FlightConfig flight;
+  TrialParams trial;        // `trial:` (sim/trial_params.h)
+  FaultParams faults;       // `faults:` (sim/trial_params.h)
+  PrecLandParams precland;  // `precland:` (sim/precland.h)
+  ErrorBudget errors;       // `errors:` (sim/error_budget.h)
 
   // World of VehicleSim for this scene (contact on).
   WorldParams World() const;

@@ -37,10 +37,7 @@ CameraModel BelievedCamera(const Scene& scene, const CameraModel& truth) {
 }
 
 flight::FlightConfig FlightConfigFor(const Scene& s) {
-  flight::FlightConfig c;
-  c.estimator = s.estimator;
-  c.fusion = s.fusion;
-  c.controller = s.controller;
+  flight::FlightConfig c = s.flight;
   c.vehicle.camera = s.vehicle.camera_mount();
   c.vehicle.gear_below_camera = s.vehicle.gear.drop;
   // The cut rule keeps the feet on the dock's top face (controller/landing.h).

@@ -7,7 +7,7 @@ namespace quadland::sim {
 
 TrialMonitor::TrialMonitor(const Scene& scene)
     : scene_(scene),
-      hover_mode_(scene.controller.landing.mode == controller::Mode::kHover),
+      hover_mode_(scene.flight.controller.landing.mode == controller::Mode::kHover),
       start_xy_(scene.initial.position.head<2>()) {}
 
 void TrialMonitor::OnControl(double t, const controller::LandingOutputs& landing, bool motors_on) {
@@ -85,7 +85,7 @@ void TrialMonitor::Finish(const VehicleState& fin, TrialRun* run) const {
     res.touchdown_xy_G_m = std::array<double, 2>{fin.p_G_B.x(), fin.p_G_B.y()};
     res.touchdown_error_m = fin.p_G_B.head<2>().norm();
     res.yaw_error_rad =
-        WrapAngle(EulerFromRotation(fin.R_G_B).yaw - scene_.controller.landing.target_yaw);
+        WrapAngle(EulerFromRotation(fin.R_G_B).yaw - scene_.flight.controller.landing.target_yaw);
     res.time_to_land_s = t_cut_;
     const bool fast = res.v_vertical_contact_mps.value_or(0.0) > p.max_contact_speed;
     const DockParams& d = scene_.dock;

@@ -31,8 +31,8 @@ TEST(CameraSimParams, ParsesAndRejects) {
   EXPECT_DOUBLE_EQ(p.rate, 30.0);
   EXPECT_DOUBLE_EQ(p.exposure, 0.02);
   EXPECT_FALSE(p.motion_blur);
-  EXPECT_DOUBLE_EQ(p.lighting.sun_direction_G.z(), 1.0);
-  EXPECT_EQ(p.blur_mode, BlurMode::kImage);  // the default
+  EXPECT_EQ(p.lighting.sun_direction_G, Vec3(0, 0, 2));  // the renderer normalises it
+  EXPECT_EQ(p.blur_mode, BlurMode::kImage);              // the default
   config::Map sub = FromText("blur_mode: subrender\n");
   EXPECT_EQ(ParseCameraSimParams(sub).blur_mode, BlurMode::kSubrender);
   for (const char* bad : {"rate: 0", "exposure: 0.5", "drop_probability: 1", "gain: -1", "typo: 1",

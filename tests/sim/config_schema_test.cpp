@@ -30,7 +30,7 @@ std::string LoadError(const std::string& path, std::optional<std::uint64_t> seed
     LoadSampledScene(path, seed);
   } catch (const config::ConfigError& e) {
     EXPECT_GT(e.line(), 0) << e.what();
-    EXPECT_EQ(e.key(), "controller.landing.z_step") << e.what();
+    EXPECT_EQ(e.key(), "flight.controller.landing.z_step") << e.what();
     return e.rule();
   }
   ADD_FAILURE() << "accepted " << path;
@@ -44,13 +44,14 @@ TEST(ConfigSchema, OneRangeForParserValidatorRandomisationAndReference) {
   const std::string stated = "must be in " + range;
 
   // Written in the scene.
-  const std::string written = WriteScene("z_step_written", "  landing:\n    z_step: 0.6\n");
+  const std::string written = WriteScene("z_step_written", "    landing:\n      z_step: 0.6\n");
   EXPECT_EQ(LoadError(written, std::nullopt), stated + ", got '0.6'");
   std::remove(written.c_str());
   // Drawn by the randomisation.
-  const std::string drawn = WriteScene("z_step_drawn",
-                                       "  landing:\n    z_step: 0.05\nrandomize:\n"
-                                       "  controller.landing.z_step: {uniform: [0.6, 0.7]}\n");
+  const std::string drawn =
+      WriteScene("z_step_drawn",
+                 "    landing:\n      z_step: 0.05\nrandomize:\n"
+                 "  flight.controller.landing.z_step: {uniform: [0.6, 0.7]}\n");
   EXPECT_EQ(LoadError(drawn, 3).rfind(stated + ", got '0.6", 0), 0u);
   std::remove(drawn.c_str());
   // Set in code.
@@ -70,10 +71,79 @@ TEST(ConfigSchema, OneRangeForParserValidatorRandomisationAndReference) {
   EXPECT_TRUE(found);
 }
 
+// The first error of a scene: file, line, key and rule.
+config::ConfigError SceneError(const std::string& path) {
+  try {
+    LoadScene(path);
+  } catch (const config::ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "accepted " << path;
+  return config::ConfigError("", 0, "", "");
+}
+
+TEST(SceneFlight, OneSectionForEstimatorFusionControllerAndStack) {
+  const Scene landing = LoadScene(kScenes + "landing.yaml");
+  EXPECT_DOUBLE_EQ(landing.flight.controller.hover.xy.kp, 0.32);  // flight.controller.hover.xy
+  const std::string path =
+      WriteScene("flight_stack", "  stack:\n    max_imu_gap: 0.5\n  fusion:\n    history: 1.5\n");
+  const Scene s = LoadScene(path);
+  std::remove(path.c_str());
+  EXPECT_DOUBLE_EQ(s.flight.stack.max_imu_gap, 0.5);
+  EXPECT_DOUBLE_EQ(s.flight.fusion.history, 1.5);
+  // Today's top-level sections still read, into the same place.
+  const std::string old = WriteScene("flight_old", "fusion:\n  history: 1.5\n");
+  EXPECT_DOUBLE_EQ(LoadScene(old).flight.fusion.history, 1.5);
+  std::remove(old.c_str());
+}
+
+TEST(SceneFlight, MisplacedKeysNameFileLineKeyAndTheRightPlace) {
+  const std::pair<const char*, const char*> bad[] = {
+      {"controller:\n  hover: {max_tilt: 0.2}\n", "controller"},     // also flight.controller
+      {"  vehicle:\n    gear_spread: 0.1\n", "flight.vehicle"},      // the vehicle asset's
+      {"  pad:\n    min: [0, 0]\n    max: [1, 1]\n", "flight.pad"},  // the dock's
+      {"  stack:\n    control_rate: 20\n", "flight.stack.control_rate"},
+      {"  stack:\n    imu_rate: 100\n", "flight.stack.imu_rate"}};
+  const char* where[] = {"flight.controller", "vehicle asset", "dock", "trial.control_rate",
+                         "imu.rate"};
+  for (std::size_t i = 0; i < std::size(bad); ++i) {
+    const std::string path = WriteScene("flight_bad", bad[i].first);
+    const config::ConfigError e = SceneError(path);
+    std::remove(path.c_str());
+    EXPECT_EQ(e.key(), bad[i].second) << e.what();
+    EXPECT_GT(e.line(), 0) << e.what();
+    EXPECT_NE(std::string(e.what()).find(".test_flight_bad.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(e.rule().find(where[i]), std::string::npos) << e.what();
+  }
+}
+
 TEST(ConfigSchema, SceneSectionsDumpParsesBack) {
   config::ExpectRoundTrip(TrialParamsSchema(), 100);
   config::ExpectRoundTrip(WindParamsSchema(), 100);
   config::ExpectRoundTrip(PrecLandParamsSchema(), 100);
+  config::ExpectRoundTrip(PhysicsParamsSchema(), 100);
+  config::ExpectRoundTrip(InitialParamsSchema(), 100);
+  config::ExpectRoundTrip(LightingParamsSchema(), 100);
+  config::ExpectRoundTrip(CameraSimParamsSchema(), 100);
+  config::ExpectRoundTrip(flight::SceneFlightConfigSchema(), 30);
+}
+
+TEST(ConfigSchema, VehicleSectionsDumpParsesBack) {
+  config::ExpectRoundTrip(ImuParamsSchema(), 100);
+  config::ExpectRoundTrip(BarometerParamsSchema(), 100);
+  config::ExpectRoundTrip(AutopilotNoiseParamsSchema(), 100);
+  config::ExpectRoundTrip(AutopilotParamsSchema(), 100);
+}
+
+TEST(ConfigSchema, InitialPositionIsRequired) {
+  config::Map m(config::ParseYaml("velocity: [0, 0, 0]\n", "scene.yaml"), "scene.yaml", "initial");
+  try {
+    InitialParamsSchema().Parse(m);
+    ADD_FAILURE();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.key(), "initial.position");
+    EXPECT_EQ(e.rule(), "required key is missing");
+  }
 }
 
 }  // namespace

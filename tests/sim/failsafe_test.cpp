@@ -239,7 +239,7 @@ void ExpectSafe(const Case& c) {
   }
   // Never above the configured ceiling of the set point (controller.landing.max_height) by
   // more than a climb's overshoot: no fly-away.
-  const double z_ceiling = c.scene.controller.landing.max_height + 0.5;
+  const double z_ceiling = c.scene.flight.controller.landing.max_height + 0.5;
   double z_max = -1e9, t_z_max = 0.0;
   for (const Row& row : c.rows) {
     if (row.z > z_max) z_max = row.z, t_z_max = row.t;
