@@ -16,11 +16,12 @@ void WriteKeyReference(std::ostream& os) {
   flight::FlightConfigSchema().Rows(flight::FlightConfig{}, "", &rows);
   sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
   sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
+  sim::DockParamsSchema().Rows(sim::DockParams{}, "dock.", &rows);
   sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
   os << "# Configuration keys\n\n"
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"
         "`tests/app/config_cli_test.cpp` checks that this file is current. Scenes hold the\n"
-        "sections `estimator`, `fusion`, `controller`, `trial`, `wind` and `precland`;\n"
+        "sections `estimator`, `fusion`, `controller`, `trial`, `wind`, `dock` and `precland`;\n"
         "`quadland-onboard --flight FILE` reads the first three and `stack`. A range bound\n"
         "may name another key of the section.\n";
   config::WriteReferenceTable(os, rows);

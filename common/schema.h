@@ -162,6 +162,49 @@ class Schema {
     return Numbers(key, std::move(refs), unit, range, doc);
   }
 
+  // A sequence of min_n..max_n numbers, each in range.
+  Schema& List(const char* key, std::vector<double> T::*m, std::size_t min_n, std::size_t max_n,
+               const char* unit, const char* range, const char* doc) {
+    Field f = Base(key, unit, range, doc);
+    const Bounds b = f.bounds;
+    f.parse = [m, key, b, min_n, max_n](Map& map, T& t) {
+      if (map.Take(key)) t.*m = map.NumberList(key, min_n, max_n, b.At(t));
+    };
+    f.check = [m, b, min_n, max_n](const T& t) {
+      const std::vector<double>& v = t.*m;
+      if (v.size() < min_n || v.size() > max_n) {
+        return "must have " + std::to_string(min_n) + ".." + std::to_string(max_n) +
+               " numbers, got " + std::to_string(v.size());
+      }
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        const std::string rule = CheckInRange(v[i], b.At(t));
+        if (!rule.empty()) return "element " + std::to_string(i) + " " + rule;
+      }
+      return std::string();
+    };
+    f.dump = [m](const T& t) {
+      YAML::Node s(YAML::NodeType::Sequence);
+      for (double x : t.*m) s.push_back(FormatNumber(x));
+      s.SetStyle(YAML::EmitterStyle::Flow);
+      return s;
+    };
+    f.sample = [m, b, min_n, max_n](T& t, const Uniform& u) {
+      const std::size_t n = std::min(max_n, min_n + std::size_t(u() * (max_n - min_n + 1)));
+      (t.*m).resize(n);
+      for (double& x : t.*m) x = SampleInRange(b.At(t), u);
+    };
+    f.equal = [m](const T& x, const T& y) {
+      return std::equal((x.*m).begin(), (x.*m).end(), (y.*m).begin(), (y.*m).end(), Same);
+    };
+    f.text = [m](const T& t) {
+      std::string s = "[";
+      for (std::size_t i = 0; i < (t.*m).size(); ++i)
+        s += (i ? ", " : "") + FormatNumber((t.*m)[i]);
+      return s + "]";
+    };
+    return Add(std::move(f));
+  }
+
   // A nested table, `key: {...}`.
   template <class S>
   Schema& Section(const char* key, S T::*m, const Schema<S>& sub) {

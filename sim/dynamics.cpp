@@ -18,6 +18,12 @@ constexpr double kPlateMargin = 0.005;      // [m] Bullet collision margin of th
 // breaking threshold, which is larger).
 constexpr double kContactDistance = 1e-3;
 
+// A moving dock's body and its velocity over the coming step (Bullet's pre-tick callback data).
+struct DockDrive {
+  btRigidBody* dock = nullptr;
+  btVector3 v_G{0, 0, 0}, w_G{0, 0, 0};
+};
+
 }  // namespace
 
 struct VehicleSim::Bullet {
@@ -36,6 +42,7 @@ struct VehicleSim::Bullet {
   std::unique_ptr<btStaticPlaneShape> ground_shape;
   std::unique_ptr<btRigidBody> dock;
   std::unique_ptr<btRigidBody> ground;
+  DockDrive drive;  // a moving dock's velocity
 
   ~Bullet() {
     if (body) world.removeRigidBody(body.get());
@@ -43,6 +50,20 @@ struct VehicleSim::Bullet {
     if (ground) world.removeRigidBody(ground.get());
   }
 };
+
+namespace {
+
+// Bullet's pre-tick callback: a kinematic body's velocity is the one the dock's motion gives.
+// Bullet derives it from the last two poses, in single precision, where a rotation of 1e-4 rad
+// per step rounds to none (acos of a quaternion's w = 1 - 5e-9), so a turning deck would not
+// turn what rests on it.
+void SetDockVelocity(btDynamicsWorld* world, btScalar /*dt*/) {
+  const auto* d = static_cast<const DockDrive*>(world->getWorldUserInfo());
+  d->dock->setLinearVelocity(d->v_G);
+  d->dock->setAngularVelocity(d->w_G);
+}
+
+}  // namespace
 
 VehicleSim::VehicleSim(const VehicleParams& vehicle, const WorldParams& world)
     : vehicle_(vehicle), world_(world), bt_(std::make_unique<Bullet>()) {
@@ -90,6 +111,13 @@ VehicleSim::VehicleSim(const VehicleParams& vehicle, const WorldParams& world)
     di.m_startWorldTransform = t;
     di.m_friction = d.friction;
     b.dock = std::make_unique<btRigidBody>(di);
+    if (d.motion.kind() != DockMotionKind::kStatic) {
+      b.dock->setCollisionFlags(b.dock->getCollisionFlags() |
+                                btCollisionObject::CF_KINEMATIC_OBJECT);
+      b.dock->setActivationState(DISABLE_DEACTIVATION);
+      b.drive.dock = b.dock.get();
+      b.world.setInternalTickCallback(&SetDockVelocity, &b.drive, true);
+    }
     b.world.addRigidBody(b.dock.get());
 
     b.ground_shape = std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), -d.height);
@@ -121,6 +149,7 @@ void VehicleSim::SetState(const InitialState& s) {
         body.getBroadphaseHandle(), &bt_->dispatcher);
   }
   state_ = VehicleState{};
+  PlaceDock(0.0, 0.0);
   state_.omega = s.omega;
   state_.U = Unmix(vehicle_.rotors, s.omega);
   ReadBack(0.0, s.v_G);
@@ -166,11 +195,32 @@ void VehicleSim::Advance(double dt, const Inputs& U, const Vec3& f_ext_G) {
   const btVector3 drag_G = -vehicle_.linear_drag * body.getLinearVelocity();
   body.applyCentralForce(thrust_G + drag_G + ToBt(f_ext_G));
   body.applyTorque(torque_G);
+  PlaceDock(state_.t, dt);
   // One step of exactly dt: maxSubSteps = 0 makes Bullet step by dt without its fixed-step
   // accumulator or interpolation. Gravity is added by the world; forces are cleared after.
   bt_->world.stepSimulation(dt, 0);
   state_.U = U;
   ReadBack(dt, v_before_G);
+}
+
+void VehicleSim::PlaceDock(double t, double dt) {
+  const DockMotion& motion = world_.dock.motion;
+  if (motion.kind() == DockMotionKind::kStatic || !bt_->dock) return;
+  const DockParams& d = world_.dock;
+  const Eigen::Translation3d p_D_box(d.centre_x, d.centre_y, -d.height / 2.0);
+  // Bullet finds the contacts at the step's start, where the vehicle is, so the dock is placed
+  // there too (placed where the step ends, a deck turning at w would creep its load at w times
+  // the distance it moves in a step, 0.2 mm/s at 0.2 rad/s and 1 m/s), and given its velocity
+  // at mid-step, the mean over the step to second order.
+  const DeckState start = DeckAt(motion, t);
+  const Pose T_G_box = start.T_G_D * p_D_box;
+  const Quat q(T_G_box.linear());
+  bt_->dock->setWorldTransform(
+      btTransform(btQuaternion(q.x(), q.y(), q.z(), q.w()), ToBt(T_G_box.translation())));
+  const DeckState mid = DeckAt(motion, t + 0.5 * dt);
+  bt_->drive.v_G = ToBt(mid.PointVelocity((mid.T_G_D * p_D_box).translation()));
+  bt_->drive.w_G = ToBt(mid.w_G);
+  deck_ = dt > 0.0 ? DeckAt(motion, t + dt) : start;
 }
 
 void VehicleSim::ReadBack(double dt, const Vec3& v_before_G) {

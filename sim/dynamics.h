@@ -15,28 +15,22 @@
 // own damping is 0 (drag is the explicit force above), the body never sleeps, and the
 // gyroscopic term is Bullet's implicit body-frame one (BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY).
 //
-// World: the dock is a static box whose top face is z = 0 of G; the ground a static plane at the
-// dock's bottom. The vehicle's collision shape is a compound of a thin body plate and the four
-// spherical feet of VehicleParams::gear. With WorldParams::contact = false nothing collides.
+// World: the dock is a box whose top face is z = 0 of the deck frame D (sim/dock.h), static when
+// the dock does not move, else a kinematic body placed at T_G_D(t) for each step [t, t + dt] and
+// given the motion's velocity at mid-step (so friction carries what rests on it); the ground a
+// static plane at z = -dock.height in G. The vehicle's collision shape is a compound of a thin body
+// plate and the four spherical feet of VehicleParams::gear. With WorldParams::contact = false
+// nothing collides.
 #pragma once
 
 #include <memory>
 
 #include "common/geometry.h"
+#include "sim/dock.h"
 #include "sim/mixer.h"
 #include "sim/vehicle.h"
 
 namespace quadland::sim {
-
-// The docking station: a box carrying the board, its top at z = 0 of G, on the ground.
-struct DockParams {
-  double size_x = 0.5;     // [m] extent along X_G, (0, 100]
-  double size_y = 0.5;     // [m] extent along Y_G, (0, 100]
-  double height = 0.3;     // [m] extent along Z_G; the ground plane is at z = -height, (0, 100]
-  double centre_x = 0.09;  // [m] centre of the top face in G
-  double centre_y = 0.05;  // [m]
-  double friction = 0.9;   // [-] [0, 2]
-};
 
 struct WorldParams {
   double gravity = 9.81;  // [m/s^2] magnitude, along -Z_G, [0, 100]
@@ -92,18 +86,24 @@ class VehicleSim {
   void StepInputs(double dt, const Inputs& U, const Vec3& f_ext_G);
 
   const VehicleState& state() const { return state_; }
+  // The deck at state().t.
+  const DeckState& deck() const { return deck_; }
   const VehicleParams& vehicle() const { return vehicle_; }
   const WorldParams& world() const { return world_; }
 
  private:
   void Advance(double dt, const Inputs& U, const Vec3& f_ext_G);
   void ReadBack(double dt, const Vec3& v_before_G);
+  // Moves a moving dock for the step [t, t + dt] (dt = 0: a placement at t); deck_ becomes the
+  // deck at t + dt.
+  void PlaceDock(double t, double dt);
 
   struct Bullet;  // Bullet objects (kept out of this header)
   VehicleParams vehicle_;
   WorldParams world_;
   std::unique_ptr<Bullet> bt_;
   VehicleState state_;
+  DeckState deck_;
 };
 
 }  // namespace quadland::sim

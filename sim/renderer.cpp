@@ -287,6 +287,7 @@ void Renderer::Reset(const estimator::CameraModel& camera, const estimator::Boar
   lighting_ = lighting;
   albedo_ = albedo;
   bow_ = SheetBow{};
+  T_D_G_.reset();
   distort_ = want_distort;
   MakeCurrent();
 
@@ -444,6 +445,8 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     glColor3f(g, g, g);
   };
   const double zg = -dock_.height;
+  // The camera in G, for the ground (fixed in G).
+  const Vec3 cam_G = T_D_G_ ? Vec3(T_D_G_->inverse() * cam) : cam;
   const double x0 = dock_.centre_x - 0.5 * dock_.size_x, x1 = dock_.centre_x + 0.5 * dock_.size_x;
   const double y0 = dock_.centre_y - 0.5 * dock_.size_y, y1 = dock_.centre_y + 0.5 * dock_.size_y;
 
@@ -454,7 +457,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   // Ground (visible from above only), as four quads around the dock's footprint: the box, which
   // stands on it, hides the footprint from every point outside the box.
   glEnable(GL_TEXTURE_2D);
-  if (cam.z() > zg) {
+  if (cam_G.z() > zg) {
     glBindTexture(GL_TEXTURE_2D, gl_->ground_tex);
     shade(Vec3::UnitZ(), albedo_.ground);
     const double g = kGroundHalf, s = 1.0 / kGroundTile;  // texture coordinate per metre
@@ -468,12 +471,25 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       glTexCoord2d(ax * s, by * s);
       glVertex3d(ax, by, zg);
     };
+    if (T_D_G_) {
+      m_map = (T_C_G * *T_D_G_).matrix();
+      glLoadMatrixd(M);
+    }
     glBegin(GL_QUADS);
-    quad(-g, -g, g, y0);
-    quad(-g, y1, g, g);
-    quad(-g, y0, x0, y1);
-    quad(x1, y0, g, y1);
+    if (T_D_G_) {
+      // Where the dock stands on it moves: the whole plane, the box drawn over it.
+      quad(-g, -g, g, g);
+    } else {
+      quad(-g, -g, g, y0);
+      quad(-g, y1, g, g);
+      quad(-g, y0, x0, y1);
+      quad(x1, y0, g, y1);
+    }
     glEnd();
+    if (T_D_G_) {
+      m_map = T_C_G.matrix();
+      glLoadMatrixd(M);
+    }
   }
 
   // Dock box: the faces whose outer side the camera is on (convex: they never overlap).

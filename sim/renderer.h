@@ -36,6 +36,7 @@
 #include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <vector>
 
 #include "common/geometry.h"
@@ -128,6 +129,10 @@ class Renderer {
   void set_lighting(const LightingParams& l) { lighting_ = l; }
   // Bows the board (flat after construction and Reset): markers are drawn as 4 x 4 facets.
   void set_sheet_bow(const SheetBow& b) { bow_ = b; }
+  // A moving dock: camera poses are then given in the deck frame D (sim/dock.h), in which the
+  // dock and the board are drawn, and the ground, fixed in G, is drawn at T_D_G (G after
+  // construction and Reset).
+  void set_ground_pose(const Pose& T_D_G) { T_D_G_ = T_D_G; }
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
@@ -141,6 +146,7 @@ class Renderer {
   LightingParams lighting_;
   SceneAlbedo albedo_;
   SheetBow bow_;
+  std::optional<Pose> T_D_G_;
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;

@@ -20,6 +20,7 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
     if (key == "fusion") return estimator::FusionConfigSchema().Dump(scene.fusion);
     if (key == "trial") return TrialParamsSchema().Dump(scene.trial);
     if (key == "wind") return WindParamsSchema().Dump(scene.wind);
+    if (key == "dock") return DockParamsSchema().Dump(scene.dock);
     if (key == "precland") return PrecLandParamsSchema().Dump(scene.precland);
     return YAML::Node();
   };
@@ -29,7 +30,8 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
     const YAML::Node t = tabled(key);
     out[key] = t.IsNull() ? YAML::Clone(it->second) : t;
   }
-  for (const char* key : {"wind", "controller", "estimator", "fusion", "trial", "precland"}) {
+  for (const char* key :
+       {"dock", "wind", "controller", "estimator", "fusion", "trial", "precland"}) {
     if (!out[key]) out[key] = tabled(key);
   }
   return "# The resolved trial (quadland config): quadland land on this file reruns it.\n" +

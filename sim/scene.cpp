@@ -19,7 +19,9 @@ WorldParams Scene::World() const {
 InitialState Scene::Initial() const {
   InitialState s;
   s.p_G_B = initial.position;
-  s.v_G = initial.velocity;
+  Vec3 v_deck_G = DeckAt(dock.motion, 0.0).PointVelocity(initial.position);
+  v_deck_G.z() = 0.0;  // the vehicle escorts the dock; it does not ride the heave
+  s.v_G = initial.velocity + v_deck_G;
   s.R_G_B = RotationFromEuler({0.0, 0.0, initial.yaw});
   return s;
 }
@@ -36,21 +38,7 @@ Scene ParseScene(config::Map& m) {
     s.physics.gravity = p->Number("gravity", s.physics.gravity, Range::Closed(0.0, 100.0));
     p->Finish();
   }
-  if (auto d = m.OptionalSubMap("dock")) {
-    const std::vector<double> size =
-        d->Has("size") ? d->Numbers("size", 3, Range::Closed(0.01, 100.0))
-                       : std::vector<double>{s.dock.size_x, s.dock.size_y, s.dock.height};
-    s.dock.size_x = size[0];
-    s.dock.size_y = size[1];
-    s.dock.height = size[2];
-    const std::vector<double> centre =
-        d->Has("centre") ? d->Numbers("centre", 2, Range::Closed(-100.0, 100.0))
-                         : std::vector<double>{s.dock.centre_x, s.dock.centre_y};
-    s.dock.centre_x = centre[0];
-    s.dock.centre_y = centre[1];
-    s.dock.friction = d->Number("friction", s.dock.friction, Range::Closed(0.0, 2.0));
-    d->Finish();
-  }
+  if (auto d = m.OptionalSubMap("dock")) s.dock = ParseDockParams(*d);
   {
     config::Map i = m.SubMap("initial");
     s.initial.position = i.Vec3("position", Range::Closed(-1000.0, 1000.0));

@@ -7,9 +7,9 @@
 //   camera: PATH             required, camera calibration YAML (estimator::LoadCameraModel)
 //   board: PATH              required, marker board file (estimator board loader)
 //   physics: {rate [Hz] (0, 100000], default 1000; gravity [m/s^2] [0, 100], default 9.81}
-//   dock: {size [m] 3-vector (x, y, height), default [0.5, 0.5, 0.3]; centre [m] (x, y) of the
-//          top face in G, default [0.09, 0.05]; friction [-] [0, 2], default 0.9}
-//   initial: {position [m] 3-vector in G (required); velocity [m/s] 3-vector, default 0;
+//   dock: optional, sim/dock.h DockParamsSchema (size, centre, friction, motion)
+//   initial: {position [m] 3-vector in G (required); velocity [m/s] 3-vector relative to the
+//             horizontal velocity of the deck under the vehicle at t = 0 (sim/dock.h), default 0;
 //             yaw [rad] [-pi, pi], default 0}
 //   wind: optional, sim/wind.h ParseWindParams
 //   duration: [s] (0, 36000], required
@@ -74,7 +74,8 @@ struct Scene {
 
   // World of VehicleSim for this scene (contact on).
   WorldParams World() const;
-  // The initial state: level, at initial.position, yaw initial.yaw, motors off.
+  // The initial state: level, at initial.position, yaw initial.yaw, motors off, moving at
+  // initial.velocity plus the deck's horizontal velocity under it.
   InitialState Initial() const;
   double dt() const { return 1.0 / physics.rate; }  // [s]
 };

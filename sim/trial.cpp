@@ -80,7 +80,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   onboard::MavlinkBridge bridge(bridge_params, &stack, 0.0);
   TrialMonitor monitor(scene);
 
-  TraceWriter trace(options.trace_csv);
+  TraceWriter trace(options.trace_csv, scene.dock.motion.kind() != DockMotionKind::kStatic);
   const double fps = scene.camera_sim.value_or(CameraSimParams{}).rate;
   VideoWriter video(options.video_path, fps, camera.width, camera.height);
   std::optional<ReplayRecorder> replay;
@@ -144,7 +144,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
         monitor.OnControl(t, r.landing, link.armed());
       }
       timing.controller += Since(t0);
-      trace.Write(world.state(), world.autopilot(), r);
+      trace.Write(world.state(), world.autopilot(), r, world.deck());
     }
 
     t0 = Clock::now();
@@ -156,7 +156,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
     world.Physics(dt, omega);
     timing.physics += Since(t0);
 
-    monitor.AfterStep(t, dt, world.state(), world.v_before());
+    monitor.AfterStep(t, dt, world.state(), world.v_before(), world.deck());
     if (monitor.gear_contact() != landed) {
       landed = monitor.gear_contact();
       link.SendLanded(t + dt, landed);
@@ -166,7 +166,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
 
   trace.Finish();
   if (replay) replay->Finish();
-  monitor.Finish(world.state(), &run);
+  monitor.Finish(world.state(), world.deck(), &run);
   if (precland) run.final_state = ToString(precland->state());
   run.result.frames_used = stack.frames_used();
   run.result.stale_frames = stack.stale_frames();

@@ -16,7 +16,8 @@ void TrialMonitor::OnControl(double t, const controller::LandingOutputs& landing
   landing_ = landing;
 }
 
-void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const Vec3& v_before) {
+void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const Vec3& v_before,
+                             const DeckState& deck) {
   const TrialParams& p = scene_.trial;
   const double tilt = TiltAngle(now.R_G_B);
   res_.max_tilt_rad = std::max(res_.max_tilt_rad, tilt);
@@ -25,8 +26,10 @@ void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const
     contact_time_ += dt;
     if (!had_contact_) {
       had_contact_ = true;
-      res_.v_vertical_contact_mps = -v_before.z();
-      res_.v_horizontal_contact_mps = v_before.head<2>().norm();
+      const Mat3& R_G_D = deck.T_G_D.linear();
+      const Vec3 v_D = R_G_D.transpose() * (v_before - deck.PointVelocity(now.p_G_B));
+      res_.v_vertical_contact_mps = -v_D.z();
+      res_.v_horizontal_contact_mps = v_D.head<2>().norm();
     }
   } else {
     contact_time_ = 0.0;
@@ -37,7 +40,9 @@ void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const
     ended_ = true;
   }
   if (!motors_on_) {
-    const bool at_rest = now.v_G.norm() < p.rest_speed && now.w_B.norm() < 0.1;
+    const Vec3 v_rel_G = now.v_G - deck.PointVelocity(now.p_G_B);
+    const Vec3 w_rel_B = now.w_B - now.R_G_B.transpose() * deck.w_G;
+    const bool at_rest = v_rel_G.norm() < p.rest_speed && w_rel_B.norm() < 0.1;
     if (at_rest) {
       if (rest_since_ < 0) rest_since_ = t;
     } else {
@@ -67,14 +72,16 @@ void TrialMonitor::AfterStep(double t, double dt, const VehicleState& now, const
   simulated_ = t + dt;
 }
 
-void TrialMonitor::Finish(const VehicleState& fin, TrialRun* run) const {
+void TrialMonitor::Finish(const VehicleState& fin, const DeckState& deck, TrialRun* run) const {
   const TrialParams& p = scene_.trial;
   TrialResult& res = run->result;
   res.max_tilt_rad = res_.max_tilt_rad;
   res.max_excursion_m = res_.max_excursion_m;
   res.v_vertical_contact_mps = res_.v_vertical_contact_mps;
   res.v_horizontal_contact_mps = res_.v_horizontal_contact_mps;
-  const double rest_tilt = TiltAngle(fin.R_G_B);
+  const Mat3 R_D_B = deck.T_G_D.linear().transpose() * fin.R_G_B;
+  const Vec3 p_D_B = deck.T_G_D.inverse() * fin.p_G_B;
+  const double rest_tilt = TiltAngle(R_D_B);
   if (crashed_in_flight_) {
     res.outcome = Outcome::kCrash;
   } else if (landing_.state == controller::LandingState::kAbortHover) {
@@ -82,16 +89,16 @@ void TrialMonitor::Finish(const VehicleState& fin, TrialRun* run) const {
   } else if (motors_on_) {
     res.outcome = Outcome::kTimeout;
   } else {
-    res.touchdown_xy_G_m = std::array<double, 2>{fin.p_G_B.x(), fin.p_G_B.y()};
-    res.touchdown_error_m = fin.p_G_B.head<2>().norm();
+    res.touchdown_xy_G_m = std::array<double, 2>{p_D_B.x(), p_D_B.y()};
+    res.touchdown_error_m = p_D_B.head<2>().norm();
     res.yaw_error_rad =
-        WrapAngle(EulerFromRotation(fin.R_G_B).yaw - scene_.controller.landing.target_yaw);
+        WrapAngle(EulerFromRotation(R_D_B).yaw - scene_.controller.landing.target_yaw);
     res.time_to_land_s = t_cut_;
     const bool fast = res.v_vertical_contact_mps.value_or(0.0) > p.max_contact_speed;
     const DockParams& d = scene_.dock;
-    const bool on_dock = std::abs(fin.p_G_B.x() - d.centre_x) <= 0.5 * d.size_x &&
-                         std::abs(fin.p_G_B.y() - d.centre_y) <= 0.5 * d.size_y &&
-                         fin.p_G_B.z() > -0.5 * d.height;
+    const bool on_dock = std::abs(p_D_B.x() - d.centre_x) <= 0.5 * d.size_x &&
+                         std::abs(p_D_B.y() - d.centre_y) <= 0.5 * d.size_y &&
+                         p_D_B.z() > -0.5 * d.height;
     if (fast || rest_tilt > p.max_rest_tilt) {
       res.outcome = Outcome::kCrash;
     } else if (on_dock && *res.touchdown_error_m <= p.target_tolerance) {

@@ -20,15 +20,17 @@ class TrialMonitor {
   // A control step at t ended with these outputs (motors_on false: the rotors are cut).
   void OnControl(double t, const controller::LandingOutputs& landing, bool motors_on);
   // The world after the physics step that started at t (now: the state after it, v_before: the
-  // velocity before it).
-  void AfterStep(double t, double dt, const VehicleState& now, const Vec3& v_before);
+  // velocity before it, deck: the dock's deck after it). Contact speed, rest and the rest tilt
+  // are taken relative to the deck, the touchdown point in its frame D (= G for a static dock).
+  void AfterStep(double t, double dt, const VehicleState& now, const Vec3& v_before,
+                 const DeckState& deck);
 
   // The gear's contact switch: in contact for at least 50 ms.
   bool gear_contact() const { return contact_time_ >= 0.05; }
   bool ended() const { return ended_; }
 
   // The outcome and figures of the trial that ended in state `fin`.
-  void Finish(const VehicleState& fin, TrialRun* run) const;
+  void Finish(const VehicleState& fin, const DeckState& deck, TrialRun* run) const;
 
  private:
   const Scene& scene_;

@@ -44,25 +44,46 @@ const std::vector<flight::CsvColumn<Truth>>& TruthColumns() {
   return columns;
 }
 
+#define QL_DECK_COL(name, expr)                                    \
+  flight::CsvColumn<DeckState> {                                   \
+    name, [](std::ostream& o, const DeckState& d) { o << (expr); } \
+  }
+
+const std::vector<flight::CsvColumn<DeckState>>& DeckColumns() {
+  static const std::vector<flight::CsvColumn<DeckState>> columns = {
+      QL_DECK_COL("deck_x", d.T_G_D.translation().x()),
+      QL_DECK_COL("deck_y", d.T_G_D.translation().y()),
+      QL_DECK_COL("deck_z", d.T_G_D.translation().z()),
+      QL_DECK_COL("deck_roll", EulerFromRotation(d.T_G_D.linear()).roll),
+      QL_DECK_COL("deck_pitch", EulerFromRotation(d.T_G_D.linear()).pitch),
+      QL_DECK_COL("deck_yaw", EulerFromRotation(d.T_G_D.linear()).yaw),
+  };
+  return columns;
+}
+
+#undef QL_DECK_COL
 #undef QL_COL
 
 }  // namespace
 
-TraceWriter::TraceWriter(const std::string& path) : path_(path) {
+TraceWriter::TraceWriter(const std::string& path, bool deck_columns)
+    : path_(path), deck_columns_(deck_columns) {
   if (path.empty()) return;
   out_.open(path);
   if (!out_) throw std::runtime_error("cannot write " + path);
   out_ << std::setprecision(9);
   flight::WriteCsvHeader(out_, flight::StepColumns(), true);
   flight::WriteCsvHeader(out_, TruthColumns(), false);
+  if (deck_columns_) flight::WriteCsvHeader(out_, DeckColumns(), false);
   out_ << '\n';
 }
 
 void TraceWriter::Write(const VehicleState& truth, const AutopilotOutput& autopilot,
-                        const flight::StepRecord& step) {
+                        const flight::StepRecord& step, const DeckState& deck) {
   if (!enabled()) return;
   flight::WriteCsvRow(out_, flight::StepColumns(), step, true);
   flight::WriteCsvRow(out_, TruthColumns(), Truth{truth, autopilot}, false);
+  if (deck_columns_) flight::WriteCsvRow(out_, DeckColumns(), deck, false);
   out_ << '\n';
   if (!out_) Fail();
 }

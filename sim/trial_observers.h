@@ -15,13 +15,15 @@
 namespace quadland::sim {
 
 // trace.csv: truth, the stack's record and the simulated autopilot's internals per control step.
-// Columns: the stack's (flight/step_log.h), then the truth and the autopilot's internals.
+// Columns: the stack's (flight/step_log.h), then the truth and the autopilot's internals, then,
+// with deck_columns (a moving dock), the deck's pose in G: deck_x, deck_y, deck_z [m],
+// deck_roll, deck_pitch, deck_yaw [rad].
 class TraceWriter {
  public:
-  explicit TraceWriter(const std::string& path);  // "" = off
+  TraceWriter(const std::string& path, bool deck_columns);  // "" = off
   bool enabled() const { return out_.is_open(); }
   void Write(const VehicleState& truth, const AutopilotOutput& autopilot,
-             const flight::StepRecord& step);
+             const flight::StepRecord& step, const DeckState& deck);
   // Closes the file; throws std::runtime_error when anything failed to reach it (a full disk).
   void Finish();
 
@@ -29,6 +31,7 @@ class TraceWriter {
   [[noreturn]] void Fail() const;
   std::string path_;
   std::ofstream out_;
+  bool deck_columns_ = false;
 };
 
 // camera.mp4: every delivered frame with the detected markers, the controller state and the

@@ -68,11 +68,11 @@ TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const estimator::
       wind_(scene.wind, seed),
       mount_(TrueCameraMount(scene.errors, scene.vehicle.camera_mount())) {
   if (const auto R_B_I = ImuAxes(scene.errors)) R_I_B_ = R_B_I->transpose();
-  // The vehicle starts at rest, hovering: tilted against the mean wind.
+  // The vehicle starts unaccelerated, hovering: tilted against the drag of its airspeed.
   InitialState init = scene.Initial();
   const double c = scene.vehicle.linear_drag;
-  const Vec3 thrust_G(-c * scene.wind.mean_G.x(), -c * scene.wind.mean_G.y(),
-                      scene.vehicle.mass * scene.physics.gravity);
+  const Vec3 air_G = scene.wind.mean_G - init.v_G;
+  const Vec3 thrust_G(-c * air_G.x(), -c * air_G.y(), scene.vehicle.mass * scene.physics.gravity);
   initial_attitude_ = RestAttitude(thrust_G, scene.initial.yaw);
   initial_thrust_ = thrust_G.norm();
   init.R_G_B = RotationFromEuler(initial_attitude_);
@@ -101,14 +101,20 @@ void TrialWorld::Capture(double t) {
   const VehicleState& st = vehicle_.state();
   const Pose T_G_B = MakePose(st.R_G_B, st.p_G_B);
   if (!exposure_start_ && t + 1e-12 >= cam.ExposureStart(next_frame_)) {
-    exposure_start_ = CameraPoseInG(T_G_B, mount_);
+    exposure_start_ = RenderedCameraPose(T_G_B);
   }
   if (!exposure_start_ || t + 1e-12 < cam.ExposureEnd(next_frame_)) return;
   const std::int64_t k = next_frame_++;
   const double t_start = cam.ExposureStart(k);
+  const bool moving_dock = scene_.dock.motion.kind() != DockMotionKind::kStatic;
   if (t_start < scene_.faults.camera_dead_after && !cam.Dropped(k)) {
     DeliveredFrame f;
-    cam.Expose(k, *exposure_start_, CameraPoseInG(T_G_B, mount_), &f.event.image);
+    if (moving_dock) {
+      const DockMotion& motion = scene_.dock.motion;
+      cam.renderer().set_ground_pose(
+          DeckAt(motion, 0.5 * (t_start + cam.ExposureEnd(k))).T_G_D.inverse());
+    }
+    cam.Expose(k, *exposure_start_, RenderedCameraPose(T_G_B), &f.event.image);
     // Timestamp: the middle of the exposure, where the blurred image is centred, on the
     // camera's clock.
     f.event.t_exposure_end = cam.ExposureEnd(k) + scene_.errors.time_offset;
@@ -133,6 +139,12 @@ void TrialWorld::Capture(double t) {
     pending_.push_back(std::move(f));
   }
   exposure_start_.reset();
+}
+
+Pose TrialWorld::RenderedCameraPose(const Pose& T_G_B) const {
+  const Pose T_G_C = CameraPoseInG(T_G_B, mount_);
+  if (scene_.dock.motion.kind() == DockMotionKind::kStatic) return T_G_C;
+  return vehicle_.deck().T_G_D.inverse() * T_G_C;
 }
 
 std::vector<DeliveredFrame> TrialWorld::Deliver(double t) {

@@ -62,7 +62,8 @@ class TrialWorld {
   void Physics(double dt, const RotorSpeeds& omega_cmd);
 
   const VehicleState& state() const { return vehicle_.state(); }
-  const Vec3& v_before() const { return v_before_G_; }  // [m/s] velocity before the last step
+  const DeckState& deck() const { return vehicle_.deck(); }  // the dock's deck now
+  const Vec3& v_before() const { return v_before_G_; }       // [m/s] velocity before the last step
   const AutopilotOutput& autopilot() const { return autopilot_.output(); }
   double dt() const { return dt_; }
 
@@ -76,12 +77,16 @@ class TrialWorld {
   Wind wind_;
   CameraSim* camera_sim_;
   std::deque<DeliveredFrame> pending_;
-  std::int64_t next_frame_ = 0;         // index of the next frame to expose
-  std::optional<Pose> exposure_start_;  // T_G_C at the start of the current exposure
+  std::int64_t next_frame_ = 0;  // index of the next frame to expose
+  // The camera at the start of the current exposure: T_G_C, or T_D_C when the dock moves.
+  std::optional<Pose> exposure_start_;
   Vec3 v_before_G_ = Vec3::Zero();
   CameraMount mount_;          // the camera as mounted (with the mount error)
   std::optional<Mat3> R_I_B_;  // the IMU's misalignment, when it has one
   cv::Mat last_image_;         // the last frame's pixels (faults.camera_frozen)
+  // The camera pose the renderer takes at t: in G, or in the deck frame when the dock moves.
+  Pose RenderedCameraPose(const Pose& T_G_B) const;
+
   Euler initial_attitude_;
   double initial_thrust_ = 0.0;
 };
