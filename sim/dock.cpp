@@ -45,10 +45,11 @@ const Schema<DockPath>& PathSchema() {
     s.List("x", &P::x, 1, 16, "m", "[-1000, 1000]", "waypoints' X in G (the first leg from 0)");
     s.List("y", &P::y, 1, 16, "m", "[-1000, 1000]", "waypoints' Y in G");
     s.List("speed", &P::speed, 1, 16, "m/s", "(0, 30]", "speed on the leg to each waypoint");
-    s.Rule({"y", "speed"}, [](const P& p) {
-      return p.y.size() == p.x.size() && p.speed.size() == p.x.size()
-                 ? std::string()
-                 : std::string("x, y and speed must have as many elements");
+    s.Rule({"y"}, [](const P& p) {
+      return p.y.size() == p.x.size() ? std::string() : std::string("must have as many as x");
+    });
+    s.Rule({"speed"}, [](const P& p) {
+      return p.speed.size() == p.x.size() ? std::string() : std::string("must have as many as x");
     });
     return s;
   }();

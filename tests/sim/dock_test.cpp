@@ -1,6 +1,6 @@
-// The moving dock (sim/dock.h): the deck's kinematics, its field table, and a vehicle dropped
-// onto a drifting, heaving, rolling deck, which friction carries: it comes to rest relative to
-// the deck and creeps < 1 mm over 5 s relative to it.
+// The moving dock (sim/dock.h): the deck's kinematics, its field table, a vehicle dropped onto a
+// drifting, heaving, rolling deck, which friction carries: it comes to rest relative to the deck
+// and creeps < 1 mm over 5 s relative to it; and the referee's figures relative to the deck.
 #include "sim/dock.h"
 
 #include <gtest/gtest.h>
@@ -9,6 +9,8 @@
 #include <vector>
 
 #include "sim/dynamics.h"
+#include "sim/scene.h"
+#include "sim/trial_monitor.h"
 #include "sim/vehicle.h"
 #include "tests/common/schema_roundtrip.h"
 
@@ -163,6 +165,48 @@ TEST(DockMotion, DroppedOntoATurningRoverItTurnsWithIt) {
   const DeckDrop r = DropOntoDeck(EveryKind()[2], 0.3);
   ExpectRestsOnTheDeck(r, "a rover turning at 0.2 rad/s at 1 m/s");
   EXPECT_GT(r.travel, 6.0);
+}
+
+// The referee on a deck moving at 1 m/s along X_G, yawed 0.3 rad: a vehicle that touches down
+// riding along at 0.4 m/s down has that contact speed, rests relative to the deck (not in G),
+// and its touchdown point is taken in D.
+TEST(DockMotion, TheRefereeJudgesRelativeToTheDeck) {
+  Scene scene = LoadScene(std::string(QL_SOURCE_DIR) + "/scenes/landing.yaml");
+  scene.dock.motion.has_velocity = true;
+  scene.dock.motion.velocity = {1.0, 0.0, 0.0};
+  TrialMonitor monitor(scene);
+  DeckState deck;
+  deck.v_G = Vec3(1.0, 0.0, 0.0);
+  const Mat3 R_G_D = RotationFromEuler({0.0, 0.0, 0.3});
+  const double dt = 1e-3;
+  VehicleState s;
+  s.R_G_B = R_G_D;
+  controller::LandingOutputs landing;
+  landing.state = controller::LandingState::kMotorsOff;
+  landing.motors_on = false;
+  monitor.OnControl(0.0, landing, false);
+  int k = 0;
+  for (; k < 5000 && !monitor.ended(); ++k) {
+    const double t = k * dt;
+    deck.T_G_D = MakePose(R_G_D, Vec3(t, 0.0, 0.0));
+    const Vec3 v_before = k == 0 ? Vec3(1.0, 0.0, -0.4) : deck.v_G;
+    s.t = t + dt;
+    s.p_G_B = deck.T_G_D * Vec3(0.012, -0.005, 0.13);
+    s.v_G = deck.v_G;
+    s.in_contact = true;
+    monitor.AfterStep(t, dt, s, v_before, deck);
+  }
+  ASSERT_TRUE(monitor.ended());
+  EXPECT_LT(k, 1000);  // at rest relative to the deck although moving at 1 m/s in G
+  TrialRun run;
+  monitor.Finish(s, deck, &run);
+  EXPECT_EQ(run.end_reason, "at rest after the cut");
+  EXPECT_NEAR(*run.result.v_vertical_contact_mps, 0.4, 1e-12);
+  EXPECT_NEAR(*run.result.v_horizontal_contact_mps, 0.0, 1e-12);
+  EXPECT_NEAR(run.result.touchdown_xy_G_m->at(0), 0.012, 1e-9);
+  EXPECT_NEAR(run.result.touchdown_xy_G_m->at(1), -0.005, 1e-9);
+  EXPECT_NEAR(*run.result.yaw_error_rad, 0.0, 1e-12);  // level on the deck, square to it
+  EXPECT_EQ(run.result.outcome, Outcome::kLandedOnTarget);
 }
 
 }  // namespace
