@@ -10,6 +10,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/rng.h"
 #include "estimator/detector.h"
@@ -335,6 +336,36 @@ TEST(Renderer, ResetRendersLikeANewRenderer) {
     fresh.Render(T_G_C, &b);
     EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << "pose " << i;
   }
+}
+
+// A moving dock: the camera pose is given in the deck frame and the ground drawn at T_D_G. Where
+// the camera sees the dock's top (board and sheet included) the image is the static dock's, bit
+// for bit, wherever the deck is; the ground moves with T_D_G.
+TEST(Renderer, AMovedDeckCarriesTheBoardAndLeavesTheGround) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const CameraModel cam = LoadCameraModel(kCamera);
+  const DockParams dock;
+  Renderer still(cam, board, dock, LightingParams{}, SceneAlbedo{}, false);
+  Renderer moved(cam, board, dock, LightingParams{}, SceneAlbedo{}, false);
+  moved.set_ground_pose(MakePose(RotationFromEuler({0.0, 0.0, -0.4}), Vec3(-3.3, 1.1, 0.0)));
+  const Pose T_D_C = MakePose(DownwardCameraRotation(), Vec3(0.09, 0.05, 1.5));
+  const cv::Mat a = still.Render(T_D_C).clone(), b = moved.Render(T_D_C).clone();
+  // The dock's top face seen from straight above: pixels of its inner part (2 cm in).
+  const Pose T_C_D = T_D_C.inverse();
+  const auto pixel = [&](double x, double y) {
+    const Vec3 p = T_C_D * Vec3(x, y, 0.0);
+    return cv::Point(int(cam.fx * p.x() / p.z() + cam.cx), int(cam.fy * p.y() / p.z() + cam.cy));
+  };
+  const cv::Rect top =
+      cv::boundingRect(std::vector<cv::Point>{pixel(dock.centre_x - 0.23, dock.centre_y - 0.23),
+                                              pixel(dock.centre_x + 0.23, dock.centre_y + 0.23)});
+  const cv::Rect inside = top & cv::Rect(0, 0, cam.width, cam.height);
+  ASSERT_GT(inside.area(), 5000);
+  EXPECT_EQ(cv::norm(a(inside), b(inside), cv::NORM_INF), 0.0);
+  // Off the dock the ground is another part of the texture.
+  cv::Mat outside = cv::Mat::ones(a.size(), CV_8U);
+  outside(top & cv::Rect(0, 0, cam.width, cam.height)).setTo(0);
+  EXPECT_GT(cv::norm(a, b, cv::NORM_L1, outside), 1000.0);
 }
 
 // The distortion remap's SIMD paths (AVX2 gathers, AVX-512 byte permutes) give the scalar
