@@ -16,6 +16,7 @@ void WriteKeyReference(std::ostream& os) {
   flight::FlightConfigSchema().Rows(flight::FlightConfig{}, "", &rows);
   sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
   sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
+  sim::DockParamsSchema().Rows(sim::DockParams{}, "dock.", &rows);
   sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
   sim::PhysicsParamsSchema().Rows(sim::PhysicsParams{}, "physics.", &rows);
   sim::InitialParamsSchema().Rows(sim::InitialParams{}, "initial.", &rows);
@@ -32,8 +33,9 @@ void WriteKeyReference(std::ostream& os) {
         "same as its section `flight:` without `vehicle` and `pad` (the vehicle asset and the\n"
         "dock give them) and without `stack.control_rate` and `stack.imu_rate` "
         "(`trial.control_rate`\n"
-        "and the vehicle's `imu.rate`), and the sections `physics`, `initial`, `camera_sim`,\n"
-        "`trial`, `wind` and `precland`. A range bound may name another key of the section.\n";
+        "and the vehicle's `imu.rate`), and the sections `physics`, `dock`, `initial`,\n"
+        "`camera_sim`, `trial`, `wind` and `precland`. A range bound may name another key of\n"
+        "the section.\n";
   config::WriteReferenceTable(os, rows);
   os << "\n## Vehicle asset\n\n"
         "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";

@@ -23,6 +23,7 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
     if (key == "initial") return InitialParamsSchema().Dump(scene.initial);
     if (key == "trial") return TrialParamsSchema().Dump(scene.trial);
     if (key == "wind") return WindParamsSchema().Dump(scene.wind);
+    if (key == "dock") return DockParamsSchema().Dump(scene.dock);
     if (key == "precland") return PrecLandParamsSchema().Dump(scene.precland);
     return YAML::Node();
   };
@@ -33,7 +34,7 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
     const YAML::Node t = tabled(key);
     out[key] = t.IsNull() ? YAML::Clone(it->second) : t;
   }
-  for (const char* key : {"wind", "flight", "trial", "precland"}) {
+  for (const char* key : {"dock", "wind", "flight", "trial", "precland"}) {
     if (!out[key]) out[key] = tabled(key);
   }
   return "# The resolved trial (quadland config): quadland land on this file reruns it.\n" +

@@ -19,7 +19,9 @@ WorldParams Scene::World() const {
 InitialState Scene::Initial() const {
   InitialState s;
   s.p_G_B = initial.position;
-  s.v_G = initial.velocity;
+  Vec3 v_deck_G = DeckAt(dock.motion, 0.0).PointVelocity(initial.position);
+  v_deck_G.z() = 0.0;  // the vehicle escorts the dock; it does not ride the heave
+  s.v_G = initial.velocity + v_deck_G;
   s.R_G_B = RotationFromEuler({0.0, 0.0, initial.yaw});
   return s;
 }
@@ -40,7 +42,8 @@ const config::Schema<InitialParams>& InitialParamsSchema() {
   static const config::Schema<P> schema = [] {
     config::Schema<P> s("initial state");
     s.Vector("position", &P::position, "m", "[-1000, 1000]", "CM in G").Required();
-    s.Vector("velocity", &P::velocity, "m/s", "[-100, 100]", "CM velocity in G");
+    s.Vector("velocity", &P::velocity, "m/s", "[-100, 100]",
+             "CM velocity in G relative to the deck's under the vehicle at t = 0");
     s.Number("yaw", &P::yaw, "rad", "[-pi, pi]", "heading (level start)");
     return s;
   }();
@@ -80,21 +83,7 @@ Scene ParseScene(config::Map& m) {
   s.board_path = m.Path("board");
 
   if (auto p = m.OptionalSubMap("physics")) PhysicsParamsSchema().Parse(*p, &s.physics);
-  if (auto d = m.OptionalSubMap("dock")) {
-    const std::vector<double> size =
-        d->Has("size") ? d->Numbers("size", 3, Range::Closed(0.01, 100.0))
-                       : std::vector<double>{s.dock.size_x, s.dock.size_y, s.dock.height};
-    s.dock.size_x = size[0];
-    s.dock.size_y = size[1];
-    s.dock.height = size[2];
-    const std::vector<double> centre = d->Has("centre")
-                                           ? d->Numbers("centre", 2, Range::Closed(-100.0, 100.0))
-                                           : std::vector<double>{s.dock.centre_x, s.dock.centre_y};
-    s.dock.centre_x = centre[0];
-    s.dock.centre_y = centre[1];
-    s.dock.friction = d->Number("friction", s.dock.friction, Range::Closed(0.0, 2.0));
-    d->Finish();
-  }
+  if (auto d = m.OptionalSubMap("dock")) s.dock = ParseDockParams(*d);
   {
     config::Map i = m.SubMap("initial");
     InitialParamsSchema().Parse(i, &s.initial);

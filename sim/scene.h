@@ -7,9 +7,9 @@
 //   camera: PATH             required, camera calibration YAML (LoadCameraModel)
 //   board: PATH              required, marker board file (estimator board loader)
 //   physics: {rate, gravity}, PhysicsParamsSchema (docs/config-keys.md)
-//   dock: {size [m] 3-vector (x, y, height), default [0.5, 0.5, 0.3]; centre [m] (x, y) of the
-//          top face in G, default [0.09, 0.05]; friction [-] [0, 2], default 0.9}
-//   initial: {position (required), velocity, yaw}, InitialParamsSchema
+//   dock: optional, sim/dock.h DockParamsSchema (size, centre, friction, motion)
+//   initial: {position (required), velocity (relative to the horizontal velocity of the deck
+//             under the vehicle at t = 0, sim/dock.h), yaw}, InitialParamsSchema
 //   wind: optional, sim/wind.h ParseWindParams
 //   duration: [s] (0, 36000], required
 //   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
@@ -76,7 +76,8 @@ struct Scene {
 
   // World of VehicleSim for this scene (contact on).
   WorldParams World() const;
-  // The initial state: level, at initial.position, yaw initial.yaw, motors off.
+  // The initial state: level, at initial.position, yaw initial.yaw, motors off, moving at
+  // initial.velocity plus the deck's horizontal velocity under it.
   InitialState Initial() const;
   double dt() const { return 1.0 / physics.rate; }  // [s]
 };

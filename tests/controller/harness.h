@@ -103,7 +103,8 @@ inline bool Visited(const RunResult& r, LandingState s) {
 // controller's target (hover tests).
 inline RunResult RunFlight(const ControllerParams& params, const PlantConfig& plant,
                            const CameraConfig& cam, const RunConfig& run, double hold_from = 1e9) {
-  const LandingParams L{params.landing};  // the default vehicle, no pad, the default camera
+  LandingParams L;  // the default vehicle, no pad, the default camera
+  L.tuning = params.landing;
   LandingController ctl(params.hover, L);
   Rng att_rng(run.seed, Stream::kAutopilot);
   Rng cam_rng(run.seed, Stream::kCamera);
