@@ -7,4 +7,6 @@ if(QUADLAND_BUILD_SIM)
   find_package(ZLIB REQUIRED)
   target_link_libraries(quadland PRIVATE ZLIB::ZLIB PkgConfig::CAIRO)
   target_compile_definitions(quadland PRIVATE QL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # -rdynamic: the crash report's backtrace (common/crash_report.h) names the functions.
+  set_target_properties(quadland PROPERTIES ENABLE_EXPORTS ON)
 endif()

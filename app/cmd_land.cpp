@@ -90,7 +90,7 @@ int RunLand(const LandOptions& o) {
   }
   // Atomic: a crash or a full disk leaves the previous summary.json or none, never half of one.
   WriteFileAtomic((fs::path(o.out) / "summary.json").string(), j.dump(2) + "\n");
-  std::cout << line << "\n";
+  std::cout << line << std::endl;
   if (run.hover_mode) return run.hover_ok ? 0 : 1;
   return r.outcome == sim::Outcome::kLandedOnTarget ? 0 : 1;
 }

@@ -7,6 +7,7 @@
 
 #include "app/commands.h"
 #include "common/config.h"
+#include "common/crash_report.h"
 
 namespace quadland::app {
 
@@ -39,6 +40,7 @@ int main(int argc, char** argv) {
   // Over a file size limit (ulimit -f) write() fails with EFBIG, reported like a full disk,
   // instead of the signal killing the run with no message.
   std::signal(SIGXFSZ, SIG_IGN);
+  quadland::InstallCrashReport("quadland");
   CLI::App app{"quadland: vision-based quadcopter landing simulator and flight library"};
   app.require_subcommand(1);
 

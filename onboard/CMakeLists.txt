@@ -15,3 +15,4 @@ target_include_directories(quadland_onboard SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS}
 # quadland-onboard, built to build/quadland-onboard.
 add_executable(quadland-onboard ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 target_link_libraries(quadland-onboard PRIVATE quadland_onboard CLI11::CLI11)
+set_target_properties(quadland-onboard PROPERTIES ENABLE_EXPORTS ON)  # named crash backtraces

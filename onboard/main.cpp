@@ -33,6 +33,7 @@
 
 #include "common/camera_model.h"
 #include "common/config.h"
+#include "common/crash_report.h"
 #include "estimator/board.h"
 #include "flight/flight_stack.h"
 #include "flight/step_log.h"
@@ -326,6 +327,7 @@ int Run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  quadland::InstallCrashReport("quadland-onboard");
   CLI::App app{"quadland-onboard: camera and autopilot in, flight stack, MAVLink setpoints out"};
   Options o;
   app.add_option("--camera", o.camera,

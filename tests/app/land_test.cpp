@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -100,3 +101,22 @@ TEST(Scenes, EveryCommittedSceneLoadsAndRenders) {
 }
 
 }  // namespace
+
+// A run that dies of a fatal signal says so on stderr, with a backtrace, and still dies of that
+// signal (exit status 128 + 11 through the shell). The hover scene runs ~3 s; the signal is sent
+// once the output directory exists, which RunLand makes after the handlers are installed.
+TEST(LandCommand, AFatalSignalIsReportedWithABacktrace) {
+  const std::string dir = Tmp("crash");
+  fs::remove_all(dir);
+  const std::string log = Tmp("crash_log") + "/stderr.txt";
+  const std::string cmd = "sh -c '" + std::string(QL_QUADLAND) + " land " + kRoot +
+                          "/scenes/hover.yaml --out " + dir + " 2>" + log +
+                          " & pid=$!; while [ ! -d " + dir +
+                          " ]; do sleep 0.01; done; kill -SEGV $pid; wait $pid'";
+  const int rc = std::system(("timeout 120 " + cmd).c_str());
+  ASSERT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 128 + SIGSEGV);
+  const std::string err = Slurp(log);
+  EXPECT_NE(err.find("quadland: fatal signal SEGV, backtrace:"), std::string::npos) << err;
+  EXPECT_NE(err.find("quadland("), std::string::npos) << "frames name the module: " << err;
+}
