@@ -2,7 +2,6 @@
 #include "sim/barometer.h"
 
 #include <cmath>
-#include <stdexcept>
 
 namespace quadland::sim {
 
@@ -28,9 +27,7 @@ BarometerParams ParseBarometerParams(config::Map& m) { return BarometerParamsSch
 
 Barometer::Barometer(const BarometerParams& params, std::uint64_t seed)
     : p_(params), rng_(seed, Stream::kBarometer) {
-  if (!(p_.rate_hz > 0.0) || !std::isfinite(p_.rate_hz)) {
-    throw std::invalid_argument("Barometer: rate must be > 0");
-  }
+  BarometerParamsSchema().Validate(p_);
   period_ = 1.0 / p_.rate_hz;
   bias_ = p_.alt_bias_sigma * rng_.Normal();
   climb_error_ = p_.climb_noise * rng_.Normal();

@@ -43,7 +43,7 @@ struct BarometerSample {
 
 class Barometer {
  public:
-  // Throws std::invalid_argument for a non-positive rate.
+  // Throws std::invalid_argument for a value outside BarometerParamsSchema.
   Barometer(const BarometerParams& params, std::uint64_t seed);
   std::optional<BarometerSample> Step(double t, double z, double vz);
 

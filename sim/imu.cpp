@@ -69,12 +69,7 @@ const config::Schema<ImuParams>& ImuParamsSchema() {
 ImuParams ParseImuParams(config::Map& m) { return ImuParamsSchema().Parse(m); }
 
 Imu::Imu(const ImuParams& params, std::uint64_t seed) : p_(params), rng_(seed, Stream::kImu) {
-  if (!(p_.rate_hz > 0.0) || !std::isfinite(p_.rate_hz)) {
-    throw std::invalid_argument("Imu: rate must be positive and finite");
-  }
-  if (!(p_.gyro_bias_correlation_time > 0.0) || !(p_.accel_bias_correlation_time > 0.0)) {
-    throw std::invalid_argument("Imu: bias correlation times must be positive");
-  }
+  ImuParamsSchema().Validate(p_);
   period_ = 1.0 / p_.rate_hz;
   gyro_bias0_ = p_.gyro_turn_on_bias_sigma * Normal3(rng_);
   accel_bias0_ = p_.accel_turn_on_bias_sigma * Normal3(rng_);

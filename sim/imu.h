@@ -56,7 +56,7 @@ struct ImuSample {
 
 class Imu {
  public:
-  // Throws std::invalid_argument on a non-positive rate. seed: the trial seed.
+  // Throws std::invalid_argument for a value outside ImuParamsSchema. seed: the trial seed.
   Imu(const ImuParams& params, std::uint64_t seed);
 
   // t [s]: time of the truth passed (non-decreasing across calls); dt [s] > 0: the caller's step

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace quadland::sim {
@@ -74,6 +76,21 @@ TEST(Barometer, SamplesAtItsRateAndRepeatsPerSeed) {
     EXPECT_NE(x->alt, z->alt);
   }
   EXPECT_EQ(n, 50);
+}
+
+// Values set in code meet the ranges the file's keys have (one table, sim/barometer.cpp).
+TEST(Barometer, ConstructorChecksTheTableRanges) {
+  BarometerParams p;
+  p.rate_hz = 0.0;
+  try {
+    Barometer b(p, 1);
+    FAIL() << "a zero rate was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'rate'"), std::string::npos) << e.what();
+  }
+  p = BarometerParams{};
+  p.climb_correlation_time = 0.0;
+  EXPECT_THROW(Barometer(p, 1), std::invalid_argument);
 }
 
 }  // namespace

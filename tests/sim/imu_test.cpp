@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -87,6 +88,21 @@ TEST(Imu, NoiseFreeSamplesTruthAtItsRate) {
   EXPECT_EQ(imu.samples(), 200);
   EXPECT_THROW(Imu(ImuParams{}, 1).Step(0.0, 0.0, Vec3::Zero(), Vec3::Zero()),
                std::invalid_argument);
+}
+
+// Values set in code meet the ranges the file's keys have (one table, sim/imu.cpp).
+TEST(Imu, ConstructorChecksTheTableRanges) {
+  ImuParams p;
+  p.rate_hz = std::nan("");
+  try {
+    Imu imu(p, 1);
+    FAIL() << "a NaN rate was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'rate'"), std::string::npos) << e.what();
+  }
+  p = ImuParams{};
+  p.gyro_noise_density = -1e-3;
+  EXPECT_THROW(Imu(p, 1), std::invalid_argument);
 }
 
 TEST(Imu, WhiteNoiseHasTheConfiguredDensity) {
