@@ -15,6 +15,7 @@ void WriteKeyReference(std::ostream& os) {
   std::vector<config::ReferenceRow> rows;
   flight::FlightConfigSchema().Rows(flight::FlightConfig{}, "", &rows);
   sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
+  sim::FaultParamsSchema().Rows(sim::FaultParams{}, "faults.", &rows);
   sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
   sim::DockParamsSchema().Rows(sim::DockParams{}, "dock.", &rows);
   sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
@@ -34,8 +35,8 @@ void WriteKeyReference(std::ostream& os) {
         "dock give them) and without `stack.control_rate` and `stack.imu_rate` "
         "(`trial.control_rate`\n"
         "and the vehicle's `imu.rate`), and the sections `physics`, `dock`, `initial`,\n"
-        "`camera_sim`, `trial`, `wind` and `precland`. A range bound may name another key of\n"
-        "the section.\n";
+        "`camera_sim`, `trial`, `faults`, `wind` and `precland`. A range bound may name another\n"
+        "key of the section.\n";
   config::WriteReferenceTable(os, rows);
   os << "\n## Vehicle asset\n\n"
         "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";

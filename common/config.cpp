@@ -228,6 +228,29 @@ std::vector<double> Map::Numbers(const std::string& key, std::size_t count, Rang
   return NumberList(key, count, count, range);
 }
 
+std::vector<std::pair<double, double>> Map::Intervals(const std::string& key, std::size_t max_n,
+                                                      Range range) {
+  const YAML::Node n = Get(key);
+  if (!n.IsSequence() || n.size() > max_n) {
+    FailAt(n, key,
+           "must be a list of at most " + std::to_string(max_n) + " intervals [t0, t1], got " +
+               Shown(n));
+  }
+  std::vector<std::pair<double, double>> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const YAML::Node iv = n[i];
+    const std::string at = key + "[" + std::to_string(i) + "]";
+    if (!iv.IsSequence() || iv.size() != 2) {
+      FailAt(iv, at, "must be an interval [t0, t1], got " + Shown(iv));
+    }
+    const double t0 = ToNumber(iv[0], at + "[0]", range);
+    const double t1 = ToNumber(iv[1], at + "[1]", range);
+    if (!(t0 < t1)) FailAt(iv, at, "must have t0 < t1, got " + Shown(iv));
+    out.emplace_back(t0, t1);
+  }
+  return out;
+}
+
 Eigen::Vector3d Map::Vec3(const std::string& key, Range range) {
   const auto v = Numbers(key, 3, range);
   return {v[0], v[1], v[2]};

@@ -17,6 +17,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace quadland::config {
@@ -84,6 +85,9 @@ class Map {
   // A sequence of any length (min_n..max_n) of numbers, each in range.
   std::vector<double> NumberList(const std::string& key, std::size_t min_n, std::size_t max_n,
                                  Range range);
+  // A sequence of at most max_n intervals [t0, t1], t0 < t1, both in range.
+  std::vector<std::pair<double, double>> Intervals(const std::string& key, std::size_t max_n,
+                                                   Range range);
   Eigen::Vector3d Vec3(const std::string& key, Range range);
   Eigen::Vector3d Vec3(const std::string& key, const Eigen::Vector3d& default_value, Range range);
 

@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <functional>
+#include <optional>
 #include <ostream>
 #include <stdexcept>
 #include <string>
@@ -216,6 +217,136 @@ class Schema {
     return Add(std::move(f));
   }
 
+  // A number that may be absent (std::nullopt: not given, not dumped).
+  Schema& OptionalNumber(const char* key, std::optional<double> T::*m, const char* unit,
+                         const char* range, const char* doc) {
+    Field f = Base(key, unit, range, doc);
+    const Bounds b = f.bounds;
+    f.parse = [m, key, b](Map& map, T& t) {
+      if (map.Take(key)) t.*m = map.Number(key, b.At(t));
+    };
+    f.check = [m, b](const T& t) { return t.*m ? CheckInRange(*(t.*m), b.At(t)) : std::string(); };
+    f.given = [m](const T& t) { return (t.*m).has_value(); };
+    f.dump = [m](const T& t) { return YAML::Node(FormatNumber(*(t.*m))); };
+    f.sample = [m, b](T& t, const Uniform& u) {
+      t.*m = std::nullopt;
+      if (u() < 0.5) t.*m = SampleInRange(b.At(t), u);
+    };
+    f.equal = [m](const T& a, const T& b) {
+      return (a.*m).has_value() == (b.*m).has_value() && (!(a.*m) || Same(*(a.*m), *(b.*m)));
+    };
+    f.text = [m](const T& t) { return t.*m ? FormatNumber(*(t.*m)) : std::string("absent"); };
+    return Add(std::move(f));
+  }
+
+  // A list of at most max_n intervals [t0, t1] with t0 < t1, both in range.
+  Schema& Intervals(const char* key, std::vector<std::pair<double, double>> T::*m,
+                    std::size_t max_n, const char* unit, const char* range, const char* doc) {
+    Field f = Base(key, unit, range, doc);
+    const Bounds b = f.bounds;
+    f.parse = [m, key, b, max_n](Map& map, T& t) {
+      if (map.Take(key)) t.*m = map.Intervals(key, max_n, b.At(t));
+    };
+    f.check = [m, b, max_n](const T& t) {
+      const auto& v = t.*m;
+      if (v.size() > max_n) return "must have at most " + std::to_string(max_n) + " intervals";
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        std::string rule = CheckInRange(v[i].first, b.At(t));
+        if (rule.empty()) rule = CheckInRange(v[i].second, b.At(t));
+        if (rule.empty() && !(v[i].first < v[i].second)) rule = "must have t0 < t1";
+        if (!rule.empty()) return "interval " + std::to_string(i) + " " + rule;
+      }
+      return std::string();
+    };
+    f.dump = [m](const T& t) {
+      YAML::Node s(YAML::NodeType::Sequence);
+      for (const auto& iv : t.*m) {
+        YAML::Node pair(YAML::NodeType::Sequence);
+        pair.push_back(FormatNumber(iv.first));
+        pair.push_back(FormatNumber(iv.second));
+        pair.SetStyle(YAML::EmitterStyle::Flow);
+        s.push_back(pair);
+      }
+      s.SetStyle(YAML::EmitterStyle::Flow);
+      return s;
+    };
+    f.sample = [m, b, max_n](T& t, const Uniform& u) {
+      (t.*m).resize(std::min<std::size_t>(max_n, std::size_t(u() * 4)));
+      for (auto& iv : t.*m) {
+        const double x = SampleInRange(b.At(t), u), y = SampleInRange(b.At(t), u);
+        iv = {std::min(x, y), std::max(x, y)};
+      }
+    };
+    f.equal = [m](const T& x, const T& y) {
+      const auto same = [](const auto& a, const auto& b) {
+        return Same(a.first, b.first) && Same(a.second, b.second);
+      };
+      return std::equal((x.*m).begin(), (x.*m).end(), (y.*m).begin(), (y.*m).end(), same);
+    };
+    f.text = [m](const T& t) {
+      std::string s = "[";
+      for (std::size_t i = 0; i < (t.*m).size(); ++i) {
+        s += std::string(i ? ", " : "") + "[" + FormatNumber((t.*m)[i].first) + ", " +
+             FormatNumber((t.*m)[i].second) + "]";
+      }
+      return s + "]";
+    };
+    return Add(std::move(f));
+  }
+
+  // An enum written as its number 0..count-1 (so that `randomize: {integer: [a, b]}` draws it).
+  template <class E>
+  Schema& Numbered(const char* key, E T::*m, int count, const char* doc) {
+    const std::string range = "[0, " + std::to_string(count - 1) + "]";
+    Field f = Base(key, "", range.c_str(), doc);
+    const Bounds b = f.bounds;
+    f.number = [m](const T& t) { return double(t.*m); };
+    f.parse = [m, key, b](Map& map, T& t) {
+      t.*m = static_cast<E>(map.Integer(key, static_cast<int>(t.*m), b.At(t)));
+    };
+    f.check = [m, b](const T& t) { return CheckInRange(static_cast<int>(t.*m), b.At(t)); };
+    f.dump = [m](const T& t) { return YAML::Node(std::to_string(static_cast<int>(t.*m))); };
+    f.sample = [m, b](T& t, const Uniform& u) {
+      t.*m = static_cast<E>(SampleWholeInRange(b.At(t), u));
+    };
+    f.equal = [m](const T& a, const T& b) { return a.*m == b.*m; };
+    f.text = [m](const T& t) { return std::to_string(static_cast<int>(t.*m)); };
+    return Add(std::move(f));
+  }
+
+  // A nested table that may be absent (`key:` not given: std::nullopt, not dumped).
+  template <class S>
+  Schema& OptionalSection(const char* key, std::optional<S> T::*m, const Schema<S>& sub) {
+    Field f;
+    f.key = key;
+    f.sub = [m, &sub, key](const T& t, const std::string& prefix, std::vector<ReferenceRow>* rows) {
+      sub.Rows((t.*m).value_or(S{}), prefix + key + ".", rows);
+    };
+    f.parse = [m, &sub, key](Map& map, T& t) {
+      if (auto s = map.OptionalSubMap(key)) {
+        S v = (t.*m).value_or(S{});
+        sub.Parse(*s, &v);
+        t.*m = v;
+      }
+    };
+    f.check_problem = [m, &sub, key](const T& t) {
+      if (!(t.*m)) return Problem{};
+      Problem p = sub.Check(*(t.*m));
+      if (!p.key.empty()) p.key = std::string(key) + "." + p.key;
+      return p;
+    };
+    f.given = [m](const T& t) { return (t.*m).has_value(); };
+    f.dump = [m, &sub](const T& t) { return sub.Dump(*(t.*m)); };
+    f.sample = [m, &sub](T& t, const Uniform& u) {
+      t.*m = std::nullopt;
+      if (u() < 0.5) t.*m = sub.Sample(u);
+    };
+    f.equal = [m, &sub](const T& a, const T& b) {
+      return (a.*m).has_value() == (b.*m).has_value() && (!(a.*m) || sub.Equal(*(a.*m), *(b.*m)));
+    };
+    return Add(std::move(f));
+  }
+
   // A nested table, `key: {...}`.
   template <class S>
   Schema& Section(const char* key, S T::*m, const Schema<S>& sub) {
@@ -325,7 +456,7 @@ class Schema {
   YAML::Node Dump(const T& t) const {
     YAML::Node n(YAML::NodeType::Map);
     for (const Field& f : fields_) {
-      if (!f.present || t.*f.present) n[f.key] = f.dump(t);
+      if ((!f.present || t.*f.present) && (!f.given || f.given(t))) n[f.key] = f.dump(t);
     }
     return n;
   }
@@ -409,6 +540,7 @@ class Schema {
     std::function<void(Map&, T&)> parse;
     std::function<std::string(const T&)> check;
     std::function<Problem(const T&)> check_problem;  // sections
+    std::function<bool(const T&)> given;  // optional members: false when absent (not dumped)
     std::function<YAML::Node(const T&)> dump;
     std::function<void(T&, const Uniform&)> sample;
     std::function<bool(const T&, const T&)> equal;

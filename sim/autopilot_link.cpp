@@ -59,7 +59,7 @@ AutopilotLink::AutopilotLink(const AutopilotLinkParams& params, onboard::Mavlink
 
 template <typename M>
 void AutopilotLink::ToBridge(double t, const M& m) {
-  if (p_.link_loss.Active(t)) return;
+  if (ActiveAt(p_.link_loss, t)) return;
   if (p_.mode == FlightLink::kDirect && observer_ == nullptr) {
     Dispatch(bridge_, t, m);
     return;
@@ -128,7 +128,7 @@ void AutopilotLink::SendFrame(double t, const flight::FrameEvent& frame) {
 void AutopilotLink::Tick(double t) {
   if (observer_ != nullptr) observer_->OnTick(t);
   const onboard::BridgeOutput out = bridge_->Tick(t);
-  if (p_.link_loss.Active(t)) return;
+  if (ActiveAt(p_.link_loss, t)) return;
   if (p_.mode == FlightLink::kDirect) {
     Take(t, out);
     return;

@@ -46,7 +46,7 @@ struct AutopilotLinkParams {
   double offboard_timeout = 1.0;        // [s] (TrialParams)
   double failsafe_land_after = 5.0;     // [s]
   double failsafe_descent_speed = 0.7;  // [m/s]
-  FaultWindow link_loss;
+  std::optional<FaultWindow> link_loss;
 };
 
 class AutopilotLink {

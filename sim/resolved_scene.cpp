@@ -22,6 +22,7 @@ std::string ResolvedSceneYaml(const SampledScene& s, std::uint64_t seed) {
     }
     if (key == "initial") return InitialParamsSchema().Dump(scene.initial);
     if (key == "trial") return TrialParamsSchema().Dump(scene.trial);
+    if (key == "faults") return FaultParamsSchema().Dump(scene.faults);
     if (key == "wind") return WindParamsSchema().Dump(scene.wind);
     if (key == "dock") return DockParamsSchema().Dump(scene.dock);
     if (key == "precland") return PrecLandParamsSchema().Dump(scene.precland);

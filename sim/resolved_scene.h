@@ -4,7 +4,8 @@
 // The file holds `seed: N` (the trial's seed: `quadland land FILE` uses it unless --seed is
 // given), the asset paths made absolute, no `randomize:`, the drawn values written in, and the
 // sections read through field tables (common/schema.h: wind, controller, estimator, fusion,
-// trial, precland) with every key at its value; the other sections as the scene wrote them.
+// trial, faults, precland) with every key at its value; the other sections as the scene wrote
+// them.
 #pragma once
 
 #include <cstdint>

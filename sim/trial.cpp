@@ -97,7 +97,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   link_params.offboard_timeout = scene.trial.offboard_timeout;
   link_params.failsafe_land_after = scene.trial.failsafe_land_after;
   link_params.failsafe_descent_speed = scene.trial.failsafe_descent_speed;
-  link_params.link_loss = scene.faults.link_loss;
+  link_params.link_loss = scene.faults.InEffect().link_loss;
   AutopilotLink link(link_params, &bridge, initial_setpoint, replay ? &*replay : nullptr);
   if (precland) link.SetLandingTargetSink([&](const auto& m) { precland->OnLandingTarget(m); });
 

@@ -1,7 +1,5 @@
 #include "sim/trial_params.h"
 
-#include <cmath>
-#include <iterator>
 #include <string>
 
 namespace quadland::sim {
@@ -59,96 +57,132 @@ const config::Schema<TrialParams>& TrialParamsSchema() {
 
 TrialParams ParseTrialParams(config::Map& m) { return TrialParamsSchema().Parse(m); }
 
-FaultParams ParseFaultParams(config::Map& m) {
-  FaultParams f;
-  if (m.Has("board_hidden")) {
-    const YAML::Node list = m.Raw("board_hidden");
-    if (!list.IsSequence() || list.size() > 1000) {
-      m.FailAt(list, "board_hidden", "must be a list of [t0, t1] intervals [s]");
-    }
-    for (const auto& iv : list) {
-      double t0 = 0, t1 = 0;
-      bool ok = iv.IsSequence() && iv.size() == 2;
-      if (ok) {
-        try {
-          t0 = iv[0].as<double>();
-          t1 = iv[1].as<double>();
-        } catch (const YAML::Exception&) {
-          ok = false;
-        }
-      }
-      if (!ok || !std::isfinite(t0) || !std::isfinite(t1) || !(t0 >= 0) || !(t1 > t0)) {
-        m.FailAt(iv, "board_hidden", "each interval must be [t0, t1] with 0 <= t0 < t1 [s]");
-      }
-      f.board_hidden.emplace_back(t0, t1);
-    }
-  }
-  if (m.Has("camera_dead_after")) {
-    f.camera_dead_after = m.Number("camera_dead_after", Range::NonNegative(1e9));
-  }
-  f.board_absent = m.Boolean("board_absent", f.board_absent);
-  const auto at = [](config::Map& s) { return s.Number("at", Range::NonNegative(1e6)); };
-  const auto window = [&](config::Map& s) {
-    FaultWindow w;
-    w.at = at(s);
-    w.duration = s.Number("duration", Range::NonNegative(1e6));
-    return w;
+namespace {
+
+// `at` and `duration` of a windowed fault (FaultWindow or a struct derived from it).
+template <class W>
+void WindowFields(config::Schema<W>& s) {
+  s.Number("at", static_cast<double W::*>(&FaultWindow::at), "s", "[0, 1e6]", "start").Required();
+  s.Number("duration", static_cast<double W::*>(&FaultWindow::duration), "s", "[0, 1e6]",
+           "length of the window")
+      .Required();
+}
+
+const config::Schema<FaultWindow>& FaultWindowSchema() {
+  static const config::Schema<FaultWindow> schema = [] {
+    config::Schema<FaultWindow> s("fault window");
+    WindowFields(s);
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<GyroBiasStep>& GyroBiasStepSchema() {
+  using P = GyroBiasStep;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("gyro bias step");
+    s.Number("at", &P::at, "s", "[0, 1e6]", "start").Required();
+    s.Vector("rate_B", &P::rate_B, "rad/s", "[-1, 1]", "bias added to the gyro from then on")
+        .Required();
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<AccelSpike>& AccelSpikeSchema() {
+  using P = AccelSpike;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("accel spike");
+    WindowFields(s);
+    s.Vector("accel_B", &P::accel_B, "m/s^2", "[-200, 200]", "specific force added over the window")
+        .Required();
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<AttitudeJump>& AttitudeJumpSchema() {
+  using P = AttitudeJump;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("attitude jump");
+    s.Number("at", &P::at, "s", "[0, 1e6]", "time of the jump").Required();
+    s.Number("roll", &P::roll, "rad", "[-0.5, 0.5]", "roll error of the autopilot's estimate");
+    s.Number("pitch", &P::pitch, "rad", "[-0.5, 0.5]", "pitch error of the autopilot's estimate");
+    s.Number("yaw", &P::yaw, "rad", "[-pi, pi]", "yaw error of the autopilot's estimate");
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<RotorLoss>& RotorLossSchema() {
+  using P = RotorLoss;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("rotor loss");
+    s.Number("at", &P::at, "s", "[0, 1e6]", "start").Required();
+    s.Integer("rotor", &P::rotor, "", "[0, 3]", "the rotor that loses thrust").Required();
+    s.Number("fraction", &P::fraction, "", "[0, 1]", "share of its thrust lost").Required();
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<FrameTimeJump>& FrameTimeJumpSchema() {
+  using P = FrameTimeJump;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("frame time jump");
+    s.Number("at", &P::at, "s", "[0, 1e6]", "start").Required();
+    s.Number("offset", &P::offset, "s", "[-10, 10]", "error of the frame timestamps from then on")
+        .Required();
+    return s;
+  }();
+  return schema;
+}
+
+}  // namespace
+
+const config::Schema<FaultParams>& FaultParamsSchema() {
+  using P = FaultParams;
+  static const config::Schema<P> schema = [] {
+    config::Schema<P> s("fault params");
+    s.Intervals("board_hidden", &P::board_hidden, 1000, "s", "[0, 1e9]",
+                "intervals [t0, t1) in which frames show no board");
+    s.OptionalNumber("camera_dead_after", &P::camera_dead_after, "s", "[0, 1e9]",
+                     "from then on the camera delivers no frame");
+    s.Flag("board_absent", &P::board_absent, "the board is not on the dock");
+    s.OptionalSection("gyro_bias_step", &P::gyro_bias_step, GyroBiasStepSchema());
+    s.OptionalSection("accel_spike", &P::accel_spike, AccelSpikeSchema());
+    s.OptionalSection("imu_stop", &P::imu_stop, FaultWindowSchema());
+    s.OptionalSection("attitude_jump", &P::attitude_jump, AttitudeJumpSchema());
+    s.OptionalSection("rotor_loss", &P::rotor_loss, RotorLossSchema());
+    s.OptionalSection("camera_frozen", &P::camera_frozen, FaultWindowSchema());
+    s.OptionalSection("frame_time_jump", &P::frame_time_jump, FrameTimeJumpSchema());
+    s.OptionalSection("link_loss", &P::link_loss, FaultWindowSchema());
+    s.Numbered("select", &P::select, kFaultCount,
+               "the one fault kept: 1 gyro_bias_step, 2 accel_spike, 3 imu_stop, 4 "
+               "attitude_jump, 5 rotor_loss, 6 camera_frozen, 7 frame_time_jump, 8 link_loss "
+               "(0: all)");
+    return s;
+  }();
+  return schema;
+}
+
+FaultParams ParseFaultParams(config::Map& m) { return FaultParamsSchema().Parse(m); }
+
+FaultParams FaultParams::InEffect() const {
+  FaultParams f = *this;
+  if (select == Fault::kAll) return f;
+  const auto keep = [&](auto& fault, Fault which) {
+    if (select != which) fault.reset();
   };
-  if (auto s = m.OptionalSubMap("gyro_bias_step")) {
-    f.gyro_bias_step.at = at(*s);
-    f.gyro_bias_step.rate_B = s->Vec3("rate_B", Range::Closed(-1, 1));
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("accel_spike")) {
-    f.accel_spike.window = window(*s);
-    f.accel_spike.accel_B = s->Vec3("accel_B", Range::Closed(-200, 200));
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("imu_stop")) {
-    f.imu_stop = window(*s);
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("attitude_jump")) {
-    f.attitude_jump.at = at(*s);
-    f.attitude_jump.offset.roll = s->Number("roll", 0.0, Range::Closed(-0.5, 0.5));
-    f.attitude_jump.offset.pitch = s->Number("pitch", 0.0, Range::Closed(-0.5, 0.5));
-    f.attitude_jump.offset.yaw = s->Number("yaw", 0.0, Range::Closed(-M_PI, M_PI));
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("rotor_loss")) {
-    f.rotor_loss.at = at(*s);
-    f.rotor_loss.rotor = s->Integer("rotor", Range::Closed(0, 3));
-    f.rotor_loss.fraction = s->Number("fraction", Range::Closed(0, 1));
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("camera_frozen")) {
-    f.camera_frozen = window(*s);
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("frame_time_jump")) {
-    f.frame_time_jump.at = at(*s);
-    f.frame_time_jump.offset = s->Number("offset", Range::Closed(-10, 10));
-    s->Finish();
-  }
-  if (auto s = m.OptionalSubMap("link_loss")) {
-    f.link_loss = window(*s);
-    s->Finish();
-  }
-  constexpr int kFaults = static_cast<int>(std::size(kFaultNames));
-  const int select = m.Integer("select", 0, Range::Closed(0, kFaults));
-  m.Finish();
-  // Keep only the selected fault (a sweep draws `select` per trial).
-  const auto keep = [&](const char* name) {
-    return select == 0 || std::string(kFaultNames[select - 1]) == name;
-  };
-  if (!keep("gyro_bias_step")) f.gyro_bias_step.at = kNever;
-  if (!keep("accel_spike")) f.accel_spike.window.at = kNever;
-  if (!keep("imu_stop")) f.imu_stop.at = kNever;
-  if (!keep("attitude_jump")) f.attitude_jump.at = kNever;
-  if (!keep("rotor_loss")) f.rotor_loss.at = kNever;
-  if (!keep("camera_frozen")) f.camera_frozen.at = kNever;
-  if (!keep("frame_time_jump")) f.frame_time_jump.at = kNever;
-  if (!keep("link_loss")) f.link_loss.at = kNever;
+  keep(f.gyro_bias_step, Fault::kGyroBiasStep);
+  keep(f.accel_spike, Fault::kAccelSpike);
+  keep(f.imu_stop, Fault::kImuStop);
+  keep(f.attitude_jump, Fault::kAttitudeJump);
+  keep(f.rotor_loss, Fault::kRotorLoss);
+  keep(f.camera_frozen, Fault::kCameraFrozen);
+  keep(f.frame_time_jump, Fault::kFrameTimeJump);
+  keep(f.link_loss, Fault::kLinkLoss);
+  f.select = Fault::kAll;
   return f;
 }
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <limits>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -63,67 +64,99 @@ constexpr double kNever = std::numeric_limits<double>::infinity();
 
 // A fault active over [at, at + duration) [s].
 struct FaultWindow {
-  double at = kNever;
+  double at = 0.0;
   double duration = 0.0;
   bool Active(double t) const { return t >= at && t < at + duration; }
 };
 
+// The IMU the flight computer reads (HIGHRES_IMU): a gyro bias step from `at` on [rad/s, B].
+struct GyroBiasStep {
+  double at = 0.0;  // [s]
+  Vec3 rate_B = Vec3::Zero();
+};
+// A specific-force spike over a window [m/s^2, B].
+struct AccelSpike : FaultWindow {
+  Vec3 accel_B = Vec3::Zero();
+};
+// The autopilot's attitude estimate jumps by (roll, pitch, yaw) at `at` and stays off (a bad
+// estimator reset): it flies and reports the wrong attitude.
+struct AttitudeJump {
+  double at = 0.0;                            // [s]
+  double roll = 0.0, pitch = 0.0, yaw = 0.0;  // [rad]
+  Euler Offset() const { return {roll, pitch, yaw}; }
+};
+// From `at` on, rotor `rotor` (0..3) gives (1 - fraction) of its thrust.
+struct RotorLoss {
+  double at = 0.0;  // [s]
+  int rotor = 0;
+  double fraction = 0.0;  // [-]
+};
+// From `at` on, frame timestamps are `offset` [s] off the flight computer's clock.
+struct FrameTimeJump {
+  double at = 0.0;      // [s]
+  double offset = 0.0;  // [s]
+};
+
+// The faults of a section by number, as `faults.select` keeps one of them (kAll: every one).
+enum class Fault {
+  kAll = 0,
+  kGyroBiasStep,
+  kAccelSpike,
+  kImuStop,
+  kAttitudeJump,
+  kRotorLoss,
+  kCameraFrozen,
+  kFrameTimeJump,
+  kLinkLoss,
+};
+inline constexpr int kFaultCount = 9;  // kAll and the eight faults
+
 // Faults injected into the world, the autopilot and the link (failsafe tests and robustness
 // sweeps). Every time and magnitude is randomisable (sim/randomize.h). The flight stack must
-// meet each with its safe outcome (README, "Faults").
+// meet each with its safe outcome (README, "Faults"). An absent fault (nullopt) never happens.
 struct FaultParams {
   // [s] intervals [t0, t1) in which frames arrive but show no board (occluded view).
   std::vector<std::pair<double, double>> board_hidden;
-  // [s] from this time on the camera delivers no frame at all (dead camera); inf: never.
-  double camera_dead_after = std::numeric_limits<double>::infinity();
+  // [s] from this time on the camera delivers no frame at all (dead camera).
+  std::optional<double> camera_dead_after;
   // The board is not on the dock at all (never seen).
   bool board_absent = false;
 
-  // The IMU the flight computer reads (HIGHRES_IMU): a gyro bias step from `at` on [rad/s, B],
-  // a specific-force spike over a window [m/s^2, B], samples that stop over a window.
-  struct {
-    double at = kNever;
-    Vec3 rate_B = Vec3::Zero();
-  } gyro_bias_step;
-  struct {
-    FaultWindow window;
-    Vec3 accel_B = Vec3::Zero();
-  } accel_spike;
-  FaultWindow imu_stop;
-  // The autopilot's attitude estimate jumps by `offset` at `at` and stays off (a bad estimator
-  // reset): it flies and reports the wrong attitude.
-  struct {
-    double at = kNever;
-    Euler offset;  // [rad]
-  } attitude_jump;
-  // From `at` on, rotor `rotor` (0..3) gives (1 - fraction) of its thrust.
-  struct {
-    double at = kNever;
-    int rotor = 0;
-    double fraction = 0.0;  // [-] [0, 1]
-  } rotor_loss;
+  std::optional<GyroBiasStep> gyro_bias_step;
+  std::optional<AccelSpike> accel_spike;
+  std::optional<FaultWindow> imu_stop;  // IMU samples stop over the window
+  std::optional<AttitudeJump> attitude_jump;
+  std::optional<RotorLoss> rotor_loss;
   // Frames exposed in the window repeat the last image before it (a frozen camera driver).
-  FaultWindow camera_frozen;
-  // From `at` on, frame timestamps are `offset` [s] off the flight computer's clock.
-  struct {
-    double at = kNever;
-    double offset = 0.0;
-  } frame_time_jump;
+  std::optional<FaultWindow> camera_frozen;
+  std::optional<FrameTimeJump> frame_time_jump;
   // No MAVLink either way between the autopilot and the flight computer over the window.
-  FaultWindow link_loss;
+  std::optional<FaultWindow> link_loss;
+  // The one of the eight faults above kept (a sweep draws it per trial); kAll: all of them.
+  Fault select = Fault::kAll;
+
+  // The faults that happen: these with the ones `select` leaves out removed.
+  FaultParams InEffect() const;
 };
 
-// The faults above by name, in the order `faults.select` numbers them (1-based; 0: all).
-inline constexpr const char* kFaultNames[] = {"gyro_bias_step",  "accel_spike", "imu_stop",
-                                              "attitude_jump",   "rotor_loss",  "camera_frozen",
-                                              "frame_time_jump", "link_loss"};
+// A fault time that is given and has come by t.
+inline bool Started(const std::optional<double>& at, double t) { return at && t >= *at; }
+// A fault that is given and has started by t.
+template <class F>
+bool Started(const std::optional<F>& fault, double t) {
+  return fault && t >= fault->at;
+}
+// A windowed fault that is given and active at t.
+template <class F>
+bool ActiveAt(const std::optional<F>& fault, double t) {
+  return fault && fault->Active(t);
+}
 
 // Section `trial:` (trial_params.cpp).
 const config::Schema<TrialParams>& TrialParamsSchema();
 TrialParams ParseTrialParams(config::Map& m);
-// board_hidden: [[t0, t1], ...] with 0 <= t0 < t1; camera_dead_after >= 0; each fault above a
-// mapping with the member names as keys (`at` and `duration` [s] >= 0; magnitudes bounded as
-// the parser states); select: 0..8, the one fault of kFaultNames kept (0: all).
+// Section `faults:` (docs/config-keys.md): each fault a mapping with the member names as keys.
+const config::Schema<FaultParams>& FaultParamsSchema();
 FaultParams ParseFaultParams(config::Map& m);
 
 }  // namespace quadland::sim

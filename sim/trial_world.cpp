@@ -60,6 +60,7 @@ CameraSim* ThreadCameraSim(const CameraSimParams& params, const CameraModel& cam
 TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel& camera,
                        const estimator::Board& board)
     : scene_(scene),
+      faults_(scene.faults.InEffect()),
       dt_(scene.dt()),
       vehicle_(scene.vehicle, scene.World()),
       autopilot_(scene.vehicle.autopilot, scene.vehicle.rotors, scene.vehicle.inertia, seed),
@@ -90,7 +91,7 @@ TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel
   }
   v_before_G_ = init.v_G;
   estimator::Board drawn = TrueBoard(board, scene.errors, seed);
-  if (scene.faults.board_absent) drawn.markers.clear();
+  if (faults_.board_absent) drawn.markers.clear();
   camera_sim_ = ThreadCameraSim(scene.camera_sim.value_or(CameraSimParams{}), camera, drawn,
                                 scene.dock, seed);
   camera_sim_->renderer().set_sheet_bow(TrueSheetBow(drawn, scene.errors));
@@ -107,7 +108,7 @@ void TrialWorld::Capture(double t) {
   const std::int64_t k = next_frame_++;
   const double t_start = cam.ExposureStart(k);
   const bool moving_dock = scene_.dock.motion.kind() != DockMotionKind::kStatic;
-  if (t_start < scene_.faults.camera_dead_after && !cam.Dropped(k)) {
+  if (!Started(faults_.camera_dead_after, t_start) && !cam.Dropped(k)) {
     DeliveredFrame f;
     if (moving_dock) {
       const DockMotion& motion = scene_.dock.motion;
@@ -120,21 +121,20 @@ void TrialWorld::Capture(double t) {
     f.event.t_exposure_end = cam.ExposureEnd(k) + scene_.errors.time_offset;
     f.event.t_capture = 0.5 * (t_start + cam.ExposureEnd(k)) + scene_.errors.time_offset;
     f.t_deliver = cam.DeliveryTime(k) + scene_.trial.estimator_delay;
-    const FaultParams& faults = scene_.faults;
-    if (InIntervals(f.event.t_capture, faults.board_hidden)) {
+    if (InIntervals(f.event.t_capture, faults_.board_hidden)) {
       // Occluded view: the frame arrives but shows nothing to detect.
       f.event.image.setTo(cv::Scalar(cv::mean(f.event.image)[0]));
     }
-    if (faults.camera_frozen.at < kNever) {
-      if (faults.camera_frozen.Active(t_start) && !last_image_.empty()) {
+    if (faults_.camera_frozen) {
+      if (faults_.camera_frozen->Active(t_start) && !last_image_.empty()) {
         last_image_.copyTo(f.event.image);
       } else {
         f.event.image.copyTo(last_image_);
       }
     }
-    if (f.event.t_capture >= faults.frame_time_jump.at) {
-      f.event.t_capture += faults.frame_time_jump.offset;
-      f.event.t_exposure_end += faults.frame_time_jump.offset;
+    if (Started(faults_.frame_time_jump, f.event.t_capture)) {
+      f.event.t_capture += faults_.frame_time_jump->offset;
+      f.event.t_exposure_end += faults_.frame_time_jump->offset;
     }
     pending_.push_back(std::move(f));
   }
@@ -161,15 +161,14 @@ std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
   const auto s = R_I_B_ ? imu_.Step(t, dt_, *R_I_B_ * st.w_B, *R_I_B_ * st.f_B)
                         : imu_.Step(t, dt_, st.w_B, st.f_B);
   if (!s) return std::nullopt;
-  const FaultParams& faults = scene_.faults;
-  if (faults.imu_stop.Active(s->t)) return std::nullopt;
+  if (ActiveAt(faults_.imu_stop, s->t)) return std::nullopt;
   Sensors out;
   out.t = s->t;
   out.attitude = autopilot_.output().estimate;
   out.gyro_B = s->gyro_B;
   out.accel_B = s->accel_B;
-  if (s->t >= faults.gyro_bias_step.at) out.gyro_B += faults.gyro_bias_step.rate_B;
-  if (faults.accel_spike.window.Active(s->t)) out.accel_B += faults.accel_spike.accel_B;
+  if (Started(faults_.gyro_bias_step, s->t)) out.gyro_B += faults_.gyro_bias_step->rate_B;
+  if (ActiveAt(faults_.accel_spike, s->t)) out.accel_B += faults_.accel_spike->accel_B;
   return out;
 }
 
@@ -187,14 +186,15 @@ RotorSpeeds TrialWorld::AutopilotStep(double t, double dt, const controller::Trp
   cmd.roll = command.roll;
   cmd.pitch = command.pitch;
   cmd.yaw_rate = command.yaw_rate;
-  const FaultParams& faults = scene_.faults;
-  if (t >= faults.attitude_jump.at) autopilot_.SetEstimateOffset(faults.attitude_jump.offset);
+  if (Started(faults_.attitude_jump, t)) {
+    autopilot_.SetEstimateOffset(faults_.attitude_jump->Offset());
+  }
   RotorSpeeds omega =
       R_I_B_ ? autopilot_.Step(t, dt, cmd, st.R_G_B * R_I_B_->transpose(), *R_I_B_ * st.w_B).omega
              : autopilot_.Step(t, dt, cmd, st.R_G_B, st.w_B).omega;
   // Thrust goes with the square of the rotor speed.
-  if (t >= faults.rotor_loss.at) {
-    omega[faults.rotor_loss.rotor] *= std::sqrt(1.0 - faults.rotor_loss.fraction);
+  if (Started(faults_.rotor_loss, t)) {
+    omega[faults_.rotor_loss->rotor] *= std::sqrt(1.0 - faults_.rotor_loss->fraction);
   }
   return omega;
 }

@@ -69,6 +69,7 @@ class TrialWorld {
 
  private:
   const Scene& scene_;
+  const FaultParams faults_;  // the scene's faults in effect (faults.select applied)
   double dt_;
   VehicleSim vehicle_;
   Autopilot autopilot_;

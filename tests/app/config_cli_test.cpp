@@ -45,38 +45,65 @@ std::string ReadFile(const std::string& path) {
   return s.str();
 }
 
-TEST(ConfigCli, ResolvedSceneRerunsTheTrialExactly) {
-  namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("ql_config_cli_" + std::to_string(getpid()));
-  fs::create_directories(dir);
+// `quadland config SCENE --seed N > t.yaml; quadland land t.yaml` flies the trial of
+// `quadland land SCENE --seed N`; returns the resolved text.
+std::string ExpectResolvedRerunsTheTrial(const std::string& scene, int seed,
+                                         const std::filesystem::path& dir) {
   const std::string t = (dir / "t.yaml").string();
   int status = -1;
   const std::string out =
-      RunQuadland("config " + kSrc + "/scenes/sweep_windy.yaml --seed 5 > " + t, &status);
-  ASSERT_EQ(status, 0) << out;
+      RunQuadland("config " + scene + " --seed " + std::to_string(seed) + " > " + t, &status);
+  EXPECT_EQ(status, 0) << out;
   const std::string resolved = ReadFile(t);
   EXPECT_EQ(resolved.find("randomize"), std::string::npos) << resolved;
-  EXPECT_NE(resolved.find("\nseed: 5\n"), std::string::npos) << resolved;
+  EXPECT_NE(resolved.find("\nseed: " + std::to_string(seed) + "\n"), std::string::npos) << resolved;
 
   const std::string a = (dir / "a").string(), b = (dir / "b").string();
   RunQuadland("land " + t + " --out " + a, &status);
   const int status_a = status;
-  RunQuadland("land " + kSrc + "/scenes/sweep_windy.yaml --seed 5 --out " + b, &status);
+  RunQuadland("land " + scene + " --seed " + std::to_string(seed) + " --out " + b, &status);
   EXPECT_EQ(status_a, status);
   const std::string trace = ReadFile(b + "/trace.csv");
-  ASSERT_GT(trace.size(), 1000u);
-  EXPECT_TRUE(ReadFile(a + "/trace.csv") == trace) << "the resolved scene flew another trial";
+  EXPECT_GT(trace.size(), 1000u);
+  EXPECT_TRUE(ReadFile(a + "/trace.csv") == trace)
+      << scene << ": the resolved scene flew another trial";
 
-  // Resolving a resolved scene changes nothing; a sweep of it is refused.
+  // Resolving a resolved scene changes nothing.
   EXPECT_EQ(RunQuadland("config " + t, &status), resolved);
   EXPECT_EQ(status, 0);
-  const std::string sweep =
-      RunQuadland("sweep " + t + " --trials 1 --out " + (dir / "s").string(), &status);
+  return resolved;
+}
+
+std::filesystem::path TempDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("ql_config_cli_" + name + "_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+TEST(ConfigCli, ResolvedSceneRerunsTheTrialExactly) {
+  const auto dir = TempDir("windy");
+  ExpectResolvedRerunsTheTrial(kSrc + "/scenes/sweep_windy.yaml", 5, dir);
+  // A sweep of a resolved scene is refused.
+  int status = -1;
+  const std::string sweep = RunQuadland(
+      "sweep " + (dir / "t.yaml").string() + " --trials 1 --out " + (dir / "s").string(), &status);
   EXPECT_EQ(status, 2) << sweep;
   EXPECT_NE(sweep.find("key 'seed'"), std::string::npos) << sweep;
   RunQuadland("config", &status);
   EXPECT_EQ(status, 2);
-  fs::remove_all(dir);
+  std::filesystem::remove_all(dir);
+}
+
+// The faults are dumped from their table: `select` and every written fault, so the resolved
+// scene injects the drawn fault at its drawn time.
+TEST(ConfigCli, ResolvedFaultSceneRerunsTheTrialExactly) {
+  const auto dir = TempDir("faults");
+  const std::string resolved =
+      ExpectResolvedRerunsTheTrial(kSrc + "/scenes/sweep_faults.yaml", 5, dir);
+  EXPECT_NE(resolved.find("\n  select: "), std::string::npos) << resolved;
+  EXPECT_NE(resolved.find("\n  link_loss:"), std::string::npos) << resolved;
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

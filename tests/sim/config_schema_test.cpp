@@ -125,6 +125,7 @@ TEST(ConfigSchema, SceneSectionsDumpParsesBack) {
   config::ExpectRoundTrip(InitialParamsSchema(), 100);
   config::ExpectRoundTrip(LightingParamsSchema(), 100);
   config::ExpectRoundTrip(CameraSimParamsSchema(), 100);
+  config::ExpectRoundTrip(FaultParamsSchema(), 300);
   config::ExpectRoundTrip(flight::SceneFlightConfigSchema(), 30);
 }
 
@@ -144,6 +145,69 @@ TEST(ConfigSchema, InitialPositionIsRequired) {
     EXPECT_EQ(e.key(), "initial.position");
     EXPECT_EQ(e.rule(), "required key is missing");
   }
+}
+
+// The first error of a `faults:` section given as YAML text.
+config::ConfigError FaultsError(const std::string& yaml) {
+  config::Map m(config::ParseYaml(yaml, "scene.yaml"), "scene.yaml", "faults");
+  try {
+    FaultParamsSchema().Parse(m);
+  } catch (const config::ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "accepted " << yaml;
+  return config::ConfigError("", 0, "", "");
+}
+
+TEST(FaultParams, RequiredKeysIntervalsAndSelectNameFileLineKey) {
+  struct Case {
+    const char* yaml;
+    int line;
+    const char* key;
+    const char* rule;
+  };
+  const Case cases[] = {
+      {"board_absent: false\nrotor_loss: {at: 3, fraction: 0.2}\n", 2, "faults.rotor_loss.rotor",
+       "required key is missing"},
+      {"imu_stop:\n  duration: 1\n", 2, "faults.imu_stop.at", "required key is missing"},
+      {"board_hidden: [[1, 2], [4, 3]]\n", 1, "faults.board_hidden[1]", "must have t0 < t1"},
+      {"board_hidden:\n  - [1, 2]\n  - [-1, 3]\n", 3, "faults.board_hidden[1][0]",
+       "must be in [0, 1e+09]"},
+      {"board_hidden: [[1, 2, 3]]\n", 1, "faults.board_hidden[0]", "must be an interval"},
+      {"select: 9\n", 1, "faults.select", "must be in [0, 8]"},
+      {"link_loss: {at: 1, duration: 2, rate: 3}\n", 1, "faults.link_loss.rate", "unknown key"},
+  };
+
+  for (const Case& c : cases) {
+    const config::ConfigError e = FaultsError(c.yaml);
+    EXPECT_EQ(e.file(), "scene.yaml") << e.what();
+    EXPECT_EQ(e.line(), c.line) << e.what();
+    EXPECT_EQ(e.key(), c.key) << e.what();
+    EXPECT_EQ(e.rule().rfind(c.rule, 0), 0u) << e.what();
+  }
+}
+
+TEST(FaultParams, SelectKeepsTheWrittenFaultsAndRemovesTheOthersInEffect) {
+  const Scene s = LoadSampledScene(kScenes + "sweep_faults.yaml", 5).scene;
+  const FaultParams& written = s.faults;
+  ASSERT_NE(written.select, Fault::kAll);
+  // Every fault as written (the dump needs them), one of them in effect.
+  EXPECT_TRUE(written.gyro_bias_step && written.accel_spike && written.imu_stop &&
+              written.attitude_jump && written.rotor_loss && written.camera_frozen &&
+              written.frame_time_jump && written.link_loss);
+  const FaultParams f = written.InEffect();
+  const int given = int(bool(f.gyro_bias_step)) + bool(f.accel_spike) + bool(f.imu_stop) +
+                    bool(f.attitude_jump) + bool(f.rotor_loss) + bool(f.camera_frozen) +
+                    bool(f.frame_time_jump) + bool(f.link_loss);
+  EXPECT_EQ(given, 1);
+  const bool kept[] = {bool(f.gyro_bias_step),  bool(f.accel_spike), bool(f.imu_stop),
+                       bool(f.attitude_jump),   bool(f.rotor_loss),  bool(f.camera_frozen),
+                       bool(f.frame_time_jump), bool(f.link_loss)};
+  EXPECT_TRUE(kept[static_cast<int>(written.select) - 1]);
+  // The dump keeps select and every written fault: it parses back to the same struct.
+  const std::string text = config::EmitYaml(FaultParamsSchema().Dump(written));
+  config::Map m(config::ParseYaml(text, "dump.yaml"), "dump.yaml", "faults");
+  EXPECT_TRUE(FaultParamsSchema().Equal(FaultParamsSchema().Parse(m), written)) << text;
 }
 
 }  // namespace
