@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "app/commands.h"
+#include "common/camera_model.h"
 #include "common/schema.h"
 #include "flight/flight_stack.h"
 #include "sim/resolved_scene.h"
@@ -41,6 +42,13 @@ void WriteKeyReference(std::ostream& os) {
   os << "\n## Vehicle asset\n\n"
         "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";
   config::WriteReferenceTable(os, vehicle_rows);
+  std::vector<config::ReferenceRow> camera_rows;
+  CameraCalibrationSchema().Rows(CameraModel{}, "", &camera_rows);
+  os << "\n## Camera calibration\n\n"
+        "The calibration file a scene's `camera:` names (`assets/cameras/*.yaml`, the YAML of ROS\n"
+        "camera_calibration and OpenCV; common/camera_model.h). Also checked: fx, fy > 0, skew 0,\n"
+        "the principal point inside the image, the distortion invertible over the image.\n";
+  config::WriteReferenceTable(os, camera_rows);
 }
 
 }  // namespace

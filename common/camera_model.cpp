@@ -3,27 +3,10 @@
 #include <cmath>
 
 #include "common/config.h"
+#include "common/schema.h"
 
 namespace quadland {
 namespace {
-
-using config::ConfigError;
-using config::Range;
-
-// Reads {rows, cols, data} and checks the shape.
-std::vector<double> ReadMatrix(config::Map& parent, const std::string& key, int rows, int cols,
-                               Range range) {
-  config::Map m = parent.SubMap(key);
-  const int r = m.Integer("rows", Range::Closed(1, 16));
-  const int c = m.Integer("cols", Range::Closed(1, 16));
-  if (r != rows || c != cols) {
-    m.Fail("rows", "must be a " + std::to_string(rows) + "x" + std::to_string(cols) +
-                       " matrix, got " + std::to_string(r) + "x" + std::to_string(c));
-  }
-  std::vector<double> data = m.Numbers("data", static_cast<std::size_t>(rows * cols), range);
-  m.Finish();
-  return data;
-}
 
 // Eq. 2.32b: normalised undistorted (x, y) -> normalised distorted (x', y').
 Eigen::Vector2d Distort(const std::array<double, 5>& d, double x, double y) {
@@ -76,51 +59,12 @@ Eigen::Vector2d CameraModel::Undistort(const Eigen::Vector2d& pixel) const {
   return x;
 }
 
-CameraModel LoadCameraModel(const std::string& path) {
-  config::Map m = config::LoadYamlFile(path);
-  return ParseCameraModel(m);
-}
+namespace {
 
-CameraModel ParseCameraModel(config::Map& m) {
-  CameraModel cam;
-  cam.width = m.Integer("image_width", Range::Closed(16, 16384));
-  cam.height = m.Integer("image_height", Range::Closed(16, 16384));
-  cam.name = m.String("camera_name", "");
-  const std::vector<double> k = ReadMatrix(m, "camera_matrix", 3, 3, Range::Any());
-  auto fail_k = [&](const std::string& rule) { m.Fail("camera_matrix", rule); };
-  if (!(k[0] > 0.0) || !(k[4] > 0.0)) {
-    fail_k("focal lengths fx = data[0] and fy = data[4] must be > 0 [px]");
-  }
-  if (k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0) {
-    fail_k("must be upper triangular [fx, s, cx, 0, fy, cy, 0, 0, 1]");
-  }
-  if (k[1] != 0.0) {
-    fail_k(
-        "skew data[1] must be 0: OpenCV's projectPoints and solvePnP ignore it, so the "
-        "renderer and the estimator would disagree");
-  }
-  cam.fx = k[0];
-  cam.skew = k[1];
-  cam.cx = k[2];
-  cam.fy = k[4];
-  cam.cy = k[5];
-  if (!(cam.cx > -0.5 && cam.cx < cam.width - 0.5 && cam.cy > -0.5 && cam.cy < cam.height - 0.5)) {
-    fail_k("principal point (cx, cy) must lie inside the image");
-  }
-  m.Choice("distortion_model", {"plumb_bob"});
-  const std::vector<double> d =
-      ReadMatrix(m, "distortion_coefficients", 1, 5, Range::Closed(-100.0, 100.0));
-  for (int i = 0; i < 5; ++i) cam.dist[i] = d[i];
-  // Written by ROS for monocular cameras too; accepted and checked for shape only.
-  if (m.Has("rectification_matrix")) ReadMatrix(m, "rectification_matrix", 3, 3, Range::Any());
-  if (m.Has("projection_matrix")) ReadMatrix(m, "projection_matrix", 3, 4, Range::Any());
-  m.OptionalSubMap("rectification_matrix");  // marks the optional keys as known
-  m.OptionalSubMap("projection_matrix");
-  m.Finish();
-
-  // The distortion must be invertible over the image: every border pixel must undistort to a
-  // point that distorts back onto it (a calibration extrapolated past its valid radius folds
-  // back and would make the renderer and the estimator disagree).
+// The distortion must be invertible over the image: every border pixel must undistort to a
+// point that distorts back onto it (a calibration extrapolated past its valid radius folds back
+// and would make the renderer and the estimator disagree).
+bool DistortionInvertible(const CameraModel& cam) {
   for (int i = 0; i <= 64; ++i) {
     const double s = i / 64.0;
     const Eigen::Vector2d border[4] = {{s * (cam.width - 1), 0.0},
@@ -130,13 +74,69 @@ CameraModel ParseCameraModel(config::Map& m) {
     for (const auto& px : border) {
       const Eigen::Vector2d xu = cam.Undistort(px);
       const Eigen::Vector2d back = cam.Project(Vec3(xu.x(), xu.y(), 1.0));
-      if (!xu.allFinite() || (back - px).norm() > 1e-6) {
-        m.Fail("distortion_coefficients",
-               "distortion is not invertible over the image (folds back near the border)");
-      }
+      if (!xu.allFinite() || (back - px).norm() > 1e-6) return false;
     }
   }
-  return cam;
+  return true;
 }
+
+}  // namespace
+
+const config::Schema<CameraModel>& CameraCalibrationSchema() {
+  using P = CameraModel;
+  using S = config::Schema<P>;
+  static const S schema = [] {
+    S s("camera calibration");
+    s.Integer("image_width", &P::width, "px", "[16, 16384]", "image width").Required();
+    s.Integer("image_height", &P::height, "px", "[16, 16384]", "image height").Required();
+    s.Text("camera_name", &P::name, "name (ROS camera_calibration writes it)");
+    s.Matrix("camera_matrix", 3, 3,
+             {S::Member(&P::fx), S::Member(&P::skew), S::Member(&P::cx), S::Fixed(0),
+              S::Member(&P::fy), S::Member(&P::cy), S::Fixed(0), S::Fixed(0), S::Fixed(1)},
+             "px", "(-inf, inf)", "upper triangular [fx, s, cx, 0, fy, cy, 0, 0, 1]",
+             "K (Eq. 2.30), {rows: 3, cols: 3, data: [fx, s, cx, 0, fy, cy, 0, 0, 1]}")
+        .Required();
+    s.Constant("distortion_model", "plumb_bob", "the distortion of Eq. 2.32");
+    s.Matrix("distortion_coefficients", 1, 5,
+             {S::Element(&P::dist, 0), S::Element(&P::dist, 1), S::Element(&P::dist, 2),
+              S::Element(&P::dist, 3), S::Element(&P::dist, 4)},
+             "", "[-100, 100]", "1x5", "{rows: 1, cols: 5, data: [k1, k2, p1, p2, k3]}")
+        .Required();
+    // Written by ROS for monocular cameras too: accepted and checked for shape only.
+    s.Matrix("rectification_matrix", 3, 3, std::vector<S::Cell>(9, S::Free()), "", "(-inf, inf)",
+             "", "3x3, ROS stereo rectification (shape checked, not used)");
+    s.Matrix("projection_matrix", 3, 4, std::vector<S::Cell>(12, S::Free()), "", "(-inf, inf)", "",
+             "3x4, ROS projection (shape checked, not used)");
+    s.Rule({"camera_matrix"}, [](const P& c) {
+      return c.fx > 0.0 && c.fy > 0.0
+                 ? ""
+                 : "focal lengths fx = data[0] and fy = data[4] must be > 0 [px]";
+    });
+    s.Rule({"camera_matrix"}, [](const P& c) {
+      return c.skew == 0.0 ? ""
+                           : "skew data[1] must be 0: OpenCV's projectPoints and solvePnP "
+                             "ignore it, so the renderer and the estimator would disagree";
+    });
+    s.Rule({"camera_matrix"}, [](const P& c) {
+      return c.cx > -0.5 && c.cx < c.width - 0.5 && c.cy > -0.5 && c.cy < c.height - 0.5
+                 ? ""
+                 : "principal point (cx, cy) must lie inside the image";
+    });
+    s.Rule({"distortion_coefficients"}, [](const P& c) {
+      return DistortionInvertible(c)
+                 ? ""
+                 : "distortion is not invertible over the image (folds back near the border)";
+    });
+    return s;
+  }();
+  return schema;
+}
+
+CameraModel LoadCameraModel(const std::string& path) {
+  config::Map m = config::LoadYamlFile(path);
+  return ParseCameraModel(m);
+}
+
+CameraModel ParseCameraModel(config::Map& m) { return CameraCalibrationSchema().Parse(m); }
 
 }  // namespace quadland

@@ -39,6 +39,15 @@ struct CameraModel {
   Eigen::Vector2d Undistort(const Eigen::Vector2d& pixel) const;
 };
 
+namespace config {
+template <class T>
+class Schema;
+}  // namespace config
+
+// The calibration file's field table (common/schema.h; docs/config-keys.md): parsing, the
+// checks below, dumping and the key reference.
+const config::Schema<CameraModel>& CameraCalibrationSchema();
+
 // Throws config::ConfigError (file, line, key, rule): missing keys, matrix of the wrong
 // dimensions, fx/fy <= 0, skew != 0 (OpenCV ignores it), principal point outside the image,
 // non-finite numbers, unknown keys, distortion_model other than plumb_bob.

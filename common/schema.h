@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <functional>
 #include <optional>
 #include <ostream>
@@ -343,6 +344,126 @@ class Schema {
     };
     f.equal = [m, &sub](const T& a, const T& b) {
       return (a.*m).has_value() == (b.*m).has_value() && (!(a.*m) || sub.Equal(*(a.*m), *(b.*m)));
+    };
+    return Add(std::move(f));
+  }
+
+  // A string (not dumped when empty).
+  Schema& Text(const char* key, std::string T::*m, const char* doc) {
+    Field f = Base(key, "", "", doc);
+    f.range_text = "text";
+    f.parse = [m, key](Map& map, T& t) { t.*m = map.String(key, t.*m); };
+    f.check = [](const T&) { return std::string(); };
+    f.given = [m](const T& t) { return !(t.*m).empty(); };
+    f.dump = [m](const T& t) { return YAML::Node(t.*m); };
+    f.sample = [m](T& t, const Uniform& u) {
+      (t.*m).clear();
+      for (int i = 0, n = int(u() * 12); i < n; ++i) t.*m += char('a' + int(u() * 26) % 26);
+    };
+    f.equal = [m](const T& a, const T& b) { return a.*m == b.*m; };
+    f.text = [m](const T& t) { return t.*m; };
+    return Add(std::move(f));
+  }
+
+  // A required key with one accepted value (a format tag such as `distortion_model: plumb_bob`).
+  Schema& Constant(const char* key, const char* value, const char* doc) {
+    Field f = Base(key, "", "", doc);
+    f.range_text = value;
+    f.required = true;
+    const std::string v = value;
+    f.parse = [key, v](Map& map, T&) { map.Choice(key, {v}); };
+    f.check = [](const T&) { return std::string(); };
+    f.dump = [v](const T&) { return YAML::Node(v); };
+    f.sample = [](T&, const Uniform&) {};
+    f.equal = [](const T&, const T&) { return true; };
+    f.text = [v](const T&) { return v; };
+    return Add(std::move(f));
+  }
+
+  // One cell of a Matrix: a member, a fixed value the file must hold, or anything (not kept).
+  struct Cell {
+    std::function<double&(T&)> ref;  // empty: fixed or free
+    double fixed = 0.0;
+    bool free = false;
+  };
+  static Cell Member(double T::*m) {
+    return {[m](T& t) -> double& { return t.*m; }};
+  }
+  template <std::size_t N>
+  static Cell Element(std::array<double, N> T::*m, std::size_t i) {
+    return {[m, i](T& t) -> double& { return (t.*m)[i]; }};
+  }
+  static Cell Fixed(double v) { return {nullptr, v}; }
+  static Cell Free() { return {nullptr, 0.0, true}; }
+
+  // A ROS/OpenCV matrix `key: {rows: R, cols: C, data: [row-major R*C numbers]}`, each number in
+  // range; a fixed cell that differs fails with `form` (what the matrix must look like). A
+  // matrix of free cells only is checked for shape, not kept and not dumped.
+  Schema& Matrix(const char* key, int rows, int cols, std::vector<Cell> cells, const char* unit,
+                 const char* range, const char* form, const char* doc) {
+    Field f = Base(key, unit, range, doc);
+    const Bounds b = f.bounds;
+    const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
+    const std::string form_rule = form;
+    bool kept = false;
+    for (const Cell& c : cells) kept = kept || bool(c.ref);
+    f.parse = [=](Map& map, T& t) {
+      auto sub = map.OptionalSubMap(key);
+      if (!sub) return;
+      const int r = sub->Integer("rows", Range::Closed(1, 16));
+      const int c = sub->Integer("cols", Range::Closed(1, 16));
+      if (r != rows || c != cols) {
+        sub->Fail("rows", "must be a " + shape + " matrix, got " + std::to_string(r) + "x" +
+                              std::to_string(c));
+      }
+      const std::vector<double> data = sub->Numbers("data", cells.size(), b.At(t));
+      sub->Finish();
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        if (cells[i].ref) {
+          cells[i].ref(t) = data[i];
+        } else if (!cells[i].free && data[i] != cells[i].fixed) {
+          map.Fail(key, "must be " + form_rule);
+        }
+      }
+    };
+    const auto get = [cells](const T& t, std::size_t i) {
+      return cells[i].ref ? cells[i].ref(const_cast<T&>(t)) : cells[i].fixed;
+    };
+    f.check = [cells, b, get](const T& t) {
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        if (!cells[i].ref) continue;
+        const std::string rule = CheckInRange(get(t, i), b.At(t));
+        if (!rule.empty()) return "element " + std::to_string(i) + " " + rule;
+      }
+      return std::string();
+    };
+    f.given = [kept](const T&) { return kept; };
+    f.dump = [rows, cols, cells, get](const T& t) {
+      YAML::Node n(YAML::NodeType::Map);
+      n["rows"] = std::to_string(rows);
+      n["cols"] = std::to_string(cols);
+      YAML::Node data(YAML::NodeType::Sequence);
+      for (std::size_t i = 0; i < cells.size(); ++i) data.push_back(FormatNumber(get(t, i)));
+      data.SetStyle(YAML::EmitterStyle::Flow);
+      n["data"] = data;
+      return n;
+    };
+    f.sample = [cells, b](T& t, const Uniform& u) {
+      for (const Cell& c : cells) {
+        if (c.ref) c.ref(t) = SampleInRange(b.At(t), u);
+      }
+    };
+    f.equal = [cells, get](const T& x, const T& y) {
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        if (!Same(get(x, i), get(y, i))) return false;
+      }
+      return true;
+    };
+    f.text = [cells, get, kept](const T& t) {
+      if (!kept) return std::string("any (shape checked)");
+      std::string s = "[";
+      for (std::size_t i = 0; i < cells.size(); ++i) s += (i ? ", " : "") + FormatNumber(get(t, i));
+      return s + "]";
     };
     return Add(std::move(f));
   }

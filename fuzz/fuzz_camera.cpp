@@ -1,4 +1,4 @@
-// Camera calibration YAML (estimator/camera_model.h): a CameraModel or a ConfigError.
+// Camera calibration YAML (common/camera_model.h): a CameraModel or a ConfigError.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -6,6 +6,7 @@
 
 #include "common/camera_model.h"
 #include "common/config.h"
+#include "common/schema.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace quadland;
@@ -17,6 +18,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const Eigen::Vector2d c(cam.cx, cam.cy);
     const Eigen::Vector2d xu = cam.Undistort(c);
     if (!xu.allFinite()) __builtin_trap();
+    // An accepted calibration dumps to YAML that parses back to the same model.
+    const auto& schema = CameraCalibrationSchema();
+    config::Map back(config::ParseYaml(config::EmitYaml(schema.Dump(cam)), "dump"), "dump", "");
+    if (!schema.Equal(ParseCameraModel(back), cam)) __builtin_trap();
   } catch (const config::ConfigError&) {
   }
   return 0;

@@ -2,11 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <string>
 
 #include "common/config.h"
 #include "common/rng.h"
+#include "common/schema.h"
 
 namespace quadland::estimator {
 namespace {
@@ -72,6 +74,53 @@ TEST_P(BadCamera, ConfigErrorWithFileAndLine) {
     EXPECT_EQ(e.line(), c.line) << e.what();
     EXPECT_EQ(e.key(), c.key) << e.what();
     EXPECT_NE(e.rule().find(c.words), std::string::npos) << e.what();
+  }
+}
+
+// Random valid calibrations: the principal point inside the image and a mild distortion that
+// stays invertible (the table's rules), every other number anywhere in its range.
+CameraModel RandomCalibration(Rng& rng) {
+  CameraModel c;
+  c.width = 16 + static_cast<int>(rng.Uniform() * 4000);
+  c.height = 16 + static_cast<int>(rng.Uniform() * 3000);
+  c.fx = rng.Uniform(50.0, 5000.0);
+  c.fy = rng.Uniform(50.0, 5000.0);
+  c.cx = rng.Uniform(-0.49, c.width - 0.51);
+  c.cy = rng.Uniform(-0.49, c.height - 0.51);
+  // s r < 0.71 at every pixel, r the normalised radius.
+  const double s = 0.5 * std::min({1.0, c.fx / c.width, c.fy / c.height});
+  c.dist = {rng.Uniform(-0.1, 0.1) * s * s, rng.Uniform(-0.05, 0.05) * std::pow(s, 4),
+            rng.Uniform(-1e-3, 1e-3) * s, rng.Uniform(-1e-3, 1e-3) * s,
+            rng.Uniform(-0.01, 0.01) * std::pow(s, 6)};
+  c.name = rng.Uniform() < 0.5 ? "" : "cam" + std::to_string(static_cast<int>(rng.Uniform() * 99));
+  return c;
+}
+
+TEST(CameraModel, CalibrationDumpParsesBack) {
+  const auto& schema = CameraCalibrationSchema();
+  Rng rng(7, Stream::kScene);
+  std::vector<CameraModel> samples = {LoadCameraModel(kDefault)};
+  for (int i = 0; i < 200; ++i) samples.push_back(RandomCalibration(rng));
+  for (const CameraModel& c : samples) {
+    const std::string text = config::EmitYaml(schema.Dump(c));
+    ASSERT_EQ(schema.Check(c).key, "") << schema.Check(c).rule << "\n" << text;
+    config::Map m(config::ParseYaml(text, "cal.yaml"), "cal.yaml", "");
+    CameraModel back;
+    ASSERT_NO_THROW(back = ParseCameraModel(m)) << text;
+    EXPECT_TRUE(schema.Equal(back, c)) << text;
+    EXPECT_EQ(config::EmitYaml(schema.Dump(back)), text);
+  }
+}
+
+TEST(CameraModel, TableRulesHoldForValuesSetInCode) {
+  CameraModel c = LoadCameraModel(kDefault);
+  c.cx = c.width + 10.0;
+  try {
+    CameraCalibrationSchema().Validate(c);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'camera_matrix': principal point"), std::string::npos)
+        << e.what();
   }
 }
 
