@@ -6,6 +6,7 @@
 #include "app/commands.h"
 #include "common/camera_model.h"
 #include "common/schema.h"
+#include "estimator/board.h"
 #include "flight/flight_stack.h"
 #include "sim/resolved_scene.h"
 
@@ -49,6 +50,13 @@ void WriteKeyReference(std::ostream& os) {
         "camera_calibration and OpenCV; common/camera_model.h). Also checked: fx, fy > 0, skew 0,\n"
         "the principal point inside the image, the distortion invertible over the image.\n";
   config::WriteReferenceTable(os, camera_rows);
+  std::vector<config::ReferenceRow> board_rows;
+  estimator::BoardFileReference(&board_rows);
+  os << "\n## Board file\n\n"
+        "The marker board a scene's `board:` names (`assets/boards/*.board`, estimator/board.h):\n"
+        "one row a line, `id = size [(x,y,z)]`, `sheet = extent_x x extent_y (x,y,z)`,\n"
+        "`dictionary = NAME`; the columns of each row below.\n";
+  config::WriteReferenceTable(os, board_rows);
 }
 
 }  // namespace

@@ -12,11 +12,12 @@
 namespace quadland::config {
 namespace {
 
-std::string Format(const std::string& file, int line, const std::string& key,
+std::string Format(const std::string& file, int line, int column, const std::string& key,
                    const std::string& rule) {
   std::ostringstream os;
   os << file;
   if (line > 0) os << ":" << line;
+  if (line > 0 && column > 0) os << ":" << column;
   os << ": ";
   if (!key.empty()) os << "key '" << key << "': ";
   os << rule;
@@ -33,9 +34,13 @@ std::string Shown(const YAML::Node& n) {
 }  // namespace
 
 ConfigError::ConfigError(std::string file, int line, std::string key, std::string rule)
-    : std::runtime_error(Format(file, line, key, rule)),
+    : ConfigError(std::move(file), line, 0, std::move(key), std::move(rule)) {}
+
+ConfigError::ConfigError(std::string file, int line, int column, std::string key, std::string rule)
+    : std::runtime_error(Format(file, line, column, key, rule)),
       file_(std::move(file)),
       line_(line),
+      column_(column),
       key_(std::move(key)),
       rule_(std::move(rule)) {}
 

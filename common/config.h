@@ -22,18 +22,22 @@
 
 namespace quadland::config {
 
-// A configuration error: "FILE:LINE: key 'a.b': RULE". line is 0 when unknown.
+// A configuration error: "FILE:LINE: key 'a.b': RULE", or "FILE:LINE:COLUMN: ..." for text
+// tables. line and column are 0 when unknown.
 class ConfigError : public std::runtime_error {
  public:
   ConfigError(std::string file, int line, std::string key, std::string rule);
+  ConfigError(std::string file, int line, int column, std::string key, std::string rule);
   const std::string& file() const { return file_; }
   int line() const { return line_; }
+  int column() const { return column_; }
   const std::string& key() const { return key_; }
   const std::string& rule() const { return rule_; }
 
  private:
   std::string file_;
   int line_;
+  int column_ = 0;
   std::string key_;
   std::string rule_;
 };

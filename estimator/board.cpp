@@ -4,43 +4,44 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include "common/config.h"
+#include "common/schema.h"
 
 namespace quadland::estimator {
 namespace {
 
 using config::ConfigError;
 
-constexpr double kMaxSize = 2.0;      // [m]
-constexpr double kMaxCoord = 1000.0;  // [m] |displacement| bound (catches unit slips)
-
-// A cursor over one line of the board file. Errors name the file and the line.
+// A cursor over the text right of '=' on one board line. Errors name the file, the line, the
+// 1-based column of the text at fault and the row's key.
 class LineScanner {
  public:
-  LineScanner(const std::string& text, const std::string& file, int line, std::string key)
-      : s_(text), file_(file), line_(line), key_(std::move(key)) {}
+  // column: the 1-based column of text[0] in the file's line.
+  LineScanner(const std::string& text, const std::string& file, int line, int column,
+              std::string key)
+      : s_(text), file_(file), line_(line), column_(column), key_(std::move(key)) {}
 
   void SkipSpace() {
     while (pos_ < s_.size() && (s_[pos_] == ' ' || s_[pos_] == '\t')) ++pos_;
+    token_ = pos_;
   }
   bool AtEnd() {
     SkipSpace();
     return pos_ >= s_.size();
   }
-  bool Peek(char c) {
+  void Expect(char c, const std::string& what) {
     SkipSpace();
-    return pos_ < s_.size() && s_[pos_] == c;
-  }
-  void Expect(char c, const char* what) {
-    SkipSpace();
-    if (pos_ >= s_.size() || s_[pos_] != c) Fail(std::string("expected ") + what);
+    if (pos_ >= s_.size() || s_[pos_] != c) Fail("expected " + what);
     ++pos_;
   }
-  // A decimal number (strtod syntax, no hex, no inf/nan words).
-  double Number(const char* what) {
+  // A decimal number (strtod syntax, no hex, no inf/nan words) in range.
+  double Number(const std::string& what, const std::string& label, const config::Range& range,
+                const std::string& unit) {
     SkipSpace();
     const std::size_t start = pos_;
     while (pos_ < s_.size() &&
@@ -57,15 +58,18 @@ class LineScanner {
       used = 0;
     }
     if (tok.empty() || used != tok.size()) {
-      Fail(std::string("expected ") + what + ", got '" + Rest(start) + "'");
+      Fail("expected " + what + ", got '" + Rest(start) + "'");
     }
-    if (!std::isfinite(v)) Fail(std::string(what) + " must be finite, got '" + tok + "'");
+    if (!std::isfinite(v)) Fail(what + " must be finite, got '" + tok + "'");
+    if (!range.Contains(v)) {
+      Fail(label + " must be in " + range.Describe() + " " + unit + ", got " + tok);
+    }
     return v;
   }
+  // At the token last started.
   [[noreturn]] void Fail(const std::string& rule) const {
-    throw ConfigError(file_, line_, key_, rule);
+    throw ConfigError(file_, line_, column_ + static_cast<int>(token_), key_, rule);
   }
-  void set_key(std::string key) { key_ = std::move(key); }
 
  private:
   std::string Rest(std::size_t from) const {
@@ -75,20 +79,171 @@ class LineScanner {
   const std::string& s_;
   const std::string& file_;
   int line_;
+  int column_;
   std::string key_;
   std::size_t pos_ = 0;
+  std::size_t token_ = 0;
 };
 
-Vec3 ParseTriple(LineScanner& sc) {
-  sc.Expect('(', "'(' starting the centre (x,y,z) [m]");
-  Vec3 p;
-  for (int i = 0; i < 3; ++i) {
-    p[i] = sc.Number("a coordinate [m]");
-    if (std::fabs(p[i]) > kMaxCoord) sc.Fail("coordinate beyond 1000 m");
-    if (i < 2) sc.Expect(',', "',' between the coordinates x,y,z");
+// The columns of one kind of board row (the text right of `key =`): each a number or a centre
+// (x,y,z), with its unit, range and doc, stated once. They drive the parser, the range checks of
+// values set in code, the dump and the key reference.
+template <class T>
+class RowSchema {
+ public:
+  explicit RowSchema(std::string row) : row_(std::move(row)) {}
+
+  // A number; `before` (if any) is the literal that precedes it, as in `0.297 x 0.210`.
+  RowSchema& Number(const char* name, double T::*m, const char* unit, const char* range,
+                    const char* what, const char* label, const char* doc, char before = 0,
+                    const char* before_what = "") {
+    Column c = Base(name, unit, range, doc);
+    const config::Range r = c.range;
+    const std::string u = unit, w = what, l = label, bw = before_what;
+    c.parse = [=](LineScanner& sc, T& t) {
+      if (before) sc.Expect(before, bw);
+      t.*m = sc.Number(w, l, r, u);
+    };
+    c.dump = [m, before](const T& t) {
+      return std::string(before ? std::string(" ") + before + " " : " ") +
+             config::FormatNumber(t.*m);
+    };
+    c.check = [m, r, l, u](const T& t) { return Ranged(t.*m, r, l, u); };
+    return Add(std::move(c));
   }
-  sc.Expect(')', "')' closing the centre (x,y,z)");
-  return p;
+
+  // A centre `(x,y,z)`; optional: it may be left out at the end of the row.
+  template <class V>
+  RowSchema& Centre(const char* name, V T::*m, const char* unit, const char* range,
+                    const char* doc) {
+    constexpr bool kOptional = !std::is_same_v<V, Vec3>;
+    Column c = Base(name, unit, range, doc);
+    c.optional = kOptional;
+    const config::Range r = c.range;
+    const std::string u = unit;
+    c.parse = [m, r, u](LineScanner& sc, T& t) {
+      sc.Expect('(', "'(' starting the centre (x,y,z) [m]");
+      Vec3 p;
+      for (int i = 0; i < 3; ++i) {
+        p[i] = sc.Number("a coordinate [m]", "coordinate", r, u);
+        if (i < 2) sc.Expect(',', "',' between the coordinates x,y,z");
+      }
+      sc.Expect(')', "')' closing the centre (x,y,z)");
+      t.*m = p;
+    };
+    const auto get = [m](const T& t) -> const Vec3* {
+      if constexpr (kOptional) {
+        return (t.*m) ? &*(t.*m) : nullptr;
+      } else {
+        return &(t.*m);
+      }
+    };
+    c.dump = [get](const T& t) {
+      const Vec3* p = get(t);
+      if (!p) return std::string();
+      return " (" + config::FormatNumber(p->x()) + "," + config::FormatNumber(p->y()) + "," +
+             config::FormatNumber(p->z()) + ")";
+    };
+    c.check = [get, r, u](const T& t) {
+      const Vec3* p = get(t);
+      for (int i = 0; p && i < 3; ++i) {
+        const std::string rule = Ranged((*p)[i], r, "coordinate", u);
+        if (!rule.empty()) return rule;
+      }
+      return std::string();
+    };
+    return Add(std::move(c));
+  }
+
+  // The columns in order; an optional last column may be absent. Nothing may follow.
+  void Parse(LineScanner& sc, T* t) const {
+    for (const Column& c : columns_) {
+      if (c.optional && sc.AtEnd()) break;
+      c.parse(sc, *t);
+    }
+    if (!sc.AtEnd()) sc.Fail("unexpected text after the " + row_);
+  }
+  // The text right of '=' (leading space included).
+  std::string Dump(const T& t) const {
+    std::string s;
+    for (const Column& c : columns_) s += c.dump(t);
+    return s;
+  }
+  // "" or the first column out of its range: "COLUMN: RULE".
+  std::string Check(const T& t) const {
+    for (const Column& c : columns_) {
+      if (const std::string rule = c.check(t); !rule.empty()) return c.name + ": " + rule;
+    }
+    return "";
+  }
+  void Rows(std::vector<config::ReferenceRow>* rows) const {
+    for (const Column& c : columns_) {
+      rows->push_back(
+          {row_ + "." + c.name, c.unit, c.range_text, c.optional ? "absent" : "required", c.doc});
+    }
+  }
+
+ private:
+  struct Column {
+    std::string name, unit, range_text, doc;
+    config::Range range;
+    bool optional = false;
+    std::function<void(LineScanner&, T&)> parse;
+    std::function<std::string(const T&)> dump;
+    std::function<std::string(const T&)> check;
+  };
+
+  static std::string Ranged(double v, const config::Range& r, const std::string& label,
+                            const std::string& unit) {
+    if (std::isfinite(v) && r.Contains(v)) return "";
+    return label + " must be in " + r.Describe() + " " + unit + ", got " + config::FormatNumber(v);
+  }
+
+  Column Base(const char* name, const char* unit, const char* range, const char* doc) const {
+    Column c;
+    c.name = name;
+    c.unit = unit;
+    c.doc = doc;
+    c.range_text = range;
+    const config::Interval iv = config::Interval::Parse(range);
+    c.range = {iv.lo.value, iv.hi.value, iv.lo_open, iv.hi_open};
+    return c;
+  }
+  RowSchema& Add(Column c) {
+    columns_.push_back(std::move(c));
+    return *this;
+  }
+
+  std::string row_;
+  std::vector<Column> columns_;
+};
+
+// `id = size [(x,y,z)]`: a marker (the id left of '=' is read by ParseBoard).
+const RowSchema<BoardMarker>& MarkerRow() {
+  static const RowSchema<BoardMarker> row = [] {
+    RowSchema<BoardMarker> r("marker");
+    r.Number("size", &BoardMarker::size, "m", "(0, 2]", "the marker size [m]", "size",
+             "side of the black square (outer edge of the border)");
+    r.Centre("centre", &BoardMarker::p_G, "m", "[-1000, 1000]",
+             "centre in G, (x,y,z); absent: detectable only, not part of the board pose");
+    return r;
+  }();
+  return row;
+}
+
+// `sheet = extent_x x extent_y (x,y,z)`: the printed sheet.
+const RowSchema<BoardSheet>& SheetRow() {
+  static const RowSchema<BoardSheet> row = [] {
+    RowSchema<BoardSheet> r("sheet");
+    r.Number("extent_x", &BoardSheet::extent_x, "m", "(0, 10]", "the sheet extent along X_G [m]",
+             "sheet extents", "extent along X_G");
+    r.Number("extent_y", &BoardSheet::extent_y, "m", "(0, 10]", "the sheet extent along Y_G [m]",
+             "sheet extents", "extent along Y_G", 'x',
+             "'x' between the sheet extents (e.g. 0.297 x 0.210)");
+    r.Centre("centre", &BoardSheet::centre_G, "m", "[-1000, 1000]", "centre in G, (x,y,z)");
+    return r;
+  }();
+  return row;
 }
 
 std::string Trim(const std::string& s) {
@@ -115,7 +270,7 @@ void ParseDictionaryLine(const std::string& rhs, const std::string& file, int li
                          Board* board) {
   if (board->dictionary_line > 0) {
     throw ConfigError(
-        file, line_no, "dictionary",
+        file, line_no, 1, "dictionary",
         "dictionary given twice (first on line " + std::to_string(board->dictionary_line) + ")");
   }
   const std::string name = Trim(rhs);
@@ -124,7 +279,7 @@ void ParseDictionaryLine(const std::string& rhs, const std::string& file, int li
     std::string known;
     for (const MarkerDictionary& k : MarkerDictionaries())
       known += (known.empty() ? "" : ", ") + k.name;
-    throw ConfigError(file, line_no, "dictionary",
+    throw ConfigError(file, line_no, 1, "dictionary",
                       "unknown dictionary '" + name + "' (OpenCV 4.6 names: " + known + ")");
   }
   board->dictionary = *d;
@@ -136,7 +291,7 @@ void CheckIdsInDictionary(const Board& board, const std::string& file) {
   const MarkerDictionary& d = board.dictionary;
   for (const BoardMarker& m : board.markers) {
     if (m.id >= d.size) {
-      throw ConfigError(file, m.line, "marker " + std::to_string(m.id),
+      throw ConfigError(file, m.line, 1, "marker " + std::to_string(m.id),
                         "id outside " + d.name + " (0.." + std::to_string(d.size - 1) + ")" +
                             (board.dictionary_line > 0
                                  ? " chosen on line " + std::to_string(board.dictionary_line)
@@ -207,14 +362,15 @@ Board ParseBoard(const std::string& text, const std::string& file) {
   std::istringstream in(text);
   std::string raw;
   int line_no = 0;
-  bool have_sheet = false;
   while (std::getline(in, raw)) {
     ++line_no;
     const std::string body = Trim(raw.substr(0, raw.find('#')));
     if (body.empty()) continue;
-    for (unsigned char c : body) {
+    const int column0 = static_cast<int>(raw.find_first_not_of(" \t\r")) + 1;  // of body[0]
+    for (std::size_t i = 0; i < body.size(); ++i) {
+      const unsigned char c = body[i];
       if (c != '\t' && (c < 0x20 || c > 0x7e)) {
-        throw ConfigError(file, line_no, "line",
+        throw ConfigError(file, line_no, column0 + static_cast<int>(i), "line",
                           "unexpected character (code " + std::to_string(c) +
                               "): expected 'id = size [(x,y,z)]'");
       }
@@ -222,25 +378,17 @@ Board ParseBoard(const std::string& text, const std::string& file) {
     const auto eq = body.find('=');
     if (eq == std::string::npos) {
       throw ConfigError(
-          file, line_no, "line",
+          file, line_no, column0, "line",
           "expected 'id = size_in_m' or 'id = size_in_m (x,y,z)', got '" + body + "'");
     }
     const std::string lhs = Trim(body.substr(0, eq));
     const std::string rhs = body.substr(eq + 1);
+    const int rhs_column = column0 + static_cast<int>(eq) + 1;
     if (lhs == "sheet") {
-      LineScanner sc(rhs, file, line_no, "sheet");
-      if (have_sheet) sc.Fail("sheet given twice");
-      have_sheet = true;
-      BoardSheet& sh = board.sheet;
-      sh.extent_x = sc.Number("the sheet extent along X_G [m]");
-      sc.Expect('x', "'x' between the sheet extents (e.g. 0.297 x 0.210)");
-      sh.extent_y = sc.Number("the sheet extent along Y_G [m]");
-      if (!(sh.extent_x > 0 && sh.extent_y > 0 && sh.extent_x <= 10 && sh.extent_y <= 10)) {
-        sc.Fail("sheet extents must be in (0, 10] m");
-      }
-      sh.centre_G = ParseTriple(sc);
-      if (!sc.AtEnd()) sc.Fail("unexpected text after the sheet centre");
-      sh.line = line_no;
+      LineScanner sc(rhs, file, line_no, rhs_column, "sheet");
+      if (board.sheet.line > 0) sc.Fail("sheet given twice");
+      SheetRow().Parse(sc, &board.sheet);
+      board.sheet.line = line_no;
       continue;
     }
     if (lhs == "dictionary") {
@@ -248,26 +396,24 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       continue;
     }
     if (lhs.empty() || lhs.size() > 9 || lhs.find_first_not_of("0123456789") != std::string::npos) {
-      throw ConfigError(file, line_no, "line",
+      throw ConfigError(file, line_no, column0, "line",
                         "marker id must be a whole number 0.." + std::to_string(MaxAnyId()) +
                             ", got '" + lhs + "'");
     }
     BoardMarker m;
     m.id = std::stoi(lhs);
     m.line = line_no;
-    LineScanner sc(rhs, file, line_no, "marker " + lhs);
+    LineScanner sc(rhs, file, line_no, rhs_column, "marker " + lhs);
     if (m.id > MaxAnyId()) {
-      sc.Fail("id outside every OpenCV dictionary (0.." + std::to_string(MaxAnyId()) + ")");
+      throw ConfigError(
+          file, line_no, column0, "marker " + lhs,
+          "id outside every OpenCV dictionary (0.." + std::to_string(MaxAnyId()) + ")");
     }
     if (const BoardMarker* other = board.Find(m.id)) {
-      sc.Fail("duplicate id (first on line " + std::to_string(other->line) + ")");
+      throw ConfigError(file, line_no, column0, "marker " + lhs,
+                        "duplicate id (first on line " + std::to_string(other->line) + ")");
     }
-    m.size = sc.Number("the marker size [m]");
-    if (!(m.size > 0.0) || m.size > kMaxSize) {
-      sc.Fail("size must be in (0, 2] m, got " + std::to_string(m.size));
-    }
-    if (!sc.AtEnd()) m.p_G = ParseTriple(sc);
-    if (!sc.AtEnd()) sc.Fail("unexpected text after the marker");
+    MarkerRow().Parse(sc, &m);
     board.markers.push_back(m);
   }
   if (board.markers.empty()) {
@@ -291,7 +437,7 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       // 1e-9 m tolerance for rounding in the file.
       if (d.x() < black + gap - 1e-9 && d.y() < black + gap - 1e-9) {
         throw ConfigError(
-            file, a.line, "marker " + std::to_string(a.id),
+            file, a.line, 1, "marker " + std::to_string(a.id),
             std::string(d.x() < black && d.y() < black ? "overlaps" : "is too close to") +
                 " marker " + std::to_string(b.id) + " (line " + std::to_string(b.line) +
                 "): black squares need a white gap of at least half a cell (size/" +
@@ -331,12 +477,38 @@ Board ParseBoard(const std::string& text, const std::string& file) {
       if (std::fabs(m.p_G->x() - sh.centre_G.x()) + h > 0.5 * sh.extent_x + 1e-9 ||
           std::fabs(m.p_G->y() - sh.centre_G.y()) + h > 0.5 * sh.extent_y + 1e-9 ||
           std::fabs(m.p_G->z() - sh.centre_G.z()) > 1e-9) {
-        throw ConfigError(file, m.line, "marker " + std::to_string(m.id),
+        throw ConfigError(file, m.line, 1, "marker " + std::to_string(m.id),
                           "lies outside the sheet given on line " + std::to_string(sh.line));
       }
     }
   }
   return board;
+}
+
+std::string DumpBoard(const Board& board) {
+  const auto valid = [](const std::string& row, const std::string& rule) {
+    if (!rule.empty()) throw std::invalid_argument("board: " + row + ": " + rule);
+  };
+  std::string out;
+  if (board.dictionary_line > 0) out += "dictionary = " + board.dictionary.name + "\n";
+  for (const BoardMarker& m : board.markers) {
+    valid("marker " + std::to_string(m.id), MarkerRow().Check(m));
+    out += std::to_string(m.id) + " =" + MarkerRow().Dump(m) + "\n";
+  }
+  if (board.sheet.line > 0) {
+    valid("sheet", SheetRow().Check(board.sheet));
+    out += "sheet =" + SheetRow().Dump(board.sheet) + "\n";
+  }
+  return out;
+}
+
+void BoardFileReference(std::vector<config::ReferenceRow>* rows) {
+  rows->push_back({"marker.id", "", "[0, dictionary size - 1]", "required",
+                   "left of '=': the marker's id in the board's dictionary, unique"});
+  MarkerRow().Rows(rows);
+  SheetRow().Rows(rows);
+  rows->push_back({"dictionary.name", "", "OpenCV 4.6 predefined names",
+                   DefaultMarkerDictionary().name, "`dictionary = NAME`, at most once"});
 }
 
 Board LoadBoard(const std::string& path) {

@@ -23,11 +23,13 @@
 // positioned markers grown by one marker cell (s/7 for 7 cells) of the largest marker, at least
 // 10 mm.
 //
-// Rules checked (ConfigError with file and line): syntax, a known dictionary name, id inside
-// the dictionary (0..size-1), unique ids,
-// 0 < size <= 2 m, finite numbers, no two positioned markers (in one plane) overlapping or
-// closer than half a cell (size/14 for 7 cells) of the larger one (the white gap the detector
-// needs), every positioned marker inside an explicit sheet, at least one marker.
+// Each row's columns (unit, range, doc) are stated once, in the row tables of board.cpp: they
+// drive parsing, the range checks, DumpBoard and the key reference (docs/config-keys.md).
+// Rules checked (ConfigError with file, line and column): syntax, a known dictionary name, id
+// inside the dictionary (0..size-1), unique ids, 0 < size <= 2 m, finite numbers, no two positioned
+// markers (in one plane) overlapping or closer than half a cell (size/14 for 7 cells) of the larger
+// one (the white gap the detector needs), every positioned marker inside an explicit sheet, at
+// least one marker.
 #pragma once
 
 #include <array>
@@ -37,6 +39,10 @@
 #include <vector>
 
 #include "common/geometry.h"
+
+namespace quadland::config {
+struct ReferenceRow;
+}  // namespace quadland::config
 
 namespace quadland::estimator {
 
@@ -88,6 +94,13 @@ struct Board {
   const BoardMarker* Find(int id) const;  // nullptr when the id is not on the board
   // Reference point in G is the origin by definition.
 };
+
+// The board file as text that ParseBoard reads back to the same markers, sheet (when given) and
+// dictionary (when given), one row a line, numbers in their shortest exact form. Throws
+// std::invalid_argument for a value outside its column's range.
+std::string DumpBoard(const Board& board);
+// The board file's row tables (columns with unit, range and doc) as key reference rows.
+void BoardFileReference(std::vector<config::ReferenceRow>* rows);
 
 // Parses board text; `file` is only used in messages. Throws config::ConfigError (file, line,
 // key = the marker id, "dictionary" or "line", rule) for: bad syntax, an unknown dictionary,

@@ -15,6 +15,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (m.id < 0 || m.id >= b.dictionary.size) __builtin_trap();  // ids are the dictionary's
       if (m.p_G) (void)m.CornersG();
     }
+    // An accepted board dumps to text that parses back to the same dump.
+    const std::string dump = quadland::estimator::DumpBoard(b);
+    if (quadland::estimator::DumpBoard(quadland::estimator::ParseBoard(dump, "dump")) != dump) {
+      __builtin_trap();
+    }
   } catch (const quadland::config::ConfigError&) {
   }
   return 0;

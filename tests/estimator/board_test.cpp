@@ -6,6 +6,7 @@
 #include <string>
 
 #include "common/config.h"
+#include "common/rng.h"
 
 namespace quadland::estimator {
 namespace {
@@ -160,6 +161,106 @@ TEST(Board, AprilTagBoardHasTheDefaultLayout) {
   EXPECT_EQ(tag.sheet.centre_G, def.sheet.centre_G);
 }
 
+// Random valid boards: unique ids of a random dictionary, markers on a 0.7 m grid (no two
+// closer than the quiet gap), some detectable only, an explicit sheet around them or none.
+Board RandomBoard(Rng& rng) {
+  Board b;
+  const auto& all = MarkerDictionaries();
+  if (rng.Uniform() < 0.5) {
+    b.dictionary = all[std::min(all.size() - 1, std::size_t(rng.Uniform() * all.size()))];
+    b.dictionary_line = 1;
+  }
+  const int n = 1 + static_cast<int>(rng.Uniform() * 8);
+  const double z = rng.Uniform() < 0.5 ? 0.0 : rng.Uniform(-1.0, 1.0);
+  for (int i = 0; i < n && i < b.dictionary.size; ++i) {
+    BoardMarker m;
+    do {
+      m.id = static_cast<int>(rng.Uniform() * b.dictionary.size);
+    } while (b.Find(m.id));
+    m.size = rng.Uniform() < 0.1 ? 2.0 : rng.Uniform(1e-3, 0.3);
+    if (rng.Uniform() < 0.7) {
+      m.size = std::min(m.size, 0.3);
+      m.p_G =
+          Vec3(0.7 * (i % 3) + rng.Uniform(-0.1, 0.1), 0.7 * (i / 3) + rng.Uniform(-0.1, 0.1), z);
+    }
+    b.markers.push_back(m);
+  }
+  if (rng.Uniform() < 0.5) {
+    b.sheet = {3.0 + rng.Uniform(), 3.0 + rng.Uniform(), Vec3(0.7, 0.7, z), 1};
+  }
+  return b;
+}
+
+void ExpectSameBoard(const Board& a, const Board& b, const std::string& text) {
+  ASSERT_EQ(a.markers.size(), b.markers.size()) << text;
+  for (std::size_t i = 0; i < a.markers.size(); ++i) {
+    EXPECT_EQ(a.markers[i].id, b.markers[i].id) << text;
+    EXPECT_EQ(a.markers[i].size, b.markers[i].size) << text;
+    EXPECT_EQ(a.markers[i].p_G.has_value(), b.markers[i].p_G.has_value()) << text;
+    if (a.markers[i].p_G && b.markers[i].p_G) EXPECT_EQ(*a.markers[i].p_G, *b.markers[i].p_G);
+  }
+  EXPECT_EQ(a.sheet.line > 0, b.sheet.line > 0) << text;
+  if (a.sheet.line > 0 && b.sheet.line > 0) {
+    EXPECT_EQ(a.sheet.extent_x, b.sheet.extent_x) << text;
+    EXPECT_EQ(a.sheet.extent_y, b.sheet.extent_y) << text;
+    EXPECT_EQ(a.sheet.centre_G, b.sheet.centre_G) << text;
+  }
+  EXPECT_EQ(a.dictionary.name, b.dictionary.name) << text;
+  EXPECT_EQ(a.dictionary_line > 0, b.dictionary_line > 0) << text;
+}
+
+TEST(Board, DumpParsesBack) {
+  Rng rng(11, Stream::kScene);
+  std::vector<Board> boards = {
+      LoadBoard(std::string(QL_SOURCE_DIR) + "/assets/boards/default.board")};
+  for (int i = 0; i < 300; ++i) boards.push_back(RandomBoard(rng));
+  for (const Board& b : boards) {
+    const std::string text = DumpBoard(b);
+    Board back;
+    ASSERT_NO_THROW(back = ParseBoard(text, "dump.board")) << text;
+    ExpectSameBoard(back, b, text);
+    EXPECT_EQ(DumpBoard(back), text);
+  }
+  // The column ranges hold for values set in code too.
+  Board bad = boards.front();
+  bad.markers[1].size = 2.5;
+  EXPECT_THROW(DumpBoard(bad), std::invalid_argument);
+}
+
+TEST(Board, ErrorsNameLineColumnAndKey) {
+  struct Case {
+    const char* text;
+    int line, column;
+    const char* key;
+    const char* words;
+  };
+  const Case cases[] = {
+      {"1 = 3\n", 1, 5, "marker 1", "size must be in (0, 2] m"},
+      {"# c\n  12 = 0.1 (0,x,0)\n", 2, 15, "marker 12", "expected a coordinate"},
+      {"1 = 0.1 (0,0,0) extra\n", 1, 17, "marker 1", "unexpected text"},
+      {"1 = 0.1\nsheet = 1 x 0 (0,0,0)\n", 2, 13, "sheet", "sheet extents must be in (0, 10]"},
+      {"1 = 0.1\nsheet = 1 y 1 (0,0,0)\n", 2, 11, "sheet", "expected 'x'"},
+      {"1 = 0.1\n 2 = 0.1 (0,0\n", 2, 14, "marker 2", "expected ','"},
+      {"1 = 0.1\n\t\xff\n", 2, 2, "line", "unexpected character"},
+  };
+  for (const Case& c : cases) {
+    try {
+      ParseBoard(c.text, "mem");
+      ADD_FAILURE() << "accepted: " << c.text;
+    } catch (const config::ConfigError& e) {
+      EXPECT_EQ(e.line(), c.line) << e.what();
+      EXPECT_EQ(e.column(), c.column) << e.what();
+      EXPECT_EQ(e.key(), c.key) << e.what();
+      EXPECT_NE(e.rule().find(c.words), std::string::npos) << e.what();
+      EXPECT_EQ(
+          std::string(e.what()).rfind(
+              "mem:" + std::to_string(c.line) + ":" + std::to_string(c.column) + ": key '", 0),
+          0u)
+          << e.what();
+    }
+  }
+}
+
 TEST(Board, MoreRules) {
   auto fails = [](const std::string& text, const std::string& words) {
     try {
@@ -177,7 +278,7 @@ TEST(Board, MoreRules) {
   fails("1 = 0.1 (0,0,0)\nsheet = 0.05 x 0.05 (0,0,0)\n", "outside the sheet");
   fails("1 = 0.1\nsheet = 1 x 1 (0,0,0)\nsheet = 1 x 1 (0,0,0)\n", "sheet given twice");
   fails("1 = 0.1\nsheet = 0 x 1 (0,0,0)\n", "sheet extents");
-  fails("1 = 0.1 (0,0,0)\n2 = 0.1 (5000,0,0)\n", "beyond 1000 m");
+  fails("1 = 0.1 (0,0,0)\n2 = 0.1 (5000,0,0)\n", "coordinate must be in [-1000, 1000] m");
   // Markers with a gap of exactly half a cell are fine; in other planes they never clash.
   EXPECT_NO_THROW(ParseBoard("1 = 0.07 (0,0,0)\n2 = 0.07 (0.075,0,0)\n", "mem"));
   EXPECT_NO_THROW(ParseBoard("1 = 0.1 (0,0,0)\n2 = 0.1 (0,0,0.5)\n", "mem"));
