@@ -135,7 +135,7 @@ const TrialFrames& FramesFor(std::uint64_t seed) {
   const sim::CameraSim cam(s.camera_sim.value_or(sim::CameraSimParams{}), f.camera, f.board, s.dock,
                            seed);
   for (std::int64_t k = 0; cam.ExposureEnd(k) <= run.timing.simulated + 1e-9; ++k) {
-    if (Started(s.faults.camera_dead_after, cam.ExposureStart(k)) || cam.Dropped(k)) continue;
+    if (sim::Started(s.faults.camera_dead_after, cam.ExposureStart(k)) || cam.Dropped(k)) continue;
     const auto camera_at = [&](double t) {
       return sim::CameraPoseInG(BodyPoseAt(rows, t), s.vehicle.camera_mount());
     };
