@@ -4,7 +4,9 @@
 #include <iostream>
 
 #include "app/commands.h"
+#include "common/camera_model.h"
 #include "common/schema.h"
+#include "estimator/board.h"
 #include "flight/flight_stack.h"
 #include "sim/resolved_scene.h"
 
@@ -15,6 +17,7 @@ void WriteKeyReference(std::ostream& os) {
   std::vector<config::ReferenceRow> rows;
   flight::FlightConfigSchema().Rows(flight::FlightConfig{}, "", &rows);
   sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
+  sim::FaultParamsSchema().Rows(sim::FaultParams{}, "faults.", &rows);
   sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
   sim::DockParamsSchema().Rows(sim::DockParams{}, "dock.", &rows);
   sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
@@ -34,12 +37,26 @@ void WriteKeyReference(std::ostream& os) {
         "dock give them) and without `stack.control_rate` and `stack.imu_rate` "
         "(`trial.control_rate`\n"
         "and the vehicle's `imu.rate`), and the sections `physics`, `dock`, `initial`,\n"
-        "`camera_sim`, `trial`, `wind` and `precland`. A range bound may name another key of\n"
-        "the section.\n";
+        "`camera_sim`, `trial`, `faults`, `wind` and `precland`. A range bound may name another\n"
+        "key of the section.\n";
   config::WriteReferenceTable(os, rows);
   os << "\n## Vehicle asset\n\n"
         "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";
   config::WriteReferenceTable(os, vehicle_rows);
+  std::vector<config::ReferenceRow> camera_rows;
+  CameraCalibrationSchema().Rows(CameraModel{}, "", &camera_rows);
+  os << "\n## Camera calibration\n\n"
+        "The calibration file a scene's `camera:` names (`assets/cameras/*.yaml`, the YAML of ROS\n"
+        "camera_calibration and OpenCV; common/camera_model.h). Also checked: fx, fy > 0, skew 0,\n"
+        "the principal point inside the image, the distortion invertible over the image.\n";
+  config::WriteReferenceTable(os, camera_rows);
+  std::vector<config::ReferenceRow> board_rows;
+  estimator::BoardFileReference(&board_rows);
+  os << "\n## Board file\n\n"
+        "The marker board a scene's `board:` names (`assets/boards/*.board`, estimator/board.h):\n"
+        "one row a line, `id = size [(x,y,z)]`, `sheet = extent_x x extent_y (x,y,z)`,\n"
+        "`dictionary = NAME`; the columns of each row below.\n";
+  config::WriteReferenceTable(os, board_rows);
 }
 
 }  // namespace

@@ -12,11 +12,12 @@
 namespace quadland::config {
 namespace {
 
-std::string Format(const std::string& file, int line, const std::string& key,
+std::string Format(const std::string& file, int line, int column, const std::string& key,
                    const std::string& rule) {
   std::ostringstream os;
   os << file;
   if (line > 0) os << ":" << line;
+  if (line > 0 && column > 0) os << ":" << column;
   os << ": ";
   if (!key.empty()) os << "key '" << key << "': ";
   os << rule;
@@ -33,9 +34,13 @@ std::string Shown(const YAML::Node& n) {
 }  // namespace
 
 ConfigError::ConfigError(std::string file, int line, std::string key, std::string rule)
-    : std::runtime_error(Format(file, line, key, rule)),
+    : ConfigError(std::move(file), line, 0, std::move(key), std::move(rule)) {}
+
+ConfigError::ConfigError(std::string file, int line, int column, std::string key, std::string rule)
+    : std::runtime_error(Format(file, line, column, key, rule)),
       file_(std::move(file)),
       line_(line),
+      column_(column),
       key_(std::move(key)),
       rule_(std::move(rule)) {}
 
@@ -226,6 +231,29 @@ std::vector<double> Map::NumberList(const std::string& key, std::size_t min_n, s
 
 std::vector<double> Map::Numbers(const std::string& key, std::size_t count, Range range) {
   return NumberList(key, count, count, range);
+}
+
+std::vector<std::pair<double, double>> Map::Intervals(const std::string& key, std::size_t max_n,
+                                                      Range range) {
+  const YAML::Node n = Get(key);
+  if (!n.IsSequence() || n.size() > max_n) {
+    FailAt(n, key,
+           "must be a list of at most " + std::to_string(max_n) + " intervals [t0, t1], got " +
+               Shown(n));
+  }
+  std::vector<std::pair<double, double>> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const YAML::Node iv = n[i];
+    const std::string at = key + "[" + std::to_string(i) + "]";
+    if (!iv.IsSequence() || iv.size() != 2) {
+      FailAt(iv, at, "must be an interval [t0, t1], got " + Shown(iv));
+    }
+    const double t0 = ToNumber(iv[0], at + "[0]", range);
+    const double t1 = ToNumber(iv[1], at + "[1]", range);
+    if (!(t0 < t1)) FailAt(iv, at, "must have t0 < t1, got " + Shown(iv));
+    out.emplace_back(t0, t1);
+  }
+  return out;
 }
 
 Eigen::Vector3d Map::Vec3(const std::string& key, Range range) {

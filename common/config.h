@@ -17,22 +17,27 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace quadland::config {
 
-// A configuration error: "FILE:LINE: key 'a.b': RULE". line is 0 when unknown.
+// A configuration error: "FILE:LINE: key 'a.b': RULE", or "FILE:LINE:COLUMN: ..." for text
+// tables. line and column are 0 when unknown.
 class ConfigError : public std::runtime_error {
  public:
   ConfigError(std::string file, int line, std::string key, std::string rule);
+  ConfigError(std::string file, int line, int column, std::string key, std::string rule);
   const std::string& file() const { return file_; }
   int line() const { return line_; }
+  int column() const { return column_; }
   const std::string& key() const { return key_; }
   const std::string& rule() const { return rule_; }
 
  private:
   std::string file_;
   int line_;
+  int column_ = 0;
   std::string key_;
   std::string rule_;
 };
@@ -84,6 +89,9 @@ class Map {
   // A sequence of any length (min_n..max_n) of numbers, each in range.
   std::vector<double> NumberList(const std::string& key, std::size_t min_n, std::size_t max_n,
                                  Range range);
+  // A sequence of at most max_n intervals [t0, t1], t0 < t1, both in range.
+  std::vector<std::pair<double, double>> Intervals(const std::string& key, std::size_t max_n,
+                                                   Range range);
   Eigen::Vector3d Vec3(const std::string& key, Range range);
   Eigen::Vector3d Vec3(const std::string& key, const Eigen::Vector3d& default_value, Range range);
 
