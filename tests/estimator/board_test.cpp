@@ -197,7 +197,9 @@ void ExpectSameBoard(const Board& a, const Board& b, const std::string& text) {
     EXPECT_EQ(a.markers[i].id, b.markers[i].id) << text;
     EXPECT_EQ(a.markers[i].size, b.markers[i].size) << text;
     EXPECT_EQ(a.markers[i].p_G.has_value(), b.markers[i].p_G.has_value()) << text;
-    if (a.markers[i].p_G && b.markers[i].p_G) EXPECT_EQ(*a.markers[i].p_G, *b.markers[i].p_G);
+    if (a.markers[i].p_G && b.markers[i].p_G) {
+      EXPECT_EQ(*a.markers[i].p_G, *b.markers[i].p_G) << text;
+    }
   }
   EXPECT_EQ(a.sheet.line > 0, b.sheet.line > 0) << text;
   if (a.sheet.line > 0 && b.sheet.line > 0) {
