@@ -7,6 +7,7 @@
 #include "common/schema.h"
 #include "flight/flight_stack.h"
 #include "sim/resolved_scene.h"
+#include "sim/vehicle.h"
 
 namespace quadland::app {
 namespace {
@@ -25,6 +26,7 @@ void WriteKeyReference(std::ostream& os) {
   sim::ImuParamsSchema().Rows(sim::ImuParams{}, "imu.", &vehicle_rows);
   sim::BarometerParamsSchema().Rows(sim::BarometerParams{}, "barometer.", &vehicle_rows);
   sim::AutopilotParamsSchema().Rows(sim::AutopilotParams{}, "autopilot.", &vehicle_rows);
+  sim::VehicleShapeParamsSchema().Rows(sim::VehicleShapeParams{}, "shape.", &vehicle_rows);
   os << "# Configuration keys\n\n"
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"
         "`tests/app/config_cli_test.cpp` checks that this file is current. A flight file\n"

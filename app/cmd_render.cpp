@@ -1,8 +1,12 @@
-// quadland render SCENE --pose x,y,z,roll,pitch,yaw --out IMG (SPEC §7, issue 3).
+// quadland render SCENE --pose x,y,z,roll,pitch,yaw [--motion vx,vy,vz,yaw_rate] [--frames N]
+//   --out IMG (SPEC §7, issue 3).
 //
 // Renders the camera image for a body pose in G (the camera at the vehicle asset's mount) through
-// the scene's camera simulation (noise, vignetting, distortion as the scene says; the vehicle is
-// still, so no motion blur), writes IMG and IMG.json: the camera pose in G and the ground-truth
+// the scene's camera simulation (noise, vignetting, distortion, shadow as the scene says). The
+// pose is the one at the start of the exposure window; --motion moves the body from there during
+// the window (velocity in G, yaw rate about Z_G: motion blur, rolling shutter; default still).
+// --frames N exposes frames 0..N-1 of that view and writes the last (auto-exposure settling).
+// Writes IMG and IMG.json: the camera pose in G and the ground-truth
 // pixel of every board marker corner (cv::projectPoints with the distortion the image has), each
 // flagged in or out of the frame. The scene's `errors:` shape the world (the board's print, bow
 // and placement, the camera's mount; sim/error_budget.h); the sidecar's corners are the true ones.
@@ -21,6 +25,7 @@
 #include "sim/camera_sim.h"
 #include "sim/error_budget.h"
 #include "sim/scene.h"
+#include "sim/vehicle.h"
 
 namespace quadland::app {
 namespace {
@@ -50,8 +55,10 @@ int RunRender(const RenderOptions& o) {
   const Pose T_G_B = MakePose(RotationFromEuler({q[3], q[4], q[5]}), Vec3(q[0], q[1], q[2]));
   // The world as the scene's errors make it (sim/error_budget.h): the board as printed and
   // laid, the camera as mounted.
-  const Pose T_G_C =
-      sim::CameraPoseInG(T_G_B, sim::TrueCameraMount(scene.errors, scene.vehicle.camera_mount()));
+  const CameraMount mount = sim::TrueCameraMount(scene.errors, scene.vehicle.camera_mount());
+  const Pose T_G_C = sim::CameraPoseInG(T_G_B, mount);
+  const std::vector<double> w =
+      o.motion.empty() ? std::vector<double>(4, 0.0) : ParseNumberList(o.motion, 4, "--motion");
   const CameraModel cam = LoadCameraModel(scene.camera_path);
   const estimator::Board board =
       sim::TrueBoard(estimator::LoadBoard(scene.board_path), scene.errors, o.seed);
@@ -60,8 +67,15 @@ int RunRender(const RenderOptions& o) {
 
   sim::CameraSim camera(params, cam, board, scene.dock, o.seed);
   camera.renderer().set_sheet_bow(bow);
+  camera.renderer().set_shadow_caster(
+      {sim::VehicleSilhouette(scene.vehicle), mount.T_B_C().inverse()});
+  const double window = params.exposure + params.readout_time;  // [s]
+  const Pose T_G_B_end =
+      MakePose(Eigen::AngleAxisd(w[3] * window, Vec3::UnitZ()).toRotationMatrix() * T_G_B.linear(),
+               T_G_B.translation() + window * Vec3(w[0], w[1], w[2]));
+  const Pose T_G_C_end = sim::CameraPoseInG(T_G_B_end, mount);
   cv::Mat image;
-  camera.Expose(0, T_G_C, T_G_C, &image);
+  for (int k = 0; k < o.frames; ++k) camera.Expose(k, T_G_C, T_G_C_end, &image);
   try {
     if (!cv::imwrite(o.out, image)) throw std::runtime_error("cannot write");
   } catch (const std::exception& e) {

@@ -40,7 +40,7 @@ struct SweepOptions {
 int RunSweep(const SweepOptions& o);
 
 struct ConfigOptions {
-  std::string scene;  // print this scene resolved for one trial
+  std::string scene;                  // print this scene resolved for one trial
   std::optional<std::uint64_t> seed;  // else the scene's `seed:`, else 1 (as quadland land)
   bool keys = false;                  // print the key reference
 };
@@ -56,7 +56,9 @@ int RunEstimate(const EstimateOptions& o);
 
 struct RenderOptions {
   std::string scene;
-  std::string pose;  // "x,y,z,roll,pitch,yaw" [m, rad], body pose in G
+  std::string pose;    // "x,y,z,roll,pitch,yaw" [m, rad], body pose in G
+  std::string motion;  // "vx,vy,vz,yaw_rate" [m/s, rad/s] over the exposure window; empty: still
+  int frames = 1;      // frames 0..frames-1 exposed, the last one written
   std::string out;
   std::uint64_t seed = 1;
 };

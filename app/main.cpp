@@ -77,6 +77,13 @@ int main(int argc, char** argv) {
   c_render->add_option("--pose", render.pose, "x,y,z,roll,pitch,yaw [m, rad]")->required();
   c_render->add_option("--out", render.out, "image file (.png)")->required();
   c_render->add_option("--seed", render.seed, "noise seed");
+  c_render->add_option(
+      "--motion", render.motion,
+      "vx,vy,vz,yaw_rate [m/s, rad/s] during the exposure (blur, rolling shutter)");
+  c_render
+      ->add_option("--frames", render.frames,
+                   "expose this many frames of the view, write the last (auto-exposure)")
+      ->check(CLI::Range(1, 100000));
 
   StepResponseOptions step;
   auto* c_step = app.add_subcommand("step-response", "autopilot attitude step response");

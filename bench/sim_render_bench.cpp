@@ -11,6 +11,8 @@
 // cost of a plain 2D textured warp of the same view).
 // BM_NewRendererFirstFrame / BM_ResetRendererFirstFrame: the cost per trial of a new Renderer
 // (context, textures, distortion tables, shader compilation at the first frame) vs Reset.
+// BM_Effects: the harsher camera's effects (rolling shutter, auto-exposure, the vehicle's shadow,
+// all) against none, moving at 150 mm/s.
 // BM_Rss10000 renders 10,000 frames in one process and reports resident memory before and after.
 #include <benchmark/benchmark.h>
 
@@ -25,12 +27,14 @@
 #include "sim/board_texture.h"
 #include "sim/camera_sim.h"
 #include "sim/renderer.h"
+#include "sim/vehicle.h"
 
 namespace quadland::sim {
 namespace {
 
 const std::string kBoard = std::string(QL_SOURCE_DIR) + "/assets/boards/default.board";
 const std::string kCamera = std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml";
+const std::string kVehicle = std::string(QL_SOURCE_DIR) + "/assets/vehicles/ux4001.yaml";
 
 // A hovering camera at ~1 m: small tilt, yaw turning from frame to frame.
 Pose HoverPose(int i) {
@@ -121,6 +125,39 @@ BENCHMARK(BM_FullPipeline)
     ->Args({150, 0, 1})
     ->Args({300, 0, 1})
     ->Args({0, 1000, 1})
+    ->Unit(benchmark::kMillisecond);
+
+// The camera effects against the full pipeline without them, moving at 150 mm/s (image blur).
+// Arg: 0 none, 1 rolling shutter (30 ms readout), 2 auto-exposure, 3 the vehicle's shadow, 4 all.
+//   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_filter=Effects --benchmark_repetitions=5
+//     --benchmark_report_aggregates_only=true      (ratio of medians: effect / none)
+void BM_Effects(benchmark::State& state) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const CameraModel cam = LoadCameraModel(kCamera);
+  const VehicleParams vehicle = LoadVehicle(kVehicle);
+  const int effect = static_cast<int>(state.range(0));
+  CameraSimParams params;
+  params.exposure = 0.01;
+  if (effect == 1 || effect == 4) params.readout_time = 0.03;
+  if (effect == 2 || effect == 4) params.auto_exposure_tau = 0.5;
+  if (effect == 3 || effect == 4) params.lighting.shadow_depth = 0.7;
+  CameraSim sim(params, cam, board, DockParams{}, 1);
+  sim.renderer().set_shadow_caster(
+      {VehicleSilhouette(vehicle), vehicle.camera_mount().T_B_C().inverse()});
+  const double window = params.exposure + params.readout_time;
+  cv::Mat img;
+  int i = 0;
+  for (auto _ : state) {
+    const Pose a = HoverPose(i);
+    Pose b = a;
+    b.translation().x() += 0.15 * window;
+    sim.Expose(i++, a, b, &img);
+  }
+}
+BENCHMARK(BM_Effects)
+    ->MeasureProcessCPUTime()
+    ->ArgName("effect")
+    ->DenseRange(0, 4)
     ->Unit(benchmark::kMillisecond);
 
 void BM_NewRendererFirstFrame(benchmark::State& state) {

@@ -232,12 +232,15 @@ void ExposeRow(const std::uint8_t* src, std::uint8_t* dst, int n, const Exposure
 }
 
 // Image-mode motion blur (header, step 1): tiles, fixed point.
-constexpr int kTileW = 32;    // [px] tile width (two 16-pixel SSE2 blocks)
-constexpr int kTileH = 16;    // [px] tile height
-constexpr int kFlowBits = 4;  // sample offsets in 1/16 px
+constexpr int kTileW = 32;        // [px] tile width (two 16-pixel SSE2 blocks)
+constexpr int kTileH = 16;        // [px] tile height
+constexpr int kRollingTileH = 4;  // [px] tile height with the rolling shutter (header, step 0)
+constexpr int kFlowBits = 4;      // sample offsets in 1/16 px
 constexpr int kFlowOne = 1 << kFlowBits;
 constexpr double kMaxFlow = 500.0;  // [px] offsets are clamped to this (int16 at 1/16 px)
 constexpr int kMaxPad = 64;         // [px] widest replicated border BlurTiles makes
+
+constexpr double kAeMinGain = 0.05, kAeMaxGain = 20.0;  // [-] the auto-exposure's gain limits
 
 // Pose at fraction f of the exposure from a to b (translation linear, rotation slerp).
 Pose Interpolate(const Pose& a, const Pose& b, double f) {
@@ -306,14 +309,14 @@ __attribute__((target("avx2"))) void BlurTileAvx2(const std::uint8_t* src, std::
 }
 #endif
 
-// The mean of n bilinear samples per pixel, the offsets constant per tile:
+// The mean of n bilinear samples per pixel, the offsets constant per tile (kTileW x tile_h):
 // flow[(tile * n + i) * 2 + {0, 1}] = (x, y) offset of sample i [1/16 px]. Each sample
 // (value * 256, <= 65280) is scaled by floor(65536 / n) >> 16 and summed in 16 bits (the sum
 // stays <= 65280), then rounded to a byte; the scalar and SSE2 paths do the same integer steps.
 // padded: work buffer. A read off the canvas repeats its edge; with a border of replicated
 // pixels as wide as the farthest read, every read is a plain load of the same value, so the SIMD
 // paths serve the border tiles too (offsets of more than kMaxPad px: the clamped reads).
-void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, int n,
+void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, int n, int tile_h,
                cv::Mat* dst_mat, cv::Mat* padded) {
   CV_Assert(src_mat.type() == CV_8UC1 && src_mat.isContinuous());
   const int w = src_mat.cols, h = src_mat.rows;
@@ -346,8 +349,8 @@ void BlurTiles(const cv::Mat& src_mat, const std::vector<std::int16_t>& flow, in
   const __m128i r = _mm_set1_epi16(static_cast<std::int16_t>(recip));
   const __m128i round = _mm_set1_epi16(128);
 #endif
-  for (int y0 = 0, ty = 0; y0 < h; y0 += kTileH, ++ty) {
-    const int y1 = std::min(h, y0 + kTileH);
+  for (int y0 = 0, ty = 0; y0 < h; y0 += tile_h, ++ty) {
+    const int y1 = std::min(h, y0 + tile_h);
     for (int x0 = 0, tx = 0; x0 < w; x0 += kTileW, ++tx) {
       const int x1 = std::min(w, x0 + kTileW);
       const std::int16_t* f = flow.data() + static_cast<std::size_t>(ty * tiles_x + tx) * n * 2;
@@ -443,6 +446,8 @@ const config::Schema<LightingParams>& LightingParamsSchema() {
     s.Number("sun", &L::sun, "", "[0, 2]", "directional irradiance on a face towards the sun");
     s.Vector("sun_direction", &L::sun_direction_G, "", "[-1e3, 1e3]",
              "towards the sun in G (any length; the renderer normalises it)");
+    s.Number("shadow_depth", &L::shadow_depth, "", "[0, 1]",
+             "share of the sun's light the vehicle's shadow cuts (0: no shadow)");
     s.Rule({"sun_direction"}, [](const L& l) {
       return l.sun_direction_G.z() > 0.0 ? "" : "must point up (z > 0): the sun is above";
     });
@@ -471,6 +476,12 @@ const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
               "most exposure samples (renders or image samples)");
     s.Number("blur_step", &P::blur_step, "px", "(0, 100]", "image motion per exposure sample");
     s.Number("vignetting", &P::vignetting, "", "[0, 1]", "blend towards the cos^4 fall-off");
+    s.Number("readout_time", &P::readout_time, "s", "[0, 1]",
+             "rolling shutter: first to last row's exposure start (0: global shutter)");
+    s.Number("auto_exposure_tau", &P::auto_exposure_tau, "s", "[0, 100]",
+             "auto-exposure time constant (0: off, the gain is fixed)");
+    s.Number("auto_exposure_target", &P::auto_exposure_target, "DN", "[1, 254]",
+             "mean image brightness the auto-exposure aims for");
     s.Flag("distortion", &P::distortion,
            "apply the calibration's distortion (false: ideal pinhole)");
     s.Section("lighting", &P::lighting, LightingParamsSchema());
@@ -478,6 +489,12 @@ const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
       return p.exposure <= 1.0 / p.rate
                  ? ""
                  : "must be at most 1 / rate = " + config::FormatNumber(1.0 / p.rate) + " s";
+    });
+    s.Rule({"readout_time"}, [](const P& p) {
+      return p.exposure + p.readout_time <= 1.0 / p.rate
+                 ? ""
+                 : "exposure + readout_time must be at most 1 / rate = " +
+                       config::FormatNumber(1.0 / p.rate) + " s";
     });
     return s;
   }();
@@ -513,6 +530,9 @@ void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
       camera.skew == renderer_.camera().skew && camera.dist == renderer_.camera().dist;
   p_ = params;
   seed_ = seed;
+  ae_factor_ = 1.0;
+  ae_frame_ = -1;
+  ae_mean_ = 0.0;
   renderer_.Reset(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion);
   if (!same_map) MakeGainMap(camera);
 }
@@ -569,6 +589,15 @@ double CameraSim::ImageMotion(const Pose& a, const Pose& b) const {
 
 int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C_end,
                       cv::Mat* image) {
+  AutoExposureBefore(k);
+  const int n = p_.readout_time > 0.0 ? ExposeRolling(k, T_G_C_start, T_G_C_end, image)
+                                      : ExposeGlobal(k, T_G_C_start, T_G_C_end, image);
+  AutoExposureAfter(k, *image);
+  return n;
+}
+
+int CameraSim::ExposeGlobal(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C_end,
+                            cv::Mat* image) {
   int n = 1;
   if (p_.motion_blur && p_.blur_max_subframes > 1) {
     const double motion = ImageMotion(T_G_C_start, T_G_C_end);
@@ -584,10 +613,10 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
   } else if (p_.blur_mode == BlurMode::kImage) {
     const Pose mid = Interpolate(T_G_C_start, T_G_C_end, 0.5);
     const cv::Mat& rendered = renderer_.RenderPinhole(mid);
-    ExposureFlow(T_G_C_start, T_G_C_end, mid, n);
+    ExposureFlow(T_G_C_start, T_G_C_end, mid, n, n, kTileH, false);
     // Without distortion the canvas is the image: blur straight into the distortion's output.
     cv::Mat* blurred = renderer_.distortion() ? &sub_ : &distorted_;
-    BlurTiles(rendered, flow_, n, blurred, &padded_);
+    BlurTiles(rendered, flow_, n, kTileH, blurred, &padded_);
     if (!renderer_.distortion()) {
       PostProcess(k, distorted_, false, image);
       return n;
@@ -610,23 +639,84 @@ int CameraSim::Expose(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C
   return n;
 }
 
+int CameraSim::ExposeRolling(std::int64_t k, const Pose& T_G_C_start, const Pose& T_G_C_end,
+                             cv::Mat* image) {
+  int n = 1;
+  if (p_.motion_blur && p_.blur_max_subframes > 1) {
+    // The image motion over one row's exposure (the window's poses are interpolated linearly).
+    const double motion = ImageMotion(T_G_C_start, Interpolate(T_G_C_start, T_G_C_end, RowSpan()));
+    n = std::clamp(static_cast<int>(std::ceil(motion / p_.blur_step)), 1, p_.blur_max_subframes);
+  }
+  if (p_.blur_mode == BlurMode::kSubrender) {
+    RollingReference(T_G_C_start, T_G_C_end, n, &distorted_);
+    PostProcess(k, distorted_, false, image);
+    return n;
+  }
+  const Pose mid = Interpolate(T_G_C_start, T_G_C_end, 0.5);
+  const cv::Mat& rendered = renderer_.RenderPinhole(mid);
+  const int taps = std::max(n, 2);
+  ExposureFlow(T_G_C_start, T_G_C_end, mid, n, taps, kRollingTileH, true);
+  BlurTiles(rendered, flow_, taps, kRollingTileH, &sub_, &padded_);
+  PostProcess(k, sub_, renderer_.distortion(), image);
+  return n;
+}
+
+void CameraSim::RollingReference(const Pose& T_G_C_start, const Pose& T_G_C_end, int n,
+                                 cv::Mat* out) {
+  const CameraModel& cam = renderer_.camera();
+  out->create(cam.height, cam.width, CV_8UC1);
+  for (int v = 0; v < cam.height; ++v) {
+    const cv::Mat* canvas = nullptr;
+    for (int i = 0; i < n; ++i) {
+      const double f = RowStart(v) + RowSpan() * (i + 0.5) / n;
+      const cv::Mat& sub = renderer_.RenderPinhole(Interpolate(T_G_C_start, T_G_C_end, f));
+      canvas = &sub;
+      if (n == 1) break;
+      if (i == 0) {
+        sub.convertTo(acc_, CV_16U);
+      } else {
+        cv::add(acc_, sub, acc_, cv::noArray(), CV_16U);
+      }
+    }
+    if (n > 1) {
+      acc_.convertTo(sub_, CV_8U, 1.0 / n);
+      canvas = &sub_;
+    }
+    if (renderer_.distortion()) {
+      renderer_.DistortRow(*canvas, v, out->ptr<std::uint8_t>(v));
+    } else {
+      canvas->row(v).copyTo(out->row(v));
+    }
+  }
+}
+
+double CameraSim::RowStart(double v) const {
+  const int h = renderer_.camera().height;
+  const double row = h > 1 ? std::clamp(v, 0.0, h - 1.0) / (h - 1.0) : 0.0;
+  return p_.readout_time * row / (p_.exposure + p_.readout_time);
+}
+
 void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, const Pose& T_G_C_mid,
-                             int n) {
+                             int n, int taps, int tile_h, bool rolling) {
   const CameraModel& cam = renderer_.camera();
   const cv::Size size = renderer_.canvas_size();
   const double cx = cam.cx + renderer_.margin(), cy = cam.cy + renderer_.margin();
   const int tiles_x = (size.width + kTileW - 1) / kTileW;
-  const int tiles_y = (size.height + kTileH - 1) / kTileH;
-  flow_.resize(static_cast<std::size_t>(tiles_x) * tiles_y * n * 2);
+  const int tiles_y = (size.height + tile_h - 1) / tile_h;
+  flow_.resize(static_cast<std::size_t>(tiles_x) * tiles_y * taps * 2);
   const Mat3 R_C_G_mid = T_G_C_mid.linear().transpose();
   const Vec3 p_G_mid = T_G_C_mid.translation();
-  for (int i = 0; i < n; ++i) {
-    const Pose T = Interpolate(T_G_C_start, T_G_C_end, (i + 0.5) / n);
-    const Mat3& R_G_C = T.linear();
-    const Vec3 o_G = T.translation();
-    for (int ty = 0; ty < tiles_y; ++ty) {
-      const int y0 = ty * kTileH, y1 = std::min(size.height, y0 + kTileH);
-      const double v = 0.5 * (y0 + y1 - 1);
+  for (int ty = 0; ty < tiles_y; ++ty) {
+    const int y0 = ty * tile_h, y1 = std::min(size.height, y0 + tile_h);
+    const double v = 0.5 * (y0 + y1 - 1);
+    // The window fractions of this tile row's exposure: all of it, or its image row's part.
+    const double f0 = rolling ? RowStart(v - renderer_.margin()) : 0.0;
+    const double span = rolling ? RowSpan() : 1.0;
+    for (int i = 0; i < taps; ++i) {
+      const Pose T =
+          Interpolate(T_G_C_start, T_G_C_end, f0 + span * (std::min(i, n - 1) + 0.5) / n);
+      const Mat3& R_G_C = T.linear();
+      const Vec3 o_G = T.translation();
       for (int tx = 0; tx < tiles_x; ++tx) {
         const int x0 = tx * kTileW, x1 = std::min(size.width, x0 + kTileW);
         const double u = 0.5 * (x0 + x1 - 1);
@@ -647,7 +737,8 @@ void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, con
           du = std::clamp(cam.fx * xn + cam.skew * ym + cx - u, -kMaxFlow, kMaxFlow);
           dv = std::clamp(cam.fy * ym + cy - v, -kMaxFlow, kMaxFlow);
         }
-        std::int16_t* f = flow_.data() + (static_cast<std::size_t>(ty * tiles_x + tx) * n + i) * 2;
+        std::int16_t* f =
+            flow_.data() + (static_cast<std::size_t>(ty * tiles_x + tx) * taps + i) * 2;
         f[0] = static_cast<std::int16_t>(std::lround(du * kFlowOne));
         f[1] = static_cast<std::int16_t>(std::lround(dv * kFlowOne));
       }
@@ -655,10 +746,25 @@ void CameraSim::ExposureFlow(const Pose& T_G_C_start, const Pose& T_G_C_end, con
   }
 }
 
+void CameraSim::AutoExposureBefore(std::int64_t k) {
+  if (p_.auto_exposure_tau <= 0.0 || ae_frame_ < 0) return;
+  const double dt = static_cast<double>(k - ae_frame_) / p_.rate;  // [s] since its measurement
+  const double alpha = 1.0 - std::exp(-dt / p_.auto_exposure_tau);
+  const double m = ae_factor_ * std::pow(p_.auto_exposure_target / std::max(ae_mean_, 1.0), alpha);
+  ae_factor_ = std::clamp(m * p_.gain, kAeMinGain, kAeMaxGain) / p_.gain;
+}
+
+void CameraSim::AutoExposureAfter(std::int64_t k, const cv::Mat& image) {
+  if (p_.auto_exposure_tau <= 0.0) return;
+  ae_frame_ = k;
+  ae_mean_ = cv::mean(image)[0];
+}
+
 void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out) {
   const bool noise = p_.read_noise > 0.0 || p_.shot_noise > 0.0;
   const bool vignette = !gain_map_.empty();
-  if (!noise && !vignette && p_.gain == 1.0 && p_.offset == 0.0) {
+  const double gain = p_.gain * ae_factor_;
+  if (!noise && !vignette && gain == 1.0 && p_.offset == 0.0) {
     if (distort) {
       renderer_.Distort(in, out);
     } else {
@@ -671,7 +777,7 @@ void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv:
   const cv::Mat src = in.isContinuous() ? in : in.clone();
   row_.resize(static_cast<std::size_t>(cam.width));
   Exposure e;
-  e.gain = static_cast<float>(p_.gain);
+  e.gain = static_cast<float>(gain);
   e.black = static_cast<float>(p_.offset);
   e.noise = noise;
   e.read_var = static_cast<float>(p_.read_noise * p_.read_noise);
@@ -685,6 +791,14 @@ void CameraSim::PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv:
   // exposure, noise and quantisation from it.
   for (int v = 0; v < cam.height; ++v) {
     e.gain_map = vignette ? gain_map_.ptr<float>(v) : nullptr;
+    if (vignette && ae_factor_ != 1.0) {
+      // Auto-exposure scales the vignetting map's gains (they hold `gain`).
+      row_gain_.resize(static_cast<std::size_t>(cam.width));
+      for (int u = 0; u < cam.width; ++u) {
+        row_gain_[static_cast<std::size_t>(u)] = e.gain_map[u] * static_cast<float>(ae_factor_);
+      }
+      e.gain_map = row_gain_.data();
+    }
     e.first = key + static_cast<std::uint32_t>(v) * static_cast<std::uint32_t>(cam.width);
     const std::uint8_t* row = src.ptr<std::uint8_t>(v);
     if (distort) {

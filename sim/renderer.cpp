@@ -217,6 +217,7 @@ struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
   GLuint fbo = 0, colour = 0;       // the R8 framebuffer object and its renderbuffer
+  GLuint stencil = 0;               // its depth-stencil renderbuffer (made for the first shadow)
   int fbo_w = 0, fbo_h = 0;         // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
@@ -287,6 +288,7 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
   albedo_ = albedo;
   bow_ = SheetBow{};
   T_D_G_.reset();
+  caster_ = ShadowCaster{};
   distort_ = want_distort;
   MakeCurrent();
 
@@ -342,6 +344,10 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
     if (gl_->fbo_w != canvas_w_ || gl_->fbo_h != canvas_h_) {
       glBindRenderbuffer(GL_RENDERBUFFER, gl_->colour);
       glRenderbufferStorage(GL_RENDERBUFFER, GL_R8, canvas_w_, canvas_h_);
+      if (gl_->stencil) {
+        glBindRenderbuffer(GL_RENDERBUFFER, gl_->stencil);
+        glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, canvas_w_, canvas_h_);
+      }
       glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
       glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, gl_->colour);
       if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
@@ -414,6 +420,7 @@ Renderer::~Renderer() {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     glDeleteFramebuffers(1, &gl_->fbo);
     glDeleteRenderbuffers(1, &gl_->colour);
+    if (gl_->stencil) glDeleteRenderbuffers(1, &gl_->stencil);
     glDeleteTextures(1, &gl_->ground_tex);
     if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
     for (auto& [id, t] : gl_->marker_tex) glDeleteTextures(1, &t);
@@ -438,6 +445,28 @@ void Renderer::DrawScene(const Pose& T_G_C) {
 
   const Vec3 cam = T_G_C.translation();
   const Vec3 sun = lighting_.sun_direction_G.normalized();
+  // The shadow's polygons on the ground (fixed in G: not for a moving dock) and on the dock's
+  // top, and one stencil clear over the part of the canvas they can reach.
+  std::vector<std::vector<Vec3>> ground_shadow, top_shadow;
+  if (ShadowOn()) {
+    if (!T_D_G_) ground_shadow = ShadowPolygons(T_G_C, -dock_.height);
+    top_shadow = ShadowPolygons(T_G_C, 0.0);
+    const auto gb = ShadowBox(T_G_C, ground_shadow), tb = ShadowBox(T_G_C, top_shadow);
+    if (!gb) ground_shadow.clear();
+    if (!tb) top_shadow.clear();
+    if (gb || tb) {
+      EnsureStencil();
+      std::array<int, 4> b = gb ? *gb : *tb;
+      if (gb && tb)
+        b = {std::min(b[0], (*tb)[0]), std::min(b[1], (*tb)[1]), std::max(b[2], (*tb)[2]),
+             std::max(b[3], (*tb)[3])};
+      // Window row v is canvas row v (the projection is flipped).
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(b[0], b[1], b[2] - b[0], b[3] - b[1]);
+      glClear(GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
+      glDisable(GL_SCISSOR_TEST);
+    }
+  }
   auto shade = [&](const Vec3& n, double albedo) {
     const float g = static_cast<float>(std::clamp(
         albedo * (lighting_.ambient + lighting_.sun * std::max(0.0, n.dot(sun))), 0.0, 1.0));
@@ -488,6 +517,29 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     if (T_D_G_) {
       m_map = T_C_G.matrix();
       glLoadMatrixd(M);
+    }
+    if (!ground_shadow.empty()) {
+      glDisable(GL_TEXTURE_2D);
+      // The dock's own sun shadow on the ground (its footprint swept along the sun) blocks the
+      // vehicle's there: marked 1 in the stencil, no colour drawn.
+      glEnable(GL_STENCIL_TEST);
+      glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+      glStencilFunc(GL_ALWAYS, 1, 0xff);
+      glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
+      const double dx = -sun.x() / sun.z() * dock_.height, dy = -sun.y() / sun.z() * dock_.height;
+      const double cx[4] = {x0, x1, x1, x0}, cy[4] = {y0, y0, y1, y1};
+      glBegin(GL_QUADS);
+      for (const double d : {0.0, 1.0}) {
+        for (int i = 0; i < 4; ++i) glVertex3d(cx[i] + d * dx, cy[i] + d * dy, zg);
+      }
+      for (int i = 0; i < 4; ++i) {
+        const int j = (i + 1) % 4;
+        glVertex3d(cx[i], cy[i], zg), glVertex3d(cx[j], cy[j], zg);
+        glVertex3d(cx[j] + dx, cy[j] + dy, zg), glVertex3d(cx[i] + dx, cy[i] + dy, zg);
+      }
+      glEnd();
+      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+      DrawShadow(ground_shadow, GL_EQUAL, 0, GL_INCR);  // 0 -> 1: once
     }
   }
 
@@ -569,6 +621,93 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     const double cell = m.size / board_.MarkerCells();
     square(*m.p_G, 0.5 * m.size + cell * kMarginTexels / kTexelsPerCell);
   }
+  if (!top_shadow.empty()) {
+    // On the dock's top face (dock, sheet and markers): clipped to it.
+    glDisable(GL_TEXTURE_2D);
+    const GLdouble planes[4][4] = {{1, 0, 0, -x0}, {-1, 0, 0, x1}, {0, 1, 0, -y0}, {0, -1, 0, y1}};
+    for (int i = 0; i < 4; ++i) {
+      glClipPlane(GL_CLIP_PLANE0 + i, planes[i]);
+      glEnable(GL_CLIP_PLANE0 + i);
+    }
+    // The ground's marks (1) may lie under the top face: anything but 2 passes, once.
+    DrawShadow(top_shadow, GL_NOTEQUAL, 2, GL_REPLACE);
+    for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
+  }
+}
+
+void Renderer::EnsureStencil() {
+  if (gl_->stencil) return;
+  glGenRenderbuffers(1, &gl_->stencil);
+  glBindRenderbuffer(GL_RENDERBUFFER, gl_->stencil);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, canvas_w_, canvas_h_);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER,
+                            gl_->stencil);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+    throw std::runtime_error("OSMesa: the framebuffer object with a stencil is incomplete");
+  }
+}
+
+std::vector<std::vector<Vec3>> Renderer::ShadowPolygons(const Pose& T_G_C, double z0) const {
+  std::vector<std::vector<Vec3>> out;
+  const Vec3 sun = lighting_.sun_direction_G.normalized();
+  if (!(lighting_.sun * sun.z() > 0.0)) return out;
+  const Pose T_G_B = T_G_C * caster_.T_C_B;
+  for (const auto& poly : caster_.polygons_B) {
+    std::vector<Vec3> q;
+    for (const Vec3& p_B : poly) {
+      const Vec3 p_G = T_G_B * p_B;
+      if (!(p_G.z() > z0)) break;  // a caster below the plane casts nothing on it
+      q.push_back(p_G - sun * ((p_G.z() - z0) / sun.z()));
+    }
+    if (q.size() == poly.size()) out.push_back(std::move(q));
+  }
+  return out;
+}
+
+std::optional<std::array<int, 4>> Renderer::ShadowBox(
+    const Pose& T_G_C, const std::vector<std::vector<Vec3>>& polys) const {
+  if (polys.empty()) return std::nullopt;
+  const Pose T_C_G = T_G_C.inverse();
+  const double cx = camera_.cx + margin_, cy = camera_.cy + margin_;
+  double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+  for (const auto& poly : polys) {
+    for (const Vec3& q_G : poly) {
+      const Vec3 p = T_C_G * q_G;
+      // Behind the camera: the polygon may reach anywhere in view.
+      if (!(p.z() > kNear)) return std::array<int, 4>{0, 0, canvas_w_, canvas_h_};
+      const double u = camera_.fx * p.x() / p.z() + camera_.skew * p.y() / p.z() + cx;
+      const double v = camera_.fy * p.y() / p.z() + cy;
+      u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+    }
+  }
+  // Pixel i covers [i - 0.5, i + 0.5); one pixel more on each side.
+  const int x0 = std::max(0, static_cast<int>(std::floor(u0)) - 1);
+  const int y0 = std::max(0, static_cast<int>(std::floor(v0)) - 1);
+  const int x1 = std::min(canvas_w_, static_cast<int>(std::ceil(u1)) + 2);
+  const int y1 = std::min(canvas_h_, static_cast<int>(std::ceil(v1)) + 2);
+  if (x0 >= x1 || y0 >= y1) return std::nullopt;
+  return std::array<int, 4>{x0, y0, x1, y1};
+}
+
+void Renderer::DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref,
+                          unsigned op) {
+  const Vec3 sun = lighting_.sun_direction_G.normalized();
+  const double direct = lighting_.sun * sun.z();  // on an upward face (> 0: ShadowPolygons)
+  const double lit = lighting_.ambient + direct;
+  const float f = static_cast<float>((lit - lighting_.shadow_depth * direct) / lit);
+  glEnable(GL_STENCIL_TEST);
+  glStencilFunc(func, ref, 0xff);
+  glStencilOp(GL_KEEP, GL_KEEP, op);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_ZERO, GL_SRC_COLOR);  // destination * f
+  glColor3f(f, f, f);
+  for (const auto& poly : polys) {
+    glBegin(GL_POLYGON);
+    for (const Vec3& q : poly) glVertex3d(q.x(), q.y(), q.z());
+    glEnd();
+  }
+  glDisable(GL_BLEND);
+  glDisable(GL_STENCIL_TEST);
 }
 
 void Renderer::ReadPixels(cv::Mat* dst) {

@@ -7,6 +7,14 @@
 // origin and every positioned board marker (textures from the dictionary, sim/board_texture.h).
 // Lighting: each face's grey level = albedo * (ambient + sun * max(0, n . l)) (Lambert with an
 // ambient term), n the face normal, l the unit direction towards the sun.
+// The vehicle's shadow (lighting.shadow_depth d > 0 and a caster set): each convex polygon of
+// the caster (set_shadow_caster, in B; the body pose from the camera pose) is projected along l
+// onto the dock's top plane (clipped to the top face: dock, sheet and markers) and onto the
+// ground, and there the direct light is cut by d: a shadowed point keeps
+// (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. A stencil buffer darkens
+// each pixel once where polygons overlap. On the ground the part the dock blocks (the dock's own
+// sun shadow, not drawn itself) gets none. Not modelled: shadows on the dock's sides, the bow of
+// the sheet, and on the ground of a moving dock.
 //
 // Projection: exactly K of the calibration with OpenCV's pixel-centre convention — pixel (u, v)
 // is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
@@ -33,6 +41,7 @@
 // and every texture that stays valid (a new Renderer costs tens of ms, see the issue note).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -51,6 +60,14 @@ struct LightingParams {
   double ambient = 0.45;  // [-] ambient irradiance, fraction of full scale, [0, 2]
   double sun = 0.55;      // [-] directional irradiance on a face towards the sun, [0, 2]
   Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (any length), z > 0
+  double shadow_depth = 0.0;  // [-] share of the sun's light the vehicle's shadow cuts, [0, 1]
+};
+
+// What casts the shadow: convex polygons in B (sim/vehicle.h VehicleSilhouette) and where B is
+// relative to the camera.
+struct ShadowCaster {
+  std::vector<std::vector<Vec3>> polygons_B;  // [m]
+  Pose T_C_B = Pose::Identity();
 };
 
 struct SceneAlbedo {
@@ -133,12 +150,26 @@ class Renderer {
   // dock and the board are drawn, and the ground, fixed in G, is drawn at T_D_G (G after
   // construction and Reset).
   void set_ground_pose(const Pose& T_D_G) { T_D_G_ = T_D_G; }
+  // The vehicle whose shadow is drawn when lighting.shadow_depth > 0 (none after construction
+  // and Reset).
+  void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
   void MakeCurrent();
   void DrawScene(const Pose& T_G_C);
   void ReadPixels(cv::Mat* dst);  // the framebuffer -> dst (canvas-sized CV_8UC1)
+  // The caster's polygons in G, projected along the sun onto the plane z = z0 (q_G), or empty
+  // when the sun or the caster leave no shadow there.
+  std::vector<std::vector<Vec3>> ShadowPolygons(const Pose& T_G_C, double z0) const;
+  // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
+  std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
+                                              const std::vector<std::vector<Vec3>>& polys) const;
+  // Draws them darkened by the shadow's factor for an upward face, each pixel once: where the
+  // stencil passes `func` against `ref`, which then `op` updates.
+  void DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref, unsigned op);
+  bool ShadowOn() const { return lighting_.shadow_depth > 0.0 && !caster_.polygons_B.empty(); }
+  void EnsureStencil();
 
   CameraModel camera_;
   estimator::Board board_;
@@ -147,6 +178,7 @@ class Renderer {
   SceneAlbedo albedo_;
   SheetBow bow_;
   std::optional<Pose> T_D_G_;
+  ShadowCaster caster_;
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;

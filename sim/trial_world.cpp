@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 
 #include "sim/renderer.h"
+#include "sim/vehicle.h"
 
 namespace quadland::sim {
 namespace {
@@ -94,6 +95,8 @@ TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel
   camera_sim_ = ThreadCameraSim(scene.camera_sim.value_or(CameraSimParams{}), camera, drawn,
                                 scene.dock, seed);
   camera_sim_->renderer().set_sheet_bow(TrueSheetBow(drawn, scene.errors));
+  camera_sim_->renderer().set_shadow_caster(
+      {VehicleSilhouette(scene.vehicle), mount_.T_B_C().inverse()});
 }
 
 void TrialWorld::Capture(double t) {

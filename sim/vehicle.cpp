@@ -1,10 +1,59 @@
 #include "sim/vehicle.h"
 
+#include <cmath>
+
 namespace quadland::sim {
 
 using config::Range;
 
 double GearBottomZ(const VehicleParams& v) { return v.p_B_C.z() - v.gear.drop; }
+
+const config::Schema<VehicleShapeParams>& VehicleShapeParamsSchema() {
+  using S = VehicleShapeParams;
+  static const config::Schema<S> schema = [] {
+    config::Schema<S> s("vehicle shape");
+    s.Vector("body", &S::body, "m", "(0, 2]", "body box extent along X_B, Y_B, Z_B (on the CM)");
+    s.Number("arm_width", &S::arm_width, "m", "(0, 0.5]", "width of the arms");
+    s.Number("rotor_radius", &S::rotor_radius, "m", "(0, 1]", "rotor disk radius");
+    s.Number("rotor_height", &S::rotor_height, "m", "[-1, 1]", "the disks' height above the CM");
+    return s;
+  }();
+  return schema;
+}
+
+std::vector<std::vector<Vec3>> VehicleSilhouette(const VehicleParams& v) {
+  std::vector<std::vector<Vec3>> polys;
+  const Vec3 h = 0.5 * v.shape.body;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+    for (const double side : {-1.0, 1.0}) {
+      std::vector<Vec3> face;
+      for (const auto& [sa, sb] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}) {
+        Vec3 p;
+        p[axis] = side * h[axis];
+        p[a] = sa * h[a];
+        p[b] = sb * h[b];
+        face.push_back(p);
+      }
+      polys.push_back(face);
+    }
+  }
+  const double l = v.rotors.l, w = 0.5 * v.shape.arm_width;
+  constexpr int kDiskSides = 24;
+  const Vec3 axes[4] = {Vec3::UnitX(), -Vec3::UnitY(), -Vec3::UnitX(), Vec3::UnitY()};
+  for (const Vec3& dir : axes) {
+    const Vec3 across = Vec3::UnitZ().cross(dir) * w;
+    polys.push_back({across, dir * l + across, dir * l - across, -across});
+    std::vector<Vec3> disk;
+    for (int i = 0; i < kDiskSides; ++i) {
+      const double a = 2.0 * M_PI * i / kDiskSides;
+      disk.push_back(dir * l + v.shape.rotor_radius * Vec3(std::cos(a), std::sin(a), 0.0) +
+                     Vec3(0.0, 0.0, v.shape.rotor_height));
+    }
+    polys.push_back(disk);
+  }
+  return polys;
+}
 
 VehicleParams ParseVehicle(config::Map& m) {
   VehicleParams v;
@@ -43,6 +92,8 @@ VehicleParams ParseVehicle(config::Map& m) {
     }
     g->Finish();
   }
+
+  if (auto sh = m.OptionalSubMap("shape")) v.shape = VehicleShapeParamsSchema().Parse(*sh);
 
   config::Map ap = m.SubMap("autopilot");
   v.autopilot = ParseAutopilotParams(ap);

@@ -10,9 +10,11 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "common/config.h"
 #include "common/geometry.h"
+#include "common/schema.h"
 #include "sim/autopilot.h"
 #include "sim/barometer.h"
 #include "sim/imu.h"
@@ -31,6 +33,18 @@ struct LandingGearParams {
   double restitution = 0.0;   // [-] restitution of the feet, [0, 1]
 };
 
+// The vehicle's outline for its shadow (sim/renderer.h ShadowCaster), in B: a body box centred
+// on the CM, four arms from the CM to the rotor axes (rotors.arm_length along +X_B, -Y_B, -X_B,
+// +Y_B: rotor 1 front, 2 right, 3 rear, 4 left) and a rotor disk on each.
+struct VehicleShapeParams {
+  Vec3 body = Vec3(0.14, 0.14, 0.06);  // [m] body box extent along X_B, Y_B, Z_B, each (0, 2]
+  double arm_width = 0.02;             // [m] (0, 0.5]
+  double rotor_radius = 0.1;           // [m] rotor disk radius, (0, 1]
+  double rotor_height = 0.03;          // [m] the disks' height above the CM, [-1, 1]
+};
+
+const config::Schema<VehicleShapeParams>& VehicleShapeParamsSchema();
+
 struct VehicleParams {
   double mass = 1.0;  // [kg] (0, 100]
   Vec3 inertia =
@@ -41,6 +55,7 @@ struct VehicleParams {
   Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);  // [m] camera position in B; z < 0 (below the CM)
   CameraMount camera_mount() const { return DownwardMount(p_B_C); }
   LandingGearParams gear;
+  VehicleShapeParams shape;   // `shape:`, for the shadow
   AutopilotParams autopilot;  // sim/autopilot.h (helper B)
   ImuParams imu;              // sim/imu.h
   BarometerParams barometer;  // sim/barometer.h: the autopilot's altitude and climb (optional)
@@ -48,6 +63,10 @@ struct VehicleParams {
 
 // The lowest point of the landing gear in B [m] (negative): p_B_C.z - gear.drop.
 double GearBottomZ(const VehicleParams& v);
+
+// The shadow's convex polygons in B: the body box's six faces, one strip per arm (at the CM's
+// height) and a 24-gon per rotor disk.
+std::vector<std::vector<Vec3>> VehicleSilhouette(const VehicleParams& v);
 
 // Reads a vehicle mapping (the whole asset file, already opened). Rejects unknown keys.
 VehicleParams ParseVehicle(config::Map& m);

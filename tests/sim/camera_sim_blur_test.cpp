@@ -1,11 +1,13 @@
 // Issue 3, motion blur: the image-space blur (blur_mode image, CameraSim one render + board-plane
-// flow) against the reference (blur_mode subrender, one true render per exposure sample).
+// flow) against the reference (blur_mode subrender, one true render per exposure sample); the
+// same for the rolling shutter.
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "common/config.h"
 #include "sim/camera_sim.h"
 
 namespace quadland::sim {
@@ -144,6 +146,100 @@ TEST(CameraSimBlur, Avx2AndSse2PathsGiveTheSameBytes) {
   SetAvx2Enabled(true);
   if (!had_avx2) GTEST_SKIP() << "no AVX2 on this CPU";
   EXPECT_EQ(cv::norm(fast, plain, cv::NORM_INF), 0.0);
+}
+
+// Rolling shutter: the image-space path (blur_mode image: one render, per-row board-plane warp)
+// against the reference (blur_mode subrender: per image row, true renders at that row's poses).
+
+constexpr double kExposure = 0.01;  // [s]
+constexpr double kReadout = 0.03;   // [s]
+
+CameraSimParams Rolling(BlurMode mode, bool blur) {
+  CameraSimParams p = IdealCameraSimParams();
+  p.exposure = kExposure;
+  p.readout_time = kReadout;
+  p.motion_blur = blur;
+  p.blur_mode = mode;
+  return p;
+}
+
+struct RollingMotion {
+  const char* name;
+  double h;         // [m]
+  Vec3 v_G;         // [m/s]
+  double yaw_rate;  // [rad/s]
+  bool blur;        // motion blur on as well
+};
+
+TEST(CameraSimRolling, ImagePathMatchesThePerRowReference) {
+  const auto board = estimator::LoadBoard(kBoard);
+  const auto cam = LoadCameraModel(kCamera);
+  const RollingMotion motions[] = {
+      {"x 300 mm/s at 1 m", 1.0, Vec3(0.3, 0, 0), 0.0, false},
+      {"y 300 mm/s at 1 m", 1.0, Vec3(0, 0.3, 0), 0.0, false},
+      {"yaw 1 rad/s at 0.6 m", 0.6, Vec3::Zero(), 1.0, false},
+      {"descent 0.5 m/s at 0.6 m", 0.6, Vec3(0, 0, -0.5), 0.0, false},
+      {"x 300 mm/s at 1 m, blurred", 1.0, Vec3(0.3, 0, 0), 0.0, true},
+  };
+  const double window = kExposure + kReadout;
+  for (const RollingMotion& m : motions) {
+    CameraSim fast_sim(Rolling(BlurMode::kImage, m.blur), cam, board, DockParams{}, 1);
+    CameraSim ref_sim(Rolling(BlurMode::kSubrender, m.blur), cam, board, DockParams{}, 1);
+    CameraSimParams global = Rolling(BlurMode::kImage, m.blur);
+    global.readout_time = 0.0;
+    CameraSim global_sim(global, cam, board, DockParams{}, 1);
+    const Pose a = Above(m.h);
+    const Pose b = After(a, m.v_G, m.yaw_rate, window);
+    cv::Mat fast, reference, global_img;
+    const int n = fast_sim.Expose(0, a, b, &fast);
+    EXPECT_EQ(ref_sim.Expose(0, a, b, &reference), n) << m.name;
+    EXPECT_EQ(n >= 2, m.blur) << m.name;
+    // A global shutter exposed at the window's middle: what the rolling shutter changes.
+    const Pose mid_a = After(a, m.v_G, m.yaw_rate, 0.5 * (window - kExposure));
+    global_sim.Expose(0, mid_a, After(mid_a, m.v_G, m.yaw_rate, kExposure), &global_img);
+    const double err = MeanAbsDiff(fast, reference);
+    const double err_global = MeanAbsDiff(global_img, reference);
+    std::printf("%-30s n %d  |image - ref| %.3f DN  |global shutter - ref| %.3f DN\n", m.name, n,
+                err, err_global);
+    EXPECT_LE(err, 0.5) << m.name;
+    EXPECT_LT(err, 0.5 * err_global) << m.name;
+  }
+}
+
+TEST(CameraSimRolling, WindowAndRowTiming) {
+  const auto board = estimator::LoadBoard(kBoard);
+  const auto cam = LoadCameraModel(kCamera);
+  CameraSim sim(Rolling(BlurMode::kImage, false), cam, board, DockParams{}, 1);
+  EXPECT_NEAR(sim.ExposureEnd(3) - sim.ExposureStart(3), kExposure + kReadout, 1e-12);
+  CameraSimParams p = IdealCameraSimParams();
+  CameraSim global(p, cam, board, DockParams{}, 1);
+  EXPECT_NEAR(global.ExposureEnd(3) - global.ExposureStart(3), p.exposure, 1e-12);
+}
+
+// A still camera: the rolling shutter changes nothing but the warp's rounding.
+TEST(CameraSimRolling, StillCameraIsTheGlobalShutterImage) {
+  const auto board = estimator::LoadBoard(kBoard);
+  const auto cam = LoadCameraModel(kCamera);
+  CameraSim rolling(Rolling(BlurMode::kImage, true), cam, board, DockParams{}, 1);
+  CameraSim global(IdealCameraSimParams(), cam, board, DockParams{}, 1);
+  cv::Mat a, b;
+  rolling.Expose(0, Above(0.8), Above(0.8), &a);
+  global.Expose(0, Above(0.8), Above(0.8), &b);
+  EXPECT_LE(cv::norm(a, b, cv::NORM_INF), 1.0);
+}
+
+TEST(CameraSimRolling, ReadoutMustFitTheFramePeriod) {
+  config::Map ok(YAML::Load("rate: 15\nexposure: 0.01\nreadout_time: 0.05\n"), "scene.yaml",
+                 "camera_sim");
+  EXPECT_NO_THROW(ParseCameraSimParams(ok));
+  config::Map bad(YAML::Load("rate: 15\nexposure: 0.01\nreadout_time: 0.06\n"), "scene.yaml",
+                  "camera_sim");
+  try {
+    ParseCameraSimParams(bad);
+    FAIL() << "readout_time beyond the frame period accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("readout_time"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
