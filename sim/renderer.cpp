@@ -7,8 +7,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -225,7 +223,6 @@ struct Renderer::Gl {
   std::vector<GLuint> drawn_tex;  // per positioned marker of the board, in board order
   bool have_print = false;
   PrintAlbedo print;  // albedo of the dot and marker textures
-  float anisotropy = 1.0f;
 };
 
 Renderer::Renderer(const CameraModel& camera, const estimator::Board& board, const DockParams& dock,
@@ -242,14 +239,8 @@ Renderer::Renderer(const CameraModel& camera, const estimator::Board& board, con
   }
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  const char* ext = reinterpret_cast<const char*>(glGetString(GL_EXTENSIONS));
-  // Anisotropic filtering costs llvmpipe several times the fill rate; at tilts up to ~20 deg
-  // mipmapping suffices, so it is only enabled when QL_ANISOTROPY is set.
-  if (ext && std::getenv("QL_ANISOTROPY") &&
-      std::strstr(ext, "GL_EXT_texture_filter_anisotropic")) {
-    glGetFloatv(GL_MAX_TEXTURE_MAX_ANISOTROPY_EXT, &gl_->anisotropy);
-    gl_->anisotropy = std::min(gl_->anisotropy, 8.0f);
-  }
+  // No anisotropic filtering: it costs llvmpipe several times the fill rate, and at tilts up
+  // to ~20 deg mipmapping suffices.
 
   glGenFramebuffers(1, &gl_->fbo);
   glGenRenderbuffers(1, &gl_->colour);
@@ -258,9 +249,6 @@ Renderer::Renderer(const CameraModel& camera, const estimator::Board& board, con
   // smooth over several texels, so nearest sampling without mipmaps suffices (header).
   glGenTextures(1, &gl_->ground_tex);
   Upload(gl_->ground_tex, {GroundTexture(kGroundSize)}, GL_NEAREST, GL_NEAREST, true);
-  if (gl_->anisotropy > 1.0f) {
-    glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
-  }
 
   glDisable(GL_DEPTH_TEST);  // painter's order (DrawScene) needs no depth buffer
   glDisable(GL_LIGHTING);
@@ -404,9 +392,6 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
                                     board_.dictionary),
                       kMarkerLevels),
              GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
-      if (gl_->anisotropy > 1.0f) {
-        glTexParameterf(GL_TEXTURE_2D, GL_TEXTURE_MAX_ANISOTROPY_EXT, gl_->anisotropy);
-      }
       it = gl_->marker_tex.emplace(key, t).first;
     }
     gl_->drawn_tex.push_back(it->second);
