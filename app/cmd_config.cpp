@@ -24,6 +24,7 @@ void WriteKeyReference(std::ostream& os) {
   std::vector<config::ReferenceRow> vehicle_rows;
   sim::ImuParamsSchema().Rows(sim::ImuParams{}, "imu.", &vehicle_rows);
   sim::BarometerParamsSchema().Rows(sim::BarometerParams{}, "barometer.", &vehicle_rows);
+  sim::GnssParamsSchema().Rows(sim::GnssParams{}, "gnss.", &vehicle_rows);
   sim::AutopilotParamsSchema().Rows(sim::AutopilotParams{}, "autopilot.", &vehicle_rows);
   os << "# Configuration keys\n\n"
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"

@@ -26,6 +26,7 @@ enum class Stream : std::uint64_t {
   kBarometer = 9,
   kNavigation = 10,
   kBoardPlacement = 11,
+  kGnss = 12,
 };
 
 // SplitMix64 finaliser: a bijective 64-bit mix.

@@ -148,7 +148,8 @@ Trpy HoverController::Step(double t, double dt, const HoverTarget& target,
                            const PoseEstimate& est) {
   if (!est.valid) return Blind(t, 0.0);
   if (!(dt > 0.0) || !std::isfinite(dt) || !std::isfinite(t) || !AllFinite(est) ||
-      !target.p_G_d.allFinite() || !std::isfinite(target.yaw_d) || !target.v_G_d.allFinite()) {
+      !target.p_G_d.allFinite() || !std::isfinite(target.yaw_d) || !target.v_G_d.allFinite() ||
+      !target.a_G_d.allFinite()) {
     return last_;
   }
   UpdateRates(est);
@@ -175,6 +176,13 @@ Trpy HoverController::Step(double t, double dt, const HoverTarget& target,
   cmd.roll = -pid_y_.Update(e_H.y(), v_H.y(), dt);
   // Eq. 3.9.
   a_z_ = pid_z_.Update(e_H.z(), v_H.z(), dt);
+  const Vec3 a_H = R_G_H.transpose() * target.a_G_d;
+  if (!target.a_G_d.isZero(0.0)) {
+    const double tilt = params_.max_tilt;
+    cmd.pitch = std::clamp(cmd.pitch + a_H.x() / params_.gravity, -tilt, tilt);
+    cmd.roll = std::clamp(cmd.roll - a_H.y() / params_.gravity, -tilt, tilt);
+    a_z_ = std::clamp(a_z_ + a_H.z(), -params_.max_descent_accel, params_.max_climb_accel);
+  }
   cmd.thrust = ThrustFor(a_z_, cmd.roll, cmd.pitch);
   // Eq. 3.8 (error wrapped so the vehicle turns the short way round).
   cmd.yaw_rate = pid_yaw_.Update(WrapAngle(target.yaw_d - est.yaw), yaw_rate_fd_, dt);
@@ -183,7 +191,12 @@ Trpy HoverController::Step(double t, double dt, const HoverTarget& target,
   // minus trim), for braking correctly if the estimate is lost now.
   const Vec3 a_net_H(params_.gravity * (cmd.pitch - trim_pitch_),
                      -params_.gravity * (cmd.roll - trim_roll_), a_z_ - trim_a_z_);
-  dv_since_est_ += R_G_H * a_net_H * dt;
+  // (The feed-forward moves the vehicle with the board: no velocity relative to it.)
+  if (!target.a_G_d.isZero(0.0)) {
+    dv_since_est_ += R_G_H * (a_net_H - a_H) * dt;
+  } else {
+    dv_since_est_ += R_G_H * a_net_H * dt;
+  }
 
   // The trim is what it takes to hold still: learnt only while the set point is fixed and the
   // vehicle slow (a descent's decelerations would bias it).

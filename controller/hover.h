@@ -17,6 +17,8 @@
 //        thrust = mass (g + a_z) / (cos(roll) cos(pitch))   (hover thrust m g / (c_roll c_pitch)
 //     plus the PID's correction, using the commanded roll and pitch of this step).
 //  5. Eq. 3.8: yaw_rate = PID_yaw(wrap(yaw_d - yaw), d yaw/dt).
+//  5b. Feed-forward (a moving board): with a_G_d != 0, a_H = Rz(yaw)^T a_G_d adds
+//     pitch += a_H.x / g, roll -= a_H.y / g, a_z += a_H.z before the limits.
 //  6. Limits: |roll|, |pitch| <= max_tilt; a_z in [-max_descent_accel, max_climb_accel];
 //     thrust in [thrust_min, thrust_max]; |yaw_rate| <= max_yaw_rate. The PID output limits are
 //     set from these, so anti-windup acts on the physical limits.
@@ -74,6 +76,9 @@ struct HoverTarget {
   // D terms act on (v - v_G_d): still no kick on a set-point step (v_G_d is given, never
   // differentiated), and no integrator wind-up fighting a steady descent.
   Vec3 v_G_d = Vec3::Zero();
+  // [m/s^2] acceleration feed-forward: what the set point's frame does in the world (a moving
+  // board), added to the loops' outputs (tilt a / g in H, a_z), then limited; 0: none.
+  Vec3 a_G_d = Vec3::Zero();
 };
 
 class HoverController {

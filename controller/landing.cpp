@@ -85,6 +85,8 @@ const config::Schema<LandingTuning>& LandingTuningSchema() {
              "board lost below this h_gear: cut");
     s.Number("cut_max_xy_error", &P::cut_max_xy_error, "m", "(0, 1]",
              "after final_cut_wait: cut when the predicted touchdown is this close");
+    s.Number("cut_max_contact_speed", &P::cut_max_contact_speed, "m/s", "(0, 10]",
+             "a moving board: the predicted contact speed relative to the deck a cut allows");
     s.Number("final_relaxed_wait", &P::final_relaxed_wait, "s", "[0, 60]",
              "how long that relaxed cut is tried before realign");
     s.Integer("max_final_retries", &P::max_final_retries, "", "[0, 100]",
@@ -500,6 +502,7 @@ HoverTarget LandingController::Target(double z) const {
   target.p_G_d = Vec3(params_.tuning.target_x, params_.tuning.target_y, z);
   target.yaw_d = params_.tuning.target_yaw;
   target.v_G_d = Vec3(0.0, 0.0, z_d_rate_);
+  target.a_G_d = board_accel_G_;
   return target;
 }
 
@@ -607,6 +610,14 @@ Eigen::Vector2d LandingController::PredictedTouchdown(const Vec3& p, const Vec3&
   return p.head<2>() + v.head<2>() * t_fall;
 }
 
+bool LandingController::ContactSoft(const LandingInputs& in) const {
+  if (!in.has_board_motion) return true;
+  const double v_z = VelocityNow(in).z();
+  const double g = hover_params_.gravity + in.board_accel_G.z();
+  const double h = std::max(0.0, last_gear_height_);
+  return std::sqrt(v_z * v_z + 2.0 * std::max(0.0, g) * h) <= params_.tuning.cut_max_contact_speed;
+}
+
 bool LandingController::FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const {
   if (!params_.pad.present) return true;
   const double c = std::cos(yaw), s = std::sin(yaw), d = params_.vehicle.gear_spread;
@@ -638,7 +649,7 @@ void LandingController::StepFinalDescent(double t, double dt, const LandingInput
     const double below = t - below_cut_since_;
     const Vec3 p = PositionNow(t, in.pose);
     const Eigen::Vector2d p_td = PredictedTouchdown(p, VelocityNow(in));
-    const bool on_pad = FootprintOnPad(p_td, in.pose.yaw);
+    const bool on_pad = FootprintOnPad(p_td, in.pose.yaw) && ContactSoft(in);
     if (guard && on_pad) {
       return Transition(LandingState::kMotorsOff, t, "rotors cut at cut_height", in);
     }
@@ -738,6 +749,7 @@ void LandingController::StepLandInPlace(double t, double dt, const LandingInputs
     target.p_G_d = Vec3(hold_p_G_.x(), hold_p_G_.y(), z_d_);
     target.yaw_d = in.pose.yaw;  // no heading demand: land as we are
     target.v_G_d = Vec3(0.0, 0.0, z_d_rate_);
+    target.a_G_d = board_accel_G_;
     cmd_ = hover_.Step(t, dt, target, in.pose);
     return;
   }
@@ -777,6 +789,7 @@ void LandingController::StepAbortHover(double t, double dt, const LandingInputs&
     HoverTarget target;
     target.p_G_d = hold_p_G_;
     target.yaw_d = in.pose.yaw;
+    target.a_G_d = board_accel_G_;
     cmd_ = hover_.Step(t, dt, target, in.pose);
   } else {
     cmd_ = BlindStep(t, in, 0.0, params_.tuning.climb_speed, 0.0, 0.0);
@@ -799,6 +812,7 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
   changed_ = false;
   blind_step_ = false;
   lowered_ = 0.0;
+  board_accel_G_ = in.has_board_motion ? in.board_accel_G : Vec3::Zero();
   UpdatePerception(t, dt, in);
   if (in.touchdown_detected && state_ != LandingState::kMotorsOff) {
     Transition(LandingState::kMotorsOff, t, "touchdown detected", in);

@@ -22,6 +22,9 @@
 //   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
 //                   <= final_max_xy_error, the horizontal speed <= final_max_xy_speed and (d)
 //                   holds (what the vehicle does at the cut is where it lands)
+//   A moving board (inputs has_board_motion): its acceleration is fed forward to every
+//   position hold (HoverTarget::a_G_d), and a cut also needs the predicted contact speed
+//   relative to the deck within cut_max_contact_speed (timed on the heave).
 //   Cut rule (the 5 cm fall keeps the horizontal position: cutting while off centre or
 //   drifting is what puts the vehicle off the point, or with a foot over the pad's edge, where
 //   it tips over; below cut_height Z_d holds until a cut or kRealign). "Footprint on pad": the
@@ -195,6 +198,11 @@ struct LandingTuning {
   // within cut_max_xy_error of the target and the footprint there is on the pad; that relaxed
   // rule is tried for final_relaxed_wait, then kRealign. [m]
   double cut_max_xy_error = 0.03;
+  // [m/s] with the board's motion known (a moving dock): a cut also needs the predicted contact
+  // speed relative to the deck, sqrt(v_z^2 + 2 (g + a_deck_z) h_gear) from the relative
+  // vertical velocity v_z and the deck's heave acceleration, to be at most this: the cut waits
+  // for the part of the heave that does not slam the deck into the falling vehicle.
+  double cut_max_contact_speed = 1.0;
   double final_relaxed_wait = 1.0;  // [s]
   int max_final_retries = 3;        // kRealign -> kFinalDescent attempts
   double realign_timeout = 3.0;     // [s] longest kRealign
@@ -313,6 +321,11 @@ struct LandingInputs {
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();
   // Land detector (contact with the surface), when available.
   bool touchdown_detected = false;
+  // The board's own motion in the world, in G's axes (a moving dock; flight/flight_stack.h
+  // OnVelocity), when estimated: its velocity [m/s] and acceleration [m/s^2].
+  bool has_board_motion = false;
+  Vec3 board_velocity_G = Vec3::Zero();
+  Vec3 board_accel_G = Vec3::Zero();
   // The autopilot's vertical estimate (barometer): altitude on an unknown datum [m, up] and
   // climb rate [m/s, up], when fresh. Blind flight closes its vertical loops on it.
   bool has_altitude = false;
@@ -404,6 +417,9 @@ class LandingController {
   bool HorizontalGuard(double t, const LandingInputs& in) const;
   Vec3 VelocityNow(const LandingInputs& in) const;  // the pose's velocity, else the hover's
   bool FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const;
+  // The cut's predicted contact speed relative to the deck within cut_max_contact_speed (always
+  // true without the board's motion).
+  bool ContactSoft(const LandingInputs& in) const;
   void Lower(double dz);               // Z_d -= dz (clamped), recorded for the feed-forward
   HoverTarget Target(double z) const;  // (target_x, target_y, z), target_yaw
   // Open-loop climb acceleration [m/s^2] tau [s] into a blind climb of `climb` [m] with
@@ -440,11 +456,12 @@ class LandingController {
   const char* reason_ = "start";
   bool changed_ = false;
 
-  double z_d_ = 0.0;              // [m] CM height set point
-  double lowered_ = 0.0;          // [m] Z_d lowered during this step
-  double z_d_rate_ = 0.0;         // [m/s] low-passed rate of the descent (feed-forward)
-  Vec3 hold_p_G_ = Vec3::Zero();  // [m] where kLandInPlace / kAbortHover hold
-  double climb_target_z_ = 0.0;   // [m]
+  double z_d_ = 0.0;                   // [m] CM height set point
+  double lowered_ = 0.0;               // [m] Z_d lowered during this step
+  double z_d_rate_ = 0.0;              // [m/s] low-passed rate of the descent (feed-forward)
+  Vec3 board_accel_G_ = Vec3::Zero();  // [m/s^2] the board's, fed forward (0: not known)
+  Vec3 hold_p_G_ = Vec3::Zero();       // [m] where kLandInPlace / kAbortHover hold
+  double climb_target_z_ = 0.0;        // [m]
   double last_step_t_ = -std::numeric_limits<double>::infinity();
   double below_cut_since_ = std::numeric_limits<double>::quiet_NaN();  // [s] kFinalDescent
   int final_retries_used_ = 0;

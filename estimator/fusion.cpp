@@ -90,7 +90,7 @@ void PoseFusion::Propagate(VecN* xp, MatN* Pp, double dt, const ImuSample& imu) 
   const Mat3 R = RotationFromEuler({imu.roll, imu.pitch, psi});
   const Vec3 f = imu.accel_B - x.segment<3>(7);
   const Vec3 Rf = R * f;
-  const Vec3 a = Rf - Vec3(0, 0, config_.gravity);
+  const Vec3 a = Rf - Vec3(0, 0, config_.gravity) - imu.frame_accel_G;
   const double c_th = std::cos(imu.pitch);
   const double r = imu.gyro_B.z() - x(10);  // bias-corrected body z rate
   // d psi_dot / d b_gz; near gimbal lock the kinematics degenerate to psi_dot = r.

@@ -11,7 +11,8 @@
 // rotate the specific force into G.
 //
 // Process model (Predict, one IMU sample held over [t, t + dt]):
-//   R_G_B = Rz(psi) Ry(theta) Rx(phi),  a_G = R_G_B (f_B - b_a) + (0, 0, -g)
+//   R_G_B = Rz(psi) Ry(theta) Rx(phi),  a_G = R_G_B (f_B - b_a) + (0, 0, -g) - a_frame
+//   (a_frame: ImuSample::frame_accel_G, the board's own acceleration when it moves, else 0)
 //   p += v dt + a_G dt^2 / 2,  v += a_G dt
 //   psi += dt (q sin(phi) + (r - b_gz) cos(phi)) / cos(theta)   (Z-Y-X Euler kinematics, gyro
 //                                                                 (p,q,r))
@@ -104,6 +105,9 @@ struct ImuSample {
   Vec3 accel_B = Vec3::Zero();  // [m/s^2] specific force in B (hover: (0, 0, +g))
   double roll = 0.0;            // [rad] attitude estimate of the autopilot
   double pitch = 0.0;           // [rad]
+  // [m/s^2] acceleration in the world of the frame G itself (a moving board, in G's axes;
+  // estimator/board_motion.h): the motion relative to G is the specific force's less it.
+  Vec3 frame_accel_G = Vec3::Zero();
 };
 
 struct VisionMeasurement {

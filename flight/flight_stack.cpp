@@ -58,6 +58,7 @@ void AddSharedSections(config::Schema<FlightConfig>& s) {
   using F = FlightConfig;
   s.Section("estimator", &F::estimator, estimator::EstimatorConfigSchema());
   s.Section("fusion", &F::fusion, estimator::FusionConfigSchema());
+  s.Section("board_motion", &F::board_motion, estimator::BoardMotionConfigSchema());
   s.Section("controller", &F::controller, controller::ControllerParamsSchema());
 }
 
@@ -114,17 +115,20 @@ FlightStack::FlightStack(const estimator::Board& board, const CameraModel& camer
     : config_(config),
       estimator_(board, camera, config_.vehicle.camera, config_.estimator),
       fusion_(config_.fusion),
+      board_motion_(config_.board_motion),
       attitude_filter_(config_.estimator.attitude_filter),
       controller_(config_.controller.hover, LandingParamsOf(config_, camera)),
       control_period_(1.0 / config.stack.control_rate) {
   FlightConfigSchema().Validate(config_);
   record_.fusion = &fusion_.state();
   record_.frame = &last_frame_;
+  record_.board_motion = &board_motion_.motion();
 }
 
 void FlightStack::ResetInertial() {
   if (fusion_.state().initialized || last_imu_t_) ++resets_;
   fusion_ = estimator::PoseFusion(config_.fusion);
+  board_motion_.Reset();
   attitude_filter_.Reset();
   filtered_.clear();
   last_imu_t_.reset();
@@ -133,6 +137,10 @@ void FlightStack::ResetInertial() {
 void FlightStack::OnAttitude(const AttitudeEvent& e) {
   if (!std::isfinite(e.t) || !std::isfinite(e.roll) || !std::isfinite(e.pitch)) return;
   attitude_ = e;
+  if (config_.board_motion.enabled && std::isfinite(e.yaw)) {
+    headings_.emplace_back(e.t, e.yaw);
+    while (headings_.front().first < e.t - kPriorHistory) headings_.pop_front();
+  }
 }
 
 void FlightStack::OnImu(const ImuEvent& e) {
@@ -159,6 +167,8 @@ void FlightStack::OnImu(const ImuEvent& e) {
   in.accel_B = *last_accel_B_;
   in.roll = attitude.roll;
   in.pitch = attitude.pitch;
+  const estimator::BoardMotion& bm = board_motion_.motion();
+  if (bm.valid && Fresh(e.t, bm.t, config_.board_motion.max_gap)) in.frame_accel_G = bm.a_D;
   fusion_.Predict(e.t, dt, in);
   last_imu_t_ = e.t;
   imu_since_frame_ = true;
@@ -174,6 +184,13 @@ std::optional<Euler> FlightStack::PriorBefore(double t) const {
   }
   if (attitude_) return Euler{attitude_->roll, attitude_->pitch, 0.0};
   return std::nullopt;
+}
+
+double FlightStack::HeadingAt(double t) const {
+  for (auto it = headings_.rbegin(); it != headings_.rend(); ++it) {
+    if (it->first <= t) return it->second;
+  }
+  return headings_.front().second;
 }
 
 bool FlightStack::Stale(const FrameEvent& e) {
@@ -242,7 +259,12 @@ const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& raw) {
     } else {
       ref_pixel_.reset();
     }
-    fusion_.UpdateVision(estimator_.Measurement(last_frame_, e.t_capture));
+    const estimator::VisionMeasurement z = estimator_.Measurement(last_frame_, e.t_capture);
+    fusion_.UpdateVision(z);
+    if (config_.board_motion.enabled && !headings_.empty() &&
+        fusion_.last_update().yaw == estimator::UpdateStatus::kAccepted) {
+      board_motion_.UpdateHeading(e.t_capture, HeadingAt(e.t_capture) - z.yaw);
+    }
   }
   return last_frame_;
 }
@@ -251,6 +273,11 @@ void FlightStack::OnLanded(double t, bool landed) { landed_ = landed; }
 
 void FlightStack::OnAltitude(const AltitudeEvent& e) {
   if (std::isfinite(e.t) && std::isfinite(e.alt) && std::isfinite(e.climb)) altitude_ = e;
+}
+
+void FlightStack::OnVelocity(const VelocityEvent& e) {
+  if (!config_.board_motion.enabled) return;
+  board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
 }
 
 const StepRecord& FlightStack::Step(double t) {
@@ -287,6 +314,12 @@ const StepRecord& FlightStack::Step(double t) {
     in.has_ref_pixel = ref_pixel_.has_value();
     if (ref_pixel_) in.ref_pixel = *ref_pixel_;
     in.touchdown_detected = landed_;
+    const estimator::BoardMotion& bm = board_motion_.motion();
+    if (bm.valid && Fresh(t, bm.t, config_.board_motion.max_gap)) {
+      in.has_board_motion = true;
+      in.board_velocity_G = bm.v_D;
+      in.board_accel_G = bm.a_D;
+    }
     if (altitude_fresh) {
       in.has_altitude = true;
       in.altitude = altitude_->alt;

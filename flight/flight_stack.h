@@ -16,6 +16,9 @@
 //               (time and reference-point pixel) for the controller.
 //   OnAltitude  the autopilot's altitude and climb rate (its barometer): the vertical reference of
 //               flight without the board.
+//   OnVelocity  the autopilot's GNSS-aided velocity (LOCAL_POSITION_NED, in its local frame turned
+//               to X north, Z up): with board_motion.enabled, the board's own motion
+//               (estimator/board_motion.h), fed forward to the controller; ignored otherwise.
 //   OnLanded    the land detector (the gear's contact switch in the simulator, the autopilot's
 //               landed state on the vehicle).
 // Step(t) runs the landing controller when StepDue(t) (control_rate, scheduled by the stack) and
@@ -58,6 +61,7 @@
 #include "controller/params.h"
 #include "estimator/attitude_filter.h"
 #include "estimator/board.h"
+#include "estimator/board_motion.h"
 #include "estimator/estimator.h"
 #include "estimator/fusion.h"
 
@@ -86,6 +90,7 @@ struct StackParams {
 struct FlightConfig {
   estimator::EstimatorConfig estimator;
   estimator::FusionConfig fusion;
+  estimator::BoardMotionConfig board_motion;
   controller::ControllerParams controller;
   controller::VehicleGeometry vehicle;
   controller::PadGeometry pad;
@@ -123,6 +128,12 @@ struct AltitudeEvent {
   double climb = 0.0;  // [m/s] up
 };
 
+// The autopilot's velocity estimate (GNSS-aided) in its local frame A: X north, Y west, Z up.
+struct VelocityEvent {
+  double t = 0.0;             // [s]
+  Vec3 v_A_B = Vec3::Zero();  // [m/s]
+};
+
 struct FrameEvent {
   double t_capture = 0.0;       // [s] middle of the exposure
   double t_exposure_end = 0.0;  // [s] end of the exposure (>= t_capture)
@@ -141,8 +152,9 @@ struct StepRecord {
   Command command;
   bool stepped = false;  // the controller ran (else: inputs missing or stale)
   controller::LandingOutputs landing;
-  const estimator::FusionState* fusion = nullptr;   // the fusion state the step used
-  const estimator::FrameEstimate* frame = nullptr;  // the latest frame's estimate
+  const estimator::FusionState* fusion = nullptr;        // the fusion state the step used
+  const estimator::FrameEstimate* frame = nullptr;       // the latest frame's estimate
+  const estimator::BoardMotion* board_motion = nullptr;  // the board-motion estimate
   bool has_ref_pixel = false;
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();   // [px] latest detection's
   std::int64_t frames_used = 0;                          // frames with a pose so far
@@ -162,6 +174,7 @@ class FlightStack {
   const estimator::FrameEstimate& OnFrame(const FrameEvent& e);
   void OnLanded(double t, bool landed);
   void OnAltitude(const AltitudeEvent& e);
+  void OnVelocity(const VelocityEvent& e);
 
   bool StepDue(double t) const { return t + 1e-12 >= next_step_; }
   double NextStepTime() const { return next_step_; }
@@ -170,6 +183,7 @@ class FlightStack {
   const FlightConfig& config() const { return config_; }
   const estimator::FrameEstimator& estimator() const { return estimator_; }
   const estimator::PoseFusion& fusion() const { return fusion_; }
+  const estimator::BoardMotion& board_motion() const { return board_motion_.motion(); }
   const StepRecord& last_step() const { return record_; }
   const estimator::FrameEstimate& last_frame() const { return last_frame_; }
   // The attitude prior the last frame was given (nullopt: none).
@@ -189,17 +203,21 @@ class FlightStack {
   // false while a candidate step is being confirmed (the frame is stale).
   bool TrackFrameClock(FrameEvent* e);
   std::optional<Euler> PriorBefore(double t) const;
+  // The autopilot's heading at t (the latest before it in the short history).
+  double HeadingAt(double t) const;
 
   FlightConfig config_;
   estimator::FrameEstimator estimator_;
   estimator::PoseFusion fusion_;
+  estimator::BoardMotionEstimator board_motion_;
   estimator::AttitudeFilter attitude_filter_;
   controller::LandingController controller_;
   double control_period_;
 
-  std::optional<AttitudeEvent> attitude_;  // latest autopilot attitude
-  std::optional<double> last_imu_t_;       // [s]
-  std::optional<Vec3> last_accel_B_;       // [m/s^2] last plausible specific force
+  std::optional<AttitudeEvent> attitude_;           // latest autopilot attitude
+  std::deque<std::pair<double, double>> headings_;  // (t, autopilot yaw), with board_motion
+  std::optional<double> last_imu_t_;                // [s]
+  std::optional<Vec3> last_accel_B_;                // [m/s^2] last plausible specific force
   std::int64_t implausible_imu_ = 0;
   std::deque<std::pair<double, Euler>> filtered_;  // (IMU sample time, filtered attitude)
   estimator::FrameEstimate last_frame_;

@@ -14,7 +14,8 @@
 //   EXTENDED_SYS_STATE  landed_state ON_GROUND: the land detector (PX4 commander and ArduPilot
 //                       GCS_MAVLINK both send it; see the README).
 //   COMMAND_ACK         for the disarm command.
-//   LOCAL_POSITION_NED  the autopilot's local position (output landing-target, frame local NED).
+//   LOCAL_POSITION_NED  the autopilot's local position (output landing-target, frame local NED)
+//                       and its velocity, turned to X north, Z up: the stack's OnVelocity.
 // Only the autopilot we command (target_system) is listened to.
 // Output kAttitude (the default), per Tick(t): HEARTBEAT every heartbeat_period; when the stack's
 // step is due, its command as SET_ATTITUDE_TARGET (type_mask: attitude, body yaw rate and thrust

@@ -96,3 +96,8 @@ randomize:
 controller:
   hover:
     xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+
+# The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
+# acceleration fed forward, the cut timed on the heave (README "Moving dock").
+flight:
+  board_motion: {enabled: true}

@@ -120,6 +120,18 @@ void AutopilotLink::SendLocalPosition(const mav::LocalPositionNed& m, double t_a
   ToBridge(t_arrival, m);
 }
 
+void AutopilotLink::SendNavigation(const GnssSample& s, double t_arrival) {
+  mav::LocalPositionNed m;
+  m.time_boot_ms = static_cast<std::uint32_t>(std::llround(s.t * 1e3));
+  m.x = static_cast<float>(s.p_G.x());
+  m.y = static_cast<float>(-s.p_G.y());
+  m.z = static_cast<float>(-alt_);
+  m.vx = static_cast<float>(s.v_G.x());
+  m.vy = static_cast<float>(-s.v_G.y());
+  m.vz = static_cast<float>(-climb_);
+  ToBridge(t_arrival, m);
+}
+
 void AutopilotLink::SendFrame(double t, const flight::FrameEvent& frame) {
   if (observer_ != nullptr) observer_->OnFrame(t, frame);
   bridge_->OnFrame(frame);

@@ -25,6 +25,7 @@
 #include "controller/types.h"
 #include "onboard/mavlink.h"
 #include "onboard/mavlink_bridge.h"
+#include "sim/gnss.h"
 #include "sim/trial_params.h"
 #include "sim/trial_world.h"
 
@@ -60,6 +61,10 @@ class AutopilotLink {
   void SendLanded(double t, bool landed);
   void SendFrame(double t, const flight::FrameEvent& frame);
   void SendLocalPosition(const onboard::mavlink::LocalPositionNed& m, double t_arrival);
+  // LOCAL_POSITION_NED of the autopilot's navigation: x, y, vx, vy its GNSS-aided estimate (G
+  // turned to NED by diag(1, -1, -1), as sim/precland.h), z and vz its baro-aided altitude and
+  // climb (the last VFR_HUD's; z on the barometer's datum).
+  void SendNavigation(const GnssSample& s, double t_arrival);
   // Where the LANDING_TARGET messages the bridge sends go (the autopilot's precision landing).
   using LandingTargetSink = std::function<void(const onboard::mavlink::LandingTarget&)>;
   void SetLandingTargetSink(LandingTargetSink sink) { landing_target_sink_ = std::move(sink); }

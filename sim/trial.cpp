@@ -127,6 +127,10 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       link.SendAltitude(*s, t);
       if (precland) precland->OnAltitude(*s);
     }
+    // The navigation stream the board-motion estimate needs (the precision landing sends its own).
+    if (flight_config.board_motion.enabled && !precland) {
+      if (const auto s = world.SampleGnss(t)) link.SendNavigation(*s, t);
+    }
     timing.fusion += Since(t0);
 
     if (bridge.StepDue(t)) {

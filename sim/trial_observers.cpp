@@ -44,19 +44,34 @@ const std::vector<flight::CsvColumn<Truth>>& TruthColumns() {
   return columns;
 }
 
-#define QL_DECK_COL(name, expr)                                    \
-  flight::CsvColumn<DeckState> {                                   \
-    name, [](std::ostream& o, const DeckState& d) { o << (expr); } \
+struct DeckRow {
+  const DeckState& deck;
+  const VehicleState& state;
+  const flight::StepRecord& step;
+  // [m/s] velocity in G of the deck's point under the CM, in D's axes.
+  Vec3 v_D() const { return deck.T_G_D.linear().transpose() * deck.PointVelocity(state.p_G_B); }
+};
+
+#define QL_DECK_COL(name, expr)                                  \
+  flight::CsvColumn<DeckRow> {                                   \
+    name, [](std::ostream& o, const DeckRow& r) { o << (expr); } \
   }
 
-const std::vector<flight::CsvColumn<DeckState>>& DeckColumns() {
-  static const std::vector<flight::CsvColumn<DeckState>> columns = {
-      QL_DECK_COL("deck_x", d.T_G_D.translation().x()),
-      QL_DECK_COL("deck_y", d.T_G_D.translation().y()),
-      QL_DECK_COL("deck_z", d.T_G_D.translation().z()),
-      QL_DECK_COL("deck_roll", EulerFromRotation(d.T_G_D.linear()).roll),
-      QL_DECK_COL("deck_pitch", EulerFromRotation(d.T_G_D.linear()).pitch),
-      QL_DECK_COL("deck_yaw", EulerFromRotation(d.T_G_D.linear()).yaw),
+const std::vector<flight::CsvColumn<DeckRow>>& DeckColumns() {
+  static const std::vector<flight::CsvColumn<DeckRow>> columns = {
+      QL_DECK_COL("deck_x", r.deck.T_G_D.translation().x()),
+      QL_DECK_COL("deck_y", r.deck.T_G_D.translation().y()),
+      QL_DECK_COL("deck_z", r.deck.T_G_D.translation().z()),
+      QL_DECK_COL("deck_roll", EulerFromRotation(r.deck.T_G_D.linear()).roll),
+      QL_DECK_COL("deck_pitch", EulerFromRotation(r.deck.T_G_D.linear()).pitch),
+      QL_DECK_COL("deck_yaw", EulerFromRotation(r.deck.T_G_D.linear()).yaw),
+      QL_DECK_COL("deck_vx", r.v_D().x()),
+      QL_DECK_COL("deck_vy", r.v_D().y()),
+      QL_DECK_COL("deck_vz", r.v_D().z()),
+      QL_DECK_COL("board_motion_valid", r.step.board_motion->valid),
+      QL_DECK_COL("board_vx", r.step.board_motion->v_D.x()),
+      QL_DECK_COL("board_vy", r.step.board_motion->v_D.y()),
+      QL_DECK_COL("board_vz", r.step.board_motion->v_D.z()),
   };
   return columns;
 }
@@ -83,7 +98,7 @@ void TraceWriter::Write(const VehicleState& truth, const AutopilotOutput& autopi
   if (!enabled()) return;
   flight::WriteCsvRow(out_, flight::StepColumns(), step, true);
   flight::WriteCsvRow(out_, TruthColumns(), Truth{truth, autopilot}, false);
-  if (deck_columns_) flight::WriteCsvRow(out_, DeckColumns(), deck, false);
+  if (deck_columns_) flight::WriteCsvRow(out_, DeckColumns(), DeckRow{deck, truth, step}, false);
   out_ << '\n';
   if (!out_) Fail();
 }

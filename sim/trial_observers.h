@@ -17,7 +17,9 @@ namespace quadland::sim {
 // trace.csv: truth, the stack's record and the simulated autopilot's internals per control step.
 // Columns: the stack's (flight/step_log.h), then the truth and the autopilot's internals, then,
 // with deck_columns (a moving dock), the deck's pose in G: deck_x, deck_y, deck_z [m],
-// deck_roll, deck_pitch, deck_yaw [rad].
+// deck_roll, deck_pitch, deck_yaw [rad], the velocity in G of the deck's point under the CM in
+// D's axes deck_vx, deck_vy, deck_vz [m/s], and the flight stack's estimate of it
+// (estimator/board_motion.h): board_motion_valid, board_vx, board_vy, board_vz [m/s].
 class TraceWriter {
  public:
   TraceWriter(const std::string& path, bool deck_columns);  // "" = off

@@ -65,6 +65,7 @@ TrialWorld::TrialWorld(const Scene& scene, std::uint64_t seed, const CameraModel
       autopilot_(scene.vehicle.autopilot, scene.vehicle.rotors, scene.vehicle.inertia, seed),
       imu_(scene.vehicle.imu, seed),
       barometer_(scene.vehicle.barometer, seed),
+      gnss_(scene.vehicle.gnss, seed),
       wind_(scene.wind, seed),
       mount_(TrueCameraMount(scene.errors, scene.vehicle.camera_mount())) {
   if (const auto R_B_I = ImuAxes(scene.errors)) R_I_B_ = R_B_I->transpose();
@@ -176,6 +177,11 @@ std::optional<TrialWorld::Sensors> TrialWorld::SampleImu(double t) {
 std::optional<BarometerSample> TrialWorld::SampleAltitude(double t) {
   const VehicleState& st = vehicle_.state();
   return barometer_.Step(t, st.p_G_B.z(), st.v_G.z());
+}
+
+std::optional<GnssSample> TrialWorld::SampleGnss(double t) {
+  const VehicleState& st = vehicle_.state();
+  return gnss_.Step(t, st.p_G_B, st.v_G);
 }
 
 RotorSpeeds TrialWorld::AutopilotStep(double t, double dt, const controller::Trpy& command,

@@ -52,6 +52,8 @@ class TrialWorld {
   std::optional<Sensors> SampleImu(double t);
   // The autopilot's altitude and climb rate (sim/barometer.h), when a sample is due.
   std::optional<BarometerSample> SampleAltitude(double t);
+  // The autopilot's GNSS-aided horizontal position and velocity (sim/gnss.h), when a sample is due.
+  std::optional<GnssSample> SampleGnss(double t);
   // The attitude and thrust [N] that hold the vehicle at rest at the start (against the mean
   // wind): the autopilot's setpoint before the flight computer's first.
   const Euler& initial_attitude() const { return initial_attitude_; }
@@ -74,6 +76,7 @@ class TrialWorld {
   Autopilot autopilot_;
   Imu imu_;
   Barometer barometer_;
+  Gnss gnss_;
   Wind wind_;
   CameraSim* camera_sim_;
   std::deque<DeliveredFrame> pending_;

@@ -49,6 +49,7 @@ VehicleParams ParseVehicle(config::Map& m) {
   config::Map imu = m.SubMap("imu");
   v.imu = ParseImuParams(imu);
   if (auto b = m.OptionalSubMap("barometer")) v.barometer = ParseBarometerParams(*b);
+  if (auto g = m.OptionalSubMap("gnss")) v.gnss = ParseGnssParams(*g);
   m.Finish();
   return v;
 }

@@ -15,6 +15,7 @@
 #include "common/geometry.h"
 #include "sim/autopilot.h"
 #include "sim/barometer.h"
+#include "sim/gnss.h"
 #include "sim/imu.h"
 #include "sim/mixer.h"
 
@@ -44,6 +45,7 @@ struct VehicleParams {
   AutopilotParams autopilot;  // sim/autopilot.h (helper B)
   ImuParams imu;              // sim/imu.h
   BarometerParams barometer;  // sim/barometer.h: the autopilot's altitude and climb (optional)
+  GnssParams gnss;            // sim/gnss.h: its horizontal position and velocity (optional)
 };
 
 // The lowest point of the landing gear in B [m] (negative): p_B_C.z - gear.drop.
