@@ -84,7 +84,7 @@ void BoardMotionEstimator::UpdateVelocity(double t, const Vec3& v_A_B, const Fus
   motion_.t = t;
   motion_.v_D = Vec3(v_xy_.x(), v_xy_.y(), v_z_.x);
   motion_.turn_rate = heading_.r;
-  motion_.a_D = Vec3(0.0, 0.0, v_z_.r) + Vec3::UnitZ().cross(motion_.v_D) * heading_.r;
+  motion_.a_D = Vec3::UnitZ().cross(motion_.v_D) * heading_.r;
   motion_.valid = t - *t_start_ >= config_.settle_time;
 }
 

@@ -16,9 +16,11 @@
 // critically damped second-order trackers (bandwidth w [rad/s]: turn_bandwidth,
 // heave_bandwidth),
 //   x += r dt; e = m - x; x += 2 w dt e; r += w^2 dt e,
-// whose rates are the turn rate and the heave acceleration. The board's acceleration in the
-// world, in D axes, is then
-//   a_D = (0, 0, r_heave) + w_turn z x v_D          (the heave plus the turn's centripetal)
+// the heading's rate being the turn rate. The board's acceleration in the world, in D axes, is
+// the turn's centripetal
+//   a_D = w_turn z x v_D
+// (the heave's acceleration is left out: from the barometer's climb rate it is ~0.1-0.3 m/s^2 of
+// noise, which fed forward lost the board at close range in trials on a flat rover)
 // which is the controller's feed-forward. Valid once the velocity has been tracked for
 // settle_time with velocity samples at most max_gap apart and a heading at most max_heading_age
 // old (extrapolated at its turn rate: the board may be out of view); a fusion that is not
