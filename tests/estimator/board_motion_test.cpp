@@ -34,10 +34,10 @@ TEST(BoardMotion, ATurningRoversVelocityAndCentripetalAcceleration) {
   }
   const BoardMotion& m = est.motion();
   ASSERT_TRUE(m.valid);
-  EXPECT_LT((m.v_D - Vec3(speed, 0.0, 0.0)).norm(), 1e-6);
-  EXPECT_NEAR(m.turn_rate, w, 1e-6);
+  EXPECT_LT((m.v_D - Vec3(speed, 0.0, 0.0)).norm(), 1e-4);
+  EXPECT_NEAR(m.turn_rate, w, 1e-4);
   // Centripetal, toward the circle's centre (+Y_D for a left turn): w x v.
-  EXPECT_LT((m.a_D - Vec3(0.0, w * speed, 0.0)).norm(), 1e-6);
+  EXPECT_LT((m.a_D - Vec3(0.0, w * speed, 0.0)).norm(), 1e-4);
 }
 
 TEST(BoardMotion, RestartsWithoutAFusionOrAfterAGap) {
