@@ -30,7 +30,9 @@ TEST(BoardMotion, ATurningRoversVelocityAndCentripetalAcceleration) {
     const Vec3 v_A_B = R_A_D * (Vec3(speed, 0.0, 0.0) + v_rel_D);
     est.UpdateHeading(t - 0.05, board_heading - 0.05 * w);  // a frame captured before
     est.UpdateVelocity(t, v_A_B, Tracking(yaw_D, v_rel_D));
-    if (t < c.settle_time - 1e-9) EXPECT_FALSE(est.motion().valid) << t;
+    if (t < c.settle_time - 1e-9) {
+      EXPECT_FALSE(est.motion().valid) << t;
+    }
   }
   const BoardMotion& m = est.motion();
   ASSERT_TRUE(m.valid);
