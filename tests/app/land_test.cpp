@@ -106,6 +106,13 @@ TEST(Scenes, EveryCommittedSceneLoadsAndRenders) {
 // signal (exit status 128 + 11 through the shell). The hover scene runs ~3 s; the signal is sent
 // once the output directory exists, which RunLand makes after the handlers are installed.
 TEST(LandCommand, AFatalSignalIsReportedWithABacktrace) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "under AddressSanitizer its own report replaces the handler";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "under AddressSanitizer its own report replaces the handler";
+#endif
+#endif
   const std::string dir = Tmp("crash");
   fs::remove_all(dir);
   const std::string log = Tmp("crash_log") + "/stderr.txt";
