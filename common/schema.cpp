@@ -1,6 +1,7 @@
 #include "common/schema.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <sstream>
@@ -62,6 +63,32 @@ Interval Interval::Parse(const std::string& text) {
   iv.lo = ParseBound(t.substr(1, comma - 1), text);
   iv.hi = ParseBound(t.substr(comma + 1, t.size() - comma - 2), text);
   return iv;
+}
+
+std::string CheckText(const std::string& s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x80) {
+      if ((c < 0x20 && c != '\t') || c == 0x7f) return "must be text without control characters";
+      ++i;
+      continue;
+    }
+    // Lead byte: sequence length and the smallest code point it may encode (no overlongs).
+    const int n = (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3 : (c & 0xf8) == 0xf0 ? 4 : 0;
+    if (n == 0 || i + n > s.size()) return "must be UTF-8 text";
+    std::uint32_t cp = c & (0x7f >> n);
+    for (int k = 1; k < n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + k]);
+      if ((b & 0xc0) != 0x80) return "must be UTF-8 text";
+      cp = (cp << 6) | (b & 0x3f);
+    }
+    const std::uint32_t min_cp = n == 2 ? 0x80 : n == 3 ? 0x800 : 0x10000;
+    if (cp < min_cp || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) {
+      return "must be UTF-8 text";
+    }
+    i += n;
+  }
+  return "";
 }
 
 std::string CheckInRange(double v, const Range& r) {

@@ -61,6 +61,9 @@ void WriteReferenceTable(std::ostream& os, const std::vector<ReferenceRow>& rows
 
 // "" when v is finite and in r, else the rule broken (shared by every Schema).
 std::string CheckInRange(double v, const Range& r);
+// "" when s is UTF-8 without control characters (tab allowed), else the rule it breaks: what a
+// text key accepts, so that its dump parses back to the same string.
+std::string CheckText(const std::string& s);
 // Uniform in r (a closed bound drawn now and then; infinite bounds at +-1e6).
 double SampleInRange(const Range& r, const std::function<double()>& u);
 int SampleWholeInRange(const Range& r, const std::function<double()>& u);
@@ -352,8 +355,11 @@ class Schema {
   Schema& Text(const char* key, std::string T::*m, const char* doc) {
     Field f = Base(key, "", "", doc);
     f.range_text = "text";
-    f.parse = [m, key](Map& map, T& t) { t.*m = map.String(key, t.*m); };
-    f.check = [](const T&) { return std::string(); };
+    f.parse = [m, key](Map& map, T& t) {
+      t.*m = map.String(key, t.*m);
+      if (const std::string rule = CheckText(t.*m); !rule.empty()) map.Fail(key, rule);
+    };
+    f.check = [m](const T& t) { return CheckText(t.*m); };
     f.given = [m](const T& t) { return !(t.*m).empty(); };
     f.dump = [m](const T& t) { return YAML::Node(t.*m); };
     f.sample = [m](T& t, const Uniform& u) {
