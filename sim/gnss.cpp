@@ -2,7 +2,6 @@
 #include "sim/gnss.h"
 
 #include <cmath>
-#include <stdexcept>
 
 namespace quadland::sim {
 
@@ -24,9 +23,7 @@ const config::Schema<GnssParams>& GnssParamsSchema() {
 GnssParams ParseGnssParams(config::Map& m) { return GnssParamsSchema().Parse(m); }
 
 Gnss::Gnss(const GnssParams& params, std::uint64_t seed) : p_(params), rng_(seed, Stream::kGnss) {
-  if (!(p_.rate_hz > 0.0) || !std::isfinite(p_.rate_hz)) {
-    throw std::invalid_argument("Gnss: rate must be > 0");
-  }
+  GnssParamsSchema().Validate(p_);
   period_ = 1.0 / p_.rate_hz;
   // Stationary draws: sigma_p^2 = sigma_v^2 tau_v tau_p / (1 + tau_v / tau_p).
   const double tv = p_.vel_tau, tp = p_.pos_tau;

@@ -39,7 +39,7 @@ struct GnssSample {
 
 class Gnss {
  public:
-  // Throws std::invalid_argument for a non-positive rate.
+  // Throws std::invalid_argument for a value outside GnssParamsSchema.
   Gnss(const GnssParams& params, std::uint64_t seed);
   // p_G, v_G: the true CM position and velocity in G at t.
   std::optional<GnssSample> Step(double t, const Vec3& p_G, const Vec3& v_G);
