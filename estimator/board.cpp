@@ -286,20 +286,6 @@ void ParseDictionaryLine(const std::string& rhs, const std::string& file, int li
   board->dictionary_line = line_no;
 }
 
-// Every id must be a code of the board's dictionary (known only once the whole file is read).
-void CheckIdsInDictionary(const Board& board, const std::string& file) {
-  const MarkerDictionary& d = board.dictionary;
-  for (const BoardMarker& m : board.markers) {
-    if (m.id >= d.size) {
-      throw ConfigError(file, m.line, 1, "marker " + std::to_string(m.id),
-                        "id outside " + d.name + " (0.." + std::to_string(d.size - 1) + ")" +
-                            (board.dictionary_line > 0
-                                 ? " chosen on line " + std::to_string(board.dictionary_line)
-                                 : std::string(", the default dictionary")));
-    }
-  }
-}
-
 }  // namespace
 
 const std::vector<MarkerDictionary>& MarkerDictionaries() {
@@ -354,6 +340,112 @@ const BoardMarker* Board::Find(int id) const {
     if (m.id == id) return &m;
   }
   return nullptr;
+}
+
+namespace {
+
+// The sheet of a file without a `sheet` row: the bounding box of the positioned markers grown by
+// one cell of the largest marker, at least 10 mm.
+void DeriveSheet(Board* board) {
+  if (board->sheet.line > 0) return;
+  double lo_x = 1e18, lo_y = 1e18, hi_x = -1e18, hi_y = -1e18, z = 0.0, cell = 0.0;
+  bool any = false;
+  for (const auto& m : board->markers) {
+    if (!m.p_G) continue;
+    const double h = 0.5 * m.size;
+    lo_x = std::min(lo_x, m.p_G->x() - h);
+    hi_x = std::max(hi_x, m.p_G->x() + h);
+    lo_y = std::min(lo_y, m.p_G->y() - h);
+    hi_y = std::max(hi_y, m.p_G->y() + h);
+    z = m.p_G->z();
+    cell = std::max(cell, m.size / board->MarkerCells());
+    any = true;
+  }
+  if (!any) {
+    lo_x = lo_y = -0.01;
+    hi_x = hi_y = 0.01;
+  }
+  const double margin = std::max(cell, 0.01);
+  board->sheet.extent_x = hi_x - lo_x + 2 * margin;
+  board->sheet.extent_y = hi_y - lo_y + 2 * margin;
+  board->sheet.centre_G = Vec3(0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y), z);
+}
+
+}  // namespace
+
+BoardProblem CheckBoard(const Board& board) {
+  const auto marker_key = [](const BoardMarker& m) { return "marker " + std::to_string(m.id); };
+  if (board.markers.empty()) return {0, "line", "the board has no marker"};
+  const MarkerDictionary& d = board.dictionary;
+  for (std::size_t i = 0; i < board.markers.size(); ++i) {
+    const BoardMarker& m = board.markers[i];
+    if (m.id < 0 || m.id >= d.size) {
+      return {m.line, marker_key(m),
+              "id outside " + d.name + " (0.." + std::to_string(d.size - 1) + ")" +
+                  (board.dictionary_line > 0
+                       ? " chosen on line " + std::to_string(board.dictionary_line)
+                       : std::string(", the default dictionary"))};
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if (board.markers[j].id == m.id) {
+        return {m.line, marker_key(m),
+                board.markers[j].line > 0
+                    ? "duplicate id (first on line " + std::to_string(board.markers[j].line) + ")"
+                    : std::string("duplicate id")};
+      }
+    }
+    if (const std::string rule = MarkerRow().Check(m); !rule.empty()) {
+      return {m.line, marker_key(m), rule};
+    }
+  }
+  const int cells = board.MarkerCells();
+
+  // Quiet zones must not overlap: a refinement window or a threshold tile that reaches a
+  // neighbouring marker's edge pulls corners by pixels (SPEC §3.1).
+  for (std::size_t i = 0; i < board.markers.size(); ++i) {
+    const BoardMarker& a = board.markers[i];
+    if (!a.p_G) continue;
+    for (std::size_t j = 0; j < i; ++j) {
+      const BoardMarker& b = board.markers[j];
+      if (!b.p_G) continue;
+      const Vec3 dist = (*a.p_G - *b.p_G).cwiseAbs();
+      const double black = 0.5 * (a.size + b.size);
+      const double gap = QuietGap(a, b, cells);
+      if (dist.z() > 1e-9) continue;  // different planes: not on the same sheet
+      // 1e-9 m tolerance for rounding in the file.
+      if (dist.x() < black + gap - 1e-9 && dist.y() < black + gap - 1e-9) {
+        return {a.line, marker_key(a),
+                std::string(dist.x() < black && dist.y() < black ? "overlaps" : "is too close to") +
+                    " marker " + std::to_string(b.id) +
+                    (b.line > 0 ? " (line " + std::to_string(b.line) + ")" : std::string()) +
+                    ": black squares need a white gap of at least half a cell (size/" +
+                    std::to_string(2 * cells) + ") of the larger marker between them"};
+      }
+    }
+  }
+
+  // A sheet given (a `sheet` row, or set in code) must hold every positioned marker.
+  const BoardSheet& sh = board.sheet;
+  const bool given = sh.line > 0 || (board.source.empty() && sh.extent_x > 0.0);
+  if (!given) return {};
+  if (const std::string rule = SheetRow().Check(sh); !rule.empty()) return {sh.line, "sheet", rule};
+  for (const auto& m : board.markers) {
+    if (!m.p_G) continue;
+    const double h = 0.5 * m.size;
+    if (std::fabs(m.p_G->x() - sh.centre_G.x()) + h > 0.5 * sh.extent_x + 1e-9 ||
+        std::fabs(m.p_G->y() - sh.centre_G.y()) + h > 0.5 * sh.extent_y + 1e-9 ||
+        std::fabs(m.p_G->z() - sh.centre_G.z()) > 1e-9) {
+      return {m.line, marker_key(m),
+              sh.line > 0 ? "lies outside the sheet given on line " + std::to_string(sh.line)
+                          : std::string("lies outside the sheet")};
+    }
+  }
+  return {};
+}
+
+void ValidateBoard(const Board& board) {
+  const BoardProblem p = CheckBoard(board);
+  if (!p.key.empty()) throw std::invalid_argument("board: " + p.key + ": " + p.rule);
 }
 
 Board ParseBoard(const std::string& text, const std::string& file) {
@@ -419,68 +511,9 @@ Board ParseBoard(const std::string& text, const std::string& file) {
   if (board.markers.empty()) {
     throw ConfigError(file, line_no > 0 ? line_no : 1, "", "the board has no marker");
   }
-  CheckIdsInDictionary(board, file);
-  const int cells = board.MarkerCells();
-
-  // Quiet zones must not overlap: a refinement window or a threshold tile that reaches a
-  // neighbouring marker's edge pulls corners by pixels (SPEC §3.1).
-  for (std::size_t i = 0; i < board.markers.size(); ++i) {
-    const BoardMarker& a = board.markers[i];
-    if (!a.p_G) continue;
-    for (std::size_t j = 0; j < i; ++j) {
-      const BoardMarker& b = board.markers[j];
-      if (!b.p_G) continue;
-      const Vec3 d = (*a.p_G - *b.p_G).cwiseAbs();
-      const double black = 0.5 * (a.size + b.size);
-      const double gap = QuietGap(a, b, cells);
-      if (d.z() > 1e-9) continue;  // different planes: not on the same sheet
-      // 1e-9 m tolerance for rounding in the file.
-      if (d.x() < black + gap - 1e-9 && d.y() < black + gap - 1e-9) {
-        throw ConfigError(
-            file, a.line, 1, "marker " + std::to_string(a.id),
-            std::string(d.x() < black && d.y() < black ? "overlaps" : "is too close to") +
-                " marker " + std::to_string(b.id) + " (line " + std::to_string(b.line) +
-                "): black squares need a white gap of at least half a cell (size/" +
-                std::to_string(2 * cells) + ") of the larger marker between them");
-      }
-    }
-  }
-
-  // The sheet: derived when not given; every positioned marker must lie on it.
-  double lo_x = 1e18, lo_y = 1e18, hi_x = -1e18, hi_y = -1e18, z = 0.0, cell = 0.0;
-  bool any = false;
-  for (const auto& m : board.markers) {
-    if (!m.p_G) continue;
-    const double h = 0.5 * m.size;
-    lo_x = std::min(lo_x, m.p_G->x() - h);
-    hi_x = std::max(hi_x, m.p_G->x() + h);
-    lo_y = std::min(lo_y, m.p_G->y() - h);
-    hi_y = std::max(hi_y, m.p_G->y() + h);
-    z = m.p_G->z();
-    cell = std::max(cell, m.size / cells);
-    any = true;
-  }
-  if (!any) {
-    lo_x = lo_y = -0.01;
-    hi_x = hi_y = 0.01;
-  }
-  if (board.sheet.line == 0) {
-    const double margin = std::max(cell, 0.01);
-    board.sheet.extent_x = hi_x - lo_x + 2 * margin;
-    board.sheet.extent_y = hi_y - lo_y + 2 * margin;
-    board.sheet.centre_G = Vec3(0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y), z);
-  } else {
-    const BoardSheet& sh = board.sheet;
-    for (const auto& m : board.markers) {
-      if (!m.p_G) continue;
-      const double h = 0.5 * m.size;
-      if (std::fabs(m.p_G->x() - sh.centre_G.x()) + h > 0.5 * sh.extent_x + 1e-9 ||
-          std::fabs(m.p_G->y() - sh.centre_G.y()) + h > 0.5 * sh.extent_y + 1e-9 ||
-          std::fabs(m.p_G->z() - sh.centre_G.z()) > 1e-9) {
-        throw ConfigError(file, m.line, 1, "marker " + std::to_string(m.id),
-                          "lies outside the sheet given on line " + std::to_string(sh.line));
-      }
-    }
+  DeriveSheet(&board);
+  if (const BoardProblem p = CheckBoard(board); !p.key.empty()) {
+    throw ConfigError(file, p.line, 1, p.key, p.rule);
   }
   return board;
 }

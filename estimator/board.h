@@ -102,6 +102,21 @@ std::string DumpBoard(const Board& board);
 // The board file's row tables (columns with unit, range and doc) as key reference rows.
 void BoardFileReference(std::vector<config::ReferenceRow>* rows);
 
+// A board-level rule broken: the row it is blamed on (its line; 0 for a board built in code), the
+// key ("marker ID", "sheet" or "line") and the rule; key "" when every rule holds.
+struct BoardProblem {
+  int line = 0;
+  std::string key;
+  std::string rule;
+};
+// The rules of a whole board, for boards read from a file and built in code alike: at least one
+// marker; ids inside the dictionary and unique; each row's column ranges; no two positioned
+// markers in one plane overlapping or closer than half a cell of the larger one; every positioned
+// marker on a given sheet (a `sheet` row, or one set in code on a board with no source).
+BoardProblem CheckBoard(const Board& board);
+// CheckBoard for a board built in code: std::invalid_argument "board: KEY: RULE".
+void ValidateBoard(const Board& board);
+
 // Parses board text; `file` is only used in messages. Throws config::ConfigError (file, line,
 // key = the marker id, "dictionary" or "line", rule) for: bad syntax, an unknown dictionary,
 // an id outside the dictionary, duplicate id,

@@ -103,6 +103,7 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
       camera_(std::move(camera)),
       dictionary_(BoardDictionary(board)),
       params_(config.ToOpenCv()) {
+  ValidateBoard(board_);
   if (dictionary_->maxCorrectionBits == 0) {
     cv::Mat rows;
     for (const BoardMarker& m : board_.markers) {

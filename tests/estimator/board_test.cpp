@@ -7,6 +7,7 @@
 
 #include "common/config.h"
 #include "common/rng.h"
+#include "estimator/detector.h"
 
 namespace quadland::estimator {
 namespace {
@@ -284,6 +285,59 @@ TEST(Board, MoreRules) {
   // Markers with a gap of exactly half a cell are fine; in other planes they never clash.
   EXPECT_NO_THROW(ParseBoard("1 = 0.07 (0,0,0)\n2 = 0.07 (0.075,0,0)\n", "mem"));
   EXPECT_NO_THROW(ParseBoard("1 = 0.1 (0,0,0)\n2 = 0.1 (0,0,0.5)\n", "mem"));
+}
+
+// The board-level rules hold for boards built in code: the detector, the estimator's door,
+// rejects a board that ParseBoard would reject, naming the marker and the rule.
+TEST(Board, RulesHoldForBoardsBuiltInCode) {
+  const auto marker = [](int id, double size, std::optional<Vec3> p_G) {
+    BoardMarker m;
+    m.id = id;
+    m.size = size;
+    m.p_G = p_G;
+    return m;
+  };
+  const auto rule = [](const Board& b) {
+    try {
+      MarkerDetector detector(b, DetectorConfig{});
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  Board b;
+  b.markers = {marker(1, 0.1, Vec3(0, 0, 0)), marker(2, 0.1, Vec3(0.2, 0, 0))};
+  EXPECT_EQ(rule(b), "");
+  EXPECT_EQ(CheckBoard(b).key, "");
+
+  Board close = b;
+  close.markers[1].p_G = Vec3(0.104, 0, 0);
+  EXPECT_NE(rule(close).find("board: marker 2: is too close to marker 1"), std::string::npos)
+      << rule(close);
+  Board twice = b;
+  twice.markers[1].id = 1;
+  EXPECT_NE(rule(twice).find("duplicate id"), std::string::npos) << rule(twice);
+  Board outside_dictionary = b;
+  outside_dictionary.markers[1].id = 1024;
+  EXPECT_NE(rule(outside_dictionary).find("id outside DICT_ARUCO_ORIGINAL"), std::string::npos)
+      << rule(outside_dictionary);
+  Board too_big = b;
+  too_big.markers[0].size = 3.0;
+  EXPECT_NE(rule(too_big).find("size must be in (0, 2]"), std::string::npos) << rule(too_big);
+  Board small_sheet = b;
+  small_sheet.sheet.extent_x = small_sheet.sheet.extent_y = 0.15;
+  EXPECT_NE(rule(small_sheet).find("marker 2: lies outside the sheet"), std::string::npos)
+      << rule(small_sheet);
+  EXPECT_NE(rule(Board{}).find("the board has no marker"), std::string::npos);
+  // The same rule, in the same words, as for the file.
+  try {
+    ParseBoard("1 = 0.1 (0,0,0)\n2 = 0.1 (0.104,0,0)\n", "mem");
+    ADD_FAILURE() << "accepted markers 4 mm apart";
+  } catch (const config::ConfigError& e) {
+    std::string file_rule = e.rule();
+    file_rule.erase(file_rule.find(" (line 1)"), 9);
+    EXPECT_EQ(file_rule, CheckBoard(close).rule);
+  }
 }
 
 TEST(Board, UnreadableFile) {
