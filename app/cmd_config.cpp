@@ -9,6 +9,7 @@
 #include "estimator/board.h"
 #include "flight/flight_stack.h"
 #include "sim/resolved_scene.h"
+#include "sim/scene.h"
 #include "sim/vehicle.h"
 
 namespace quadland::app {
@@ -17,20 +18,13 @@ namespace {
 void WriteKeyReference(std::ostream& os) {
   std::vector<config::ReferenceRow> rows;
   flight::FlightConfigSchema().Rows(flight::FlightConfig{}, "", &rows);
-  sim::TrialParamsSchema().Rows(sim::TrialParams{}, "trial.", &rows);
-  sim::FaultParamsSchema().Rows(sim::FaultParams{}, "faults.", &rows);
-  sim::WindParamsSchema().Rows(sim::WindParams{}, "wind.", &rows);
-  sim::DockParamsSchema().Rows(sim::DockParams{}, "dock.", &rows);
-  sim::PrecLandParamsSchema().Rows(sim::PrecLandParams{}, "precland.", &rows);
-  sim::PhysicsParamsSchema().Rows(sim::PhysicsParams{}, "physics.", &rows);
-  sim::InitialParamsSchema().Rows(sim::InitialParams{}, "initial.", &rows);
-  sim::CameraSimParamsSchema().Rows(sim::CameraSimParams{}, "camera_sim.", &rows);
+  std::vector<config::ReferenceRow> scene_rows;
+  sim::SceneSchema().Rows(sim::Scene{}, "", &scene_rows);
+  for (auto& r : scene_rows) {
+    if (r.key.rfind("flight.", 0) != 0) rows.push_back(std::move(r));  // the flight file's, above
+  }
   std::vector<config::ReferenceRow> vehicle_rows;
-  sim::ImuParamsSchema().Rows(sim::ImuParams{}, "imu.", &vehicle_rows);
-  sim::BarometerParamsSchema().Rows(sim::BarometerParams{}, "barometer.", &vehicle_rows);
-  sim::GnssParamsSchema().Rows(sim::GnssParams{}, "gnss.", &vehicle_rows);
-  sim::AutopilotParamsSchema().Rows(sim::AutopilotParams{}, "autopilot.", &vehicle_rows);
-  sim::VehicleShapeParamsSchema().Rows(sim::VehicleShapeParams{}, "shape.", &vehicle_rows);
+  sim::VehicleParamsSchema().Rows(sim::VehicleParams{}, "", &vehicle_rows);
   os << "# Configuration keys\n\n"
         "Generated from the field tables (`common/schema.h`) by `quadland config --keys`;\n"
         "`tests/app/config_cli_test.cpp` checks that this file is current. A flight file\n"
@@ -39,9 +33,8 @@ void WriteKeyReference(std::ostream& os) {
         "same as its section `flight:` without `vehicle` and `pad` (the vehicle asset and the\n"
         "dock give them) and without `stack.control_rate` and `stack.imu_rate` "
         "(`trial.control_rate`\n"
-        "and the vehicle's `imu.rate`), and the sections `physics`, `dock`, `initial`,\n"
-        "`camera_sim`, `trial`, `faults`, `wind` and `precland`. A range bound may name another\n"
-        "key of the section.\n";
+        "and the vehicle's `imu.rate`), and the keys from `seed` on below. A range bound may name\n"
+        "another key of the section.\n";
   config::WriteReferenceTable(os, rows);
   os << "\n## Vehicle asset\n\n"
         "Sections of a vehicle file (`assets/vehicles/*.yaml`, sim/vehicle.h).\n";

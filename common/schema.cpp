@@ -4,9 +4,15 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <sstream>
 
 namespace quadland::config {
+
+std::string AbsolutePath(const std::string& p) {
+  return std::filesystem::absolute(p).lexically_normal().string();
+}
+
 namespace {
 
 std::string Trim(const std::string& s) {

@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <ostream>
@@ -64,6 +65,8 @@ std::string CheckInRange(double v, const Range& r);
 // "" when s is UTF-8 without control characters (tab allowed), else the rule it breaks: what a
 // text key accepts, so that its dump parses back to the same string.
 std::string CheckText(const std::string& s);
+// p made absolute and normal (lexically), for dumps that must name the same file from anywhere.
+std::string AbsolutePath(const std::string& p);
 // Uniform in r (a closed bound drawn now and then; infinite bounds at +-1e6).
 double SampleInRange(const Range& r, const std::function<double()>& u);
 int SampleWholeInRange(const Range& r, const std::function<double()>& u);
@@ -371,6 +374,44 @@ class Schema {
     return Add(std::move(f));
   }
 
+  // A file path, relative to the file being read; parsed to the resolved path (the file must
+  // exist), dumped as that path made absolute, so a dump read from anywhere names the same file.
+  Schema& Path(const char* key, std::string T::*m, const char* doc) {
+    Field f = Base(key, "", "", doc);
+    f.range_text = "path";
+    f.parse = [m, key](Map& map, T& t) {
+      if (map.Has(key)) t.*m = map.Path(key);
+    };
+    f.check = [m](const T& t) {
+      return (t.*m).empty() ? std::string("must name a file") : CheckText(t.*m);
+    };
+    f.dump = [m](const T& t) { return YAML::Node(AbsolutePath(t.*m)); };
+    f.sample = [](T&, const Uniform&) {};  // a path is not drawn: it keeps the value it has
+    f.equal = [m](const T& a, const T& b) { return a.*m == b.*m; };
+    f.text = [m](const T& t) { return t.*m; };
+    return Add(std::move(f));
+  }
+
+  // A whole number in [0, 2^64) that may be absent (a seed).
+  Schema& OptionalUnsigned64(const char* key, std::optional<std::uint64_t> T::*m, const char* doc) {
+    Field f = Base(key, "", "", doc);
+    f.range_text = "[0, 2^64 - 1]";
+    f.parse = [m, key](Map& map, T& t) {
+      if (map.Has(key)) t.*m = map.Unsigned64(key, 0);
+    };
+    f.check = [](const T&) { return std::string(); };
+    f.given = [m](const T& t) { return (t.*m).has_value(); };
+    f.dump = [m](const T& t) { return YAML::Node(std::to_string(*(t.*m))); };
+    f.sample = [m](T& t, const Uniform& u) {
+      t.*m = std::nullopt;
+      if (u() < 0.5)
+        t.*m = std::uint64_t(u() * 4294967296.0) << 32 | std::uint64_t(u() * 4294967296.0);
+    };
+    f.equal = [m](const T& a, const T& b) { return a.*m == b.*m; };
+    f.text = [m](const T& t) { return t.*m ? std::to_string(*(t.*m)) : std::string("absent"); };
+    return Add(std::move(f));
+  }
+
   // A required key with one accepted value (a format tag such as `distortion_model: plumb_bob`).
   Schema& Constant(const char* key, const char* value, const char* doc) {
     Field f = Base(key, "", "", doc);
@@ -493,6 +534,28 @@ class Schema {
     f.dump = [m, &sub](const T& t) { return sub.Dump(t.*m); };
     f.sample = [m, &sub](T& t, const Uniform& u) { sub.Sample(u, &(t.*m)); };
     f.equal = [m, &sub](const T& a, const T& b) { return sub.Equal(a.*m, b.*m); };
+    return Add(std::move(f));
+  }
+
+  // A nested key whose fields are members of T itself (`camera_mount: {position}` for a
+  // member of the vehicle): sub is a table over T.
+  Schema& Group(const char* key, const Schema<T>& sub) {
+    Field f;
+    f.key = key;
+    f.sub = [&sub, key](const T& t, const std::string& prefix, std::vector<ReferenceRow>* rows) {
+      sub.Rows(t, prefix + key + ".", rows);
+    };
+    f.parse = [&sub, key](Map& map, T& t) {
+      if (auto s = map.OptionalSubMap(key)) sub.Parse(*s, &t);
+    };
+    f.check_problem = [&sub, key](const T& t) {
+      Problem p = sub.Check(t);
+      if (!p.key.empty()) p.key = std::string(key) + "." + p.key;
+      return p;
+    };
+    f.dump = [&sub](const T& t) { return sub.Dump(t); };
+    f.sample = [&sub](T& t, const Uniform& u) { sub.SampleFields(u, &t); };
+    f.equal = [&sub](const T& a, const T& b) { return sub.Equal(a, b); };
     return Add(std::move(f));
   }
 

@@ -67,6 +67,7 @@ void SetDockVelocity(btDynamicsWorld* world, btScalar /*dt*/) {
 
 VehicleSim::VehicleSim(const VehicleParams& vehicle, const WorldParams& world)
     : vehicle_(vehicle), world_(world), bt_(std::make_unique<Bullet>()) {
+  VehicleParamsSchema().Validate(vehicle);
   Bullet& b = *bt_;
   b.world.setGravity(btVector3(0, 0, -world.gravity));
   // Two friction directions at every contact. Bullet's default uses one only when the sliding
@@ -158,7 +159,7 @@ void VehicleSim::SetState(const InitialState& s) {
 void VehicleSim::Step(double dt, const RotorSpeeds& omega_cmd, const Vec3& f_ext_G) {
   if (!(dt > 0.0)) throw std::invalid_argument("VehicleSim::Step: dt must be > 0");
   const RotorParams& r = vehicle_.rotors;
-  const double tau = vehicle_.motor_time_constant;
+  const double tau = r.motor_time_constant;
   // Exact discretisation of tau dOmega/dt = cmd - Omega with cmd held over the step.
   const double k = tau > 0.0 ? -std::expm1(-dt / tau) : 1.0;
   bool saturated = false;

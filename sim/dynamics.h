@@ -6,7 +6,7 @@
 //   kept) dR_G_B/dt = R_G_B [w_B]x
 // with g_G = (0, 0, -g), c = VehicleParams::linear_drag, and U from the rotor speeds by Eq. 2.11
 // (Unmix). Rotor speeds follow their commands through a first-order lag of time constant
-// VehicleParams::motor_time_constant, discretised exactly (Omega += (1 - e^{-dt/tau})(cmd -
+// RotorParams::motor_time_constant, discretised exactly (Omega += (1 - e^{-dt/tau})(cmd -
 // Omega)), commands being clamped to [omega_min, omega_max] first (clamping is reported as
 // saturation). f_ext_G is any other force at the CM, e.g. the wind force of sim/wind.h.
 //

@@ -14,11 +14,12 @@
 namespace quadland::sim {
 
 struct RotorParams {
-  double b = 8e-6;           // [N s^2] thrust coefficient, > 0
-  double d = 2e-7;           // [N m s^2] drag coefficient, > 0
-  double l = 0.2;            // [m] arm length, > 0
-  double omega_min = 0.0;    // [rad/s] >= 0
-  double omega_max = 900.0;  // [rad/s] > omega_min
+  double b = 8e-6;                    // [N s^2] thrust coefficient, > 0
+  double d = 2e-7;                    // [N m s^2] drag coefficient, > 0
+  double l = 0.2;                     // [m] arm length, > 0
+  double omega_min = 0.0;             // [rad/s] >= 0
+  double omega_max = 900.0;           // [rad/s] > omega_min
+  double motor_time_constant = 0.03;  // [s] first-order motor lag (0: none)
 };
 
 using Inputs = std::array<double, 4>;       // U1 [N], U2..U4 [N m]

@@ -1,11 +1,9 @@
 // The fully resolved scene of one trial: the scene with its randomisation drawn for a seed, as
 // YAML that `quadland land` reruns exactly (`quadland config SCENE --seed N`).
 //
-// The file holds `seed: N` (the trial's seed: `quadland land FILE` uses it unless --seed is
-// given), the asset paths made absolute, no `randomize:`, the drawn values written in, and the
-// sections read through field tables (common/schema.h: wind, controller, estimator, fusion,
-// trial, faults, precland) with every key at its value; the other sections as the scene wrote
-// them.
+// The file is SceneSchema's dump: `seed: N` (the trial's seed: `quadland land FILE` uses it unless
+// --seed is given), the asset paths made absolute, no `randomize:`, every key at its value (the
+// drawn values included).
 #pragma once
 
 #include <cstdint>

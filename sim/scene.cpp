@@ -6,8 +6,6 @@
 
 namespace quadland::sim {
 
-using config::Range;
-
 WorldParams Scene::World() const {
   WorldParams w;
   w.gravity = physics.gravity;
@@ -75,31 +73,36 @@ void ParseTopLevelFlightSections(config::Map& m, flight::FlightConfig* f) {
 
 }  // namespace
 
+const config::Schema<Scene>& SceneSchema() {
+  static const config::Schema<Scene> schema = [] {
+    config::Schema<Scene> s("scene");
+    s.OptionalUnsigned64("seed", &Scene::seed,
+                         "a resolved scene's trial seed: `land` uses it unless --seed is given; "
+                         "a sweep rejects it");
+    s.Path("vehicle", &Scene::vehicle_path, "vehicle asset (sim/vehicle.h)").Required();
+    s.Path("camera", &Scene::camera_path, "camera calibration (common/camera_model.h)").Required();
+    s.Path("board", &Scene::board_path, "marker board file (estimator/board.h)").Required();
+    s.Section("physics", &Scene::physics, PhysicsParamsSchema());
+    s.Section("dock", &Scene::dock, DockParamsSchema());
+    s.Section("initial", &Scene::initial, InitialParamsSchema()).Required();
+    s.Section("wind", &Scene::wind, WindParamsSchema());
+    s.Number("duration", &Scene::duration, "s", "(0, 36000]", "simulated time limit").Required();
+    s.OptionalSection("camera_sim", &Scene::camera_sim, CameraSimParamsSchema());
+    s.Section("flight", &Scene::flight, flight::SceneFlightConfigSchema());
+    s.Section("trial", &Scene::trial, TrialParamsSchema());
+    s.Section("faults", &Scene::faults, FaultParamsSchema());
+    s.Section("precland", &Scene::precland, PrecLandParamsSchema());
+    s.Section("errors", &Scene::errors, ErrorBudgetSchema());
+    return s;
+  }();
+  return schema;
+}
+
 Scene ParseScene(config::Map& m) {
   Scene s;
   s.file = m.file();
-  s.vehicle_path = m.Path("vehicle");
-  s.camera_path = m.Path("camera");
-  s.board_path = m.Path("board");
-
-  if (auto p = m.OptionalSubMap("physics")) PhysicsParamsSchema().Parse(*p, &s.physics);
-  if (auto d = m.OptionalSubMap("dock")) s.dock = ParseDockParams(*d);
-  {
-    config::Map i = m.SubMap("initial");
-    InitialParamsSchema().Parse(i, &s.initial);
-  }
-  if (auto w = m.OptionalSubMap("wind")) s.wind = ParseWindParams(*w);
-  s.duration = m.Number("duration", Range::Positive(36000.0));
-  if (m.Has("seed")) s.seed = m.Unsigned64("seed", 0);
-  if (auto c = m.OptionalSubMap("camera_sim")) s.camera_sim = ParseCameraSimParams(*c);
-  if (auto f = m.OptionalSubMap("flight")) flight::SceneFlightConfigSchema().Parse(*f, &s.flight);
   ParseTopLevelFlightSections(m, &s.flight);
-  if (auto c = m.OptionalSubMap("trial")) s.trial = ParseTrialParams(*c);
-  if (auto c = m.OptionalSubMap("faults")) s.faults = ParseFaultParams(*c);
-  if (auto c = m.OptionalSubMap("precland")) s.precland = ParsePrecLandParams(*c);
-  if (auto c = m.OptionalSubMap("errors")) s.errors = ParseErrorBudget(*c);
-  m.Finish();
-
+  SceneSchema().Parse(m, &s);
   // The vehicle asset last, so that errors in the scene itself come first.
   s.vehicle = LoadVehicle(s.vehicle_path);
   return s;

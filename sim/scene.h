@@ -1,26 +1,9 @@
 // A scene file (scenes/*.yaml): which assets, the physics and world, the initial condition, wind,
-// duration and the camera simulation. Loaded strictly (config::Map): unknown or missing keys,
-// wrong types and out-of-range values are config::ConfigErrors naming file, line and key.
-//
-// Top-level keys:
-//   vehicle: PATH            required, vehicle asset (sim/vehicle.h), relative to the scene file
-//   camera: PATH             required, camera calibration YAML (LoadCameraModel)
-//   board: PATH              required, marker board file (estimator board loader)
-//   physics: {rate, gravity}, PhysicsParamsSchema (docs/config-keys.md)
-//   dock: optional, sim/dock.h DockParamsSchema (size, centre, friction, motion)
-//   initial: {position (required), velocity (relative to the horizontal velocity of the deck
-//             under the vehicle at t = 0, sim/dock.h), yaw}, InitialParamsSchema
-//   wind: optional, sim/wind.h ParseWindParams
-//   duration: [s] (0, 36000], required
-//   camera_sim: optional, sim/camera_sim.h ParseCameraSimParams
-//   flight: optional, {estimator, fusion, controller, stack}: the flight code's configuration
-//           (flight::SceneFlightConfigSchema); the top-level `estimator:`, `fusion:` and
-//           `controller:` of earlier scenes are read as its sections (not both places)
-//   trial, faults, precland: optional, the closed loop's sections (see the fields below)
-//   errors: optional, where the true world differs from the flight code's (sim/error_budget.h)
-//   randomize: optional, per-trial draws (sim/randomize.h)
-//   seed: optional, the trial seed of a resolved scene (sim/resolved_scene.h): `quadland land`
-//         uses it unless --seed is given; a sweep rejects it
+// duration, the camera simulation and the flight code's configuration. Read strictly through
+// SceneSchema (keys, units and ranges: docs/config-keys.md); unknown or missing keys, wrong types
+// and out-of-range values are config::ConfigErrors naming file, line and key. The top-level
+// `estimator:`, `fusion:` and `controller:` of earlier scenes are read as the sections of
+// `flight:` (not both places). `randomize:` (sim/randomize.h) is applied before.
 #pragma once
 
 #include <cstdint>
@@ -63,7 +46,7 @@ struct Scene {
   DockParams dock;
   InitialParams initial;
   WindParams wind;
-  double duration = 10.0;             // [s]
+  double duration = 10.0;             // [s] simulated time limit
   std::optional<std::uint64_t> seed;  // a resolved scene's trial seed
   std::optional<CameraSimParams> camera_sim;
   // `flight:` (flight::SceneFlightConfigSchema): estimator, fusion, controller and stack; the
@@ -82,10 +65,13 @@ struct Scene {
   double dt() const { return 1.0 / physics.rate; }  // [s]
 };
 
+// The scene file's table (the vehicle is not in it: `vehicle:` names its file).
+const config::Schema<Scene>& SceneSchema();
+
 // Loads and validates a scene and the vehicle asset it names. Throws config::ConfigError.
 Scene LoadScene(const std::string& path);
 
-// Reads an already opened scene mapping (file = m.file()). Later issues extend this.
+// Reads an already opened scene mapping (file = m.file()).
 Scene ParseScene(config::Map& m);
 
 }  // namespace quadland::sim

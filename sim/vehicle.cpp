@@ -4,8 +4,6 @@
 
 namespace quadland::sim {
 
-using config::Range;
-
 double GearBottomZ(const VehicleParams& v) { return v.p_B_C.z() - v.gear.drop; }
 
 const config::Schema<VehicleShapeParams>& VehicleShapeParamsSchema() {
@@ -55,55 +53,88 @@ std::vector<std::vector<Vec3>> VehicleSilhouette(const VehicleParams& v) {
   return polys;
 }
 
-VehicleParams ParseVehicle(config::Map& m) {
-  VehicleParams v;
-  // Mass and inertia are required: a vehicle without them is not a vehicle, and a silent default
-  // would hide a typo. Everything else has the SPEC §3.3 default.
-  v.mass = m.Number("mass", Range::Positive(100.0));
-  v.inertia = m.Vec3("inertia", Range::Positive(100.0));
-
-  config::Map r = m.SubMap("rotors");
-  v.rotors.b = r.Number("thrust_coefficient", Range::Positive(1.0));
-  v.rotors.d = r.Number("drag_coefficient", Range::Positive(1.0));
-  v.rotors.l = r.Number("arm_length", Range::Positive(5.0));
-  v.rotors.omega_min = r.Number("omega_min", 0.0, Range::NonNegative(1e5));
-  v.rotors.omega_max = r.Number("omega_max", Range::Positive(1e5));
-  if (!(v.rotors.omega_max > v.rotors.omega_min)) {
-    r.Fail("omega_max", "must be greater than omega_min");
-  }
-  v.motor_time_constant = r.Number("motor_time_constant", 0.03, Range::NonNegative(1.0));
-  r.Finish();
-
-  v.linear_drag = m.Number("linear_drag", 0.1, Range::NonNegative(100.0));
-
-  config::Map cam = m.SubMap("camera_mount");
-  v.p_B_C = cam.Vec3("position", Range::Closed(-2.0, 2.0));
-  if (!(v.p_B_C.z() < 0.0)) cam.Fail("position", "z must be < 0: the camera sits below the CM");
-  cam.Finish();
-
-  if (auto g = m.OptionalSubMap("landing_gear")) {
-    v.gear.drop = g->Number("drop", v.gear.drop, {0.0, 0.5, true, false});
-    v.gear.spread = g->Number("spread", v.gear.spread, Range::Positive(1.0));
-    v.gear.foot_radius = g->Number("foot_radius", v.gear.foot_radius, Range::Positive(0.05));
-    v.gear.friction = g->Number("friction", v.gear.friction, Range::Closed(0.0, 2.0));
-    v.gear.restitution = g->Number("restitution", v.gear.restitution, Range::Closed(0.0, 1.0));
-    if (v.gear.foot_radius > v.gear.drop) {
-      g->Fail("foot_radius", "must not exceed drop (the feet hang below the camera)");
-    }
-    g->Finish();
-  }
-
-  if (auto sh = m.OptionalSubMap("shape")) v.shape = VehicleShapeParamsSchema().Parse(*sh);
-
-  config::Map ap = m.SubMap("autopilot");
-  v.autopilot = ParseAutopilotParams(ap);
-  config::Map imu = m.SubMap("imu");
-  v.imu = ParseImuParams(imu);
-  if (auto b = m.OptionalSubMap("barometer")) v.barometer = ParseBarometerParams(*b);
-  if (auto g = m.OptionalSubMap("gnss")) v.gnss = ParseGnssParams(*g);
-  m.Finish();
-  return v;
+const config::Schema<RotorParams>& RotorParamsSchema() {
+  using R = RotorParams;
+  static const config::Schema<R> schema = [] {
+    config::Schema<R> s("rotor params");
+    s.Number("thrust_coefficient", &R::b, "N s^2", "(0, 1]", "b: thrust per rotor speed squared")
+        .Required();
+    s.Number("drag_coefficient", &R::d, "N m s^2", "(0, 1]",
+             "d: drag torque per rotor speed squared")
+        .Required();
+    s.Number("arm_length", &R::l, "m", "(0, 5]", "l: CM to each rotor axis").Required();
+    s.Number("omega_min", &R::omega_min, "rad/s", "[0, 1e5]", "lowest rotor speed");
+    s.Number("omega_max", &R::omega_max, "rad/s", "(0, 1e5]", "highest rotor speed").Required();
+    s.Number("motor_time_constant", &R::motor_time_constant, "s", "[0, 1]",
+             "first-order motor lag (0: none)");
+    s.Rule({"omega_max"}, [](const R& r) {
+      return r.omega_max > r.omega_min ? "" : "must be greater than omega_min";
+    });
+    return s;
+  }();
+  return schema;
 }
+
+const config::Schema<LandingGearParams>& LandingGearParamsSchema() {
+  using G = LandingGearParams;
+  static const config::Schema<G> schema = [] {
+    config::Schema<G> s("landing gear");
+    s.Number("drop", &G::drop, "m", "(0, 0.5]", "the feet's lowest point below the camera");
+    s.Number("spread", &G::spread, "m", "(0, 1]", "|x| = |y| of each foot in B");
+    s.Number("foot_radius", &G::foot_radius, "m", "(0, 0.05]", "radius of the spherical feet");
+    s.Number("friction", &G::friction, "", "[0, 2]", "Coulomb friction coefficient of the feet");
+    s.Number("restitution", &G::restitution, "", "[0, 1]", "restitution of the feet");
+    s.Rule({"foot_radius"}, [](const G& g) {
+      return g.foot_radius <= g.drop ? "" : "must not exceed drop (the feet hang below the camera)";
+    });
+    return s;
+  }();
+  return schema;
+}
+
+namespace {
+
+// `camera_mount:`, a group of the vehicle's own members.
+const config::Schema<VehicleParams>& CameraMountSchema() {
+  using V = VehicleParams;
+  static const config::Schema<V> schema = [] {
+    config::Schema<V> s("camera mount");
+    s.Vector("position", &V::p_B_C, "m", "[-2, 2]", "p_B_C: the camera centre in B").Required();
+    s.Rule({"position"}, [](const V& v) {
+      return v.p_B_C.z() < 0.0 ? "" : "z must be < 0: the camera sits below the CM";
+    });
+    return s;
+  }();
+  return schema;
+}
+
+}  // namespace
+
+const config::Schema<VehicleParams>& VehicleParamsSchema() {
+  using V = VehicleParams;
+  static const config::Schema<V> schema = [] {
+    config::Schema<V> s("vehicle");
+    // Mass and inertia are required: a vehicle without them is not a vehicle, and a silent
+    // default would hide a typo.
+    s.Number("mass", &V::mass, "kg", "(0, 100]", "total mass").Required();
+    s.Vector("inertia", &V::inertia, "kg m^2", "(0, 100]", "diagonal Ixx, Iyy, Izz in B")
+        .Required();
+    s.Section("rotors", &V::rotors, RotorParamsSchema()).Required();
+    s.Number("linear_drag", &V::linear_drag, "N s/m", "[0, 100]",
+             "c: drag force -c (v_G - wind_G)");
+    s.Group("camera_mount", CameraMountSchema()).Required();
+    s.Section("landing_gear", &V::gear, LandingGearParamsSchema());
+    s.Section("shape", &V::shape, VehicleShapeParamsSchema());
+    s.Section("autopilot", &V::autopilot, AutopilotParamsSchema()).Required();
+    s.Section("imu", &V::imu, ImuParamsSchema()).Required();
+    s.Section("barometer", &V::barometer, BarometerParamsSchema());
+    s.Section("gnss", &V::gnss, GnssParamsSchema());
+    return s;
+  }();
+  return schema;
+}
+
+VehicleParams ParseVehicle(config::Map& m) { return VehicleParamsSchema().Parse(m); }
 
 VehicleParams LoadVehicle(const std::string& path) {
   config::Map m = config::LoadYamlFile(path);

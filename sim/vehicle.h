@@ -5,8 +5,8 @@
 // down (R_B_C = DownwardCameraRotation()) from p_B_C, below the CM; the landing gear's feet reach
 // gear.drop below the camera (thesis 3.5.1: 8 cm).
 //
-// Every number is validated on load (finite, in the range stated beside it); a bad asset is a
-// config::ConfigError naming file, line and key (exit 2 at the command line).
+// Read strictly through VehicleParamsSchema; a bad asset is a config::ConfigError naming file,
+// line and key (exit 2 at the command line).
 #pragma once
 
 #include <string>
@@ -27,41 +27,45 @@ namespace quadland::sim {
 // (±spread, ±spread, p_B_C.z - drop + foot_radius) in B, so that their lowest point is `drop`
 // below the camera.
 struct LandingGearParams {
-  double drop = 0.08;         // [m] feet's lowest point below the camera, (0, 0.5]
-  double spread = 0.12;       // [m] |x|=|y| of each foot in B, (0, 1]
-  double foot_radius = 0.01;  // [m] radius of the spherical feet, (0, 0.05]
-  double friction = 0.9;      // [-] Coulomb friction coefficient of the feet, [0, 2]
-  double restitution = 0.0;   // [-] restitution of the feet, [0, 1]
+  double drop = 0.08;         // [m] feet's lowest point below the camera
+  double spread = 0.12;       // [m] |x|=|y| of each foot in B
+  double foot_radius = 0.01;  // [m] radius of the spherical feet
+  double friction = 0.9;      // [-] Coulomb friction coefficient of the feet
+  double restitution = 0.0;   // [-] restitution of the feet
 };
 
 // The vehicle's outline for its shadow (sim/renderer.h ShadowCaster), in B: a body box centred
 // on the CM, four arms from the CM to the rotor axes (rotors.arm_length along +X_B, -Y_B, -X_B,
 // +Y_B: rotor 1 front, 2 right, 3 rear, 4 left) and a rotor disk on each.
 struct VehicleShapeParams {
-  Vec3 body = Vec3(0.14, 0.14, 0.06);  // [m] body box extent along X_B, Y_B, Z_B, each (0, 2]
-  double arm_width = 0.02;             // [m] (0, 0.5]
-  double rotor_radius = 0.1;           // [m] rotor disk radius, (0, 1]
-  double rotor_height = 0.03;          // [m] the disks' height above the CM, [-1, 1]
+  Vec3 body = Vec3(0.14, 0.14, 0.06);  // [m] body box extent along X_B, Y_B, Z_B
+  double arm_width = 0.02;             // [m]
+  double rotor_radius = 0.1;           // [m] rotor disk radius
+  double rotor_height = 0.03;          // [m] the disks' height above the CM
 };
 
 const config::Schema<VehicleShapeParams>& VehicleShapeParamsSchema();
 
+// Ranges, units and docs: VehicleParamsSchema (vehicle.cpp, docs/config-keys.md).
 struct VehicleParams {
-  double mass = 1.0;  // [kg] (0, 100]
-  Vec3 inertia =
-      Vec3(0.0105, 0.0105, 0.019);     // [kg m^2] diagonal Ixx, Iyy, Izz in B, each (0, 100]
-  RotorParams rotors;                  // b, d, l, speed limits (sim/mixer.h, Eq. 2.11)
-  double motor_time_constant = 0.03;   // [s] first-order motor lag, [0, 1] (0: no lag)
-  double linear_drag = 0.1;            // [N s/m] force -c * (v_G - wind_G), [0, 100]
-  Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);  // [m] camera position in B; z < 0 (below the CM)
+  double mass = 1.0;                           // [kg]
+  Vec3 inertia = Vec3(0.0105, 0.0105, 0.019);  // [kg m^2] diagonal in B
+  RotorParams rotors;                          // sim/mixer.h (Eq. 2.11) and the motor lag
+  double linear_drag = 0.1;                    // [N s/m]
+  Vec3 p_B_C = Vec3(0.0, 0.0, -0.05);          // [m] camera position in B; z < 0
   CameraMount camera_mount() const { return DownwardMount(p_B_C); }
   LandingGearParams gear;
   VehicleShapeParams shape;   // `shape:`, for the shadow
-  AutopilotParams autopilot;  // sim/autopilot.h (helper B)
+  AutopilotParams autopilot;  // sim/autopilot.h
   ImuParams imu;              // sim/imu.h
-  BarometerParams barometer;  // sim/barometer.h: the autopilot's altitude and climb (optional)
-  GnssParams gnss;            // sim/gnss.h: its horizontal position and velocity (optional)
+  BarometerParams barometer;  // sim/barometer.h: the autopilot's altitude and climb
+  GnssParams gnss;            // sim/gnss.h: its horizontal position and velocity
 };
+
+// The vehicle file's tables: `rotors:`, `landing_gear:` and the whole file.
+const config::Schema<RotorParams>& RotorParamsSchema();
+const config::Schema<LandingGearParams>& LandingGearParamsSchema();
+const config::Schema<VehicleParams>& VehicleParamsSchema();
 
 // The lowest point of the landing gear in B [m] (negative): p_B_C.z - gear.drop.
 double GearBottomZ(const VehicleParams& v);

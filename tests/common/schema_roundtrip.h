@@ -10,12 +10,15 @@
 
 namespace quadland::config {
 
+// Each sample starts from `start` (the values a table does not draw, such as paths, stay).
 template <class T>
-void ExpectRoundTrip(const Schema<T>& schema, int samples, std::uint64_t seed = 1) {
+void ExpectRoundTrip(const Schema<T>& schema, int samples, std::uint64_t seed = 1,
+                     const T& start = T{}) {
   std::mt19937_64 engine(seed);
   const auto u = [&engine] { return static_cast<double>(engine() >> 11) * 0x1.0p-53; };
   for (int i = 0; i < samples; ++i) {
-    const T c = schema.Sample(u);
+    T c = start;
+    schema.Sample(u, &c);
     ASSERT_NO_THROW(schema.Validate(c)) << schema.name() << " sample " << i;
     const std::string text = EmitYaml(schema.Dump(c));
     Map m(ParseYaml(text, "dump.yaml"), "dump.yaml", "");

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "common/config.h"
+#include "sim/dynamics.h"
 #include "sim/randomize.h"
 #include "tests/common/schema_roundtrip.h"
 
@@ -134,6 +135,43 @@ TEST(ConfigSchema, VehicleSectionsDumpParsesBack) {
   config::ExpectRoundTrip(BarometerParamsSchema(), 100);
   config::ExpectRoundTrip(AutopilotNoiseParamsSchema(), 100);
   config::ExpectRoundTrip(AutopilotParamsSchema(), 100);
+  config::ExpectRoundTrip(GnssParamsSchema(), 100);
+  config::ExpectRoundTrip(RotorParamsSchema(), 100);
+  config::ExpectRoundTrip(LandingGearParamsSchema(), 100);
+  config::ExpectRoundTrip(VehicleShapeParamsSchema(), 100);
+  config::ExpectRoundTrip(VehicleParamsSchema(), 100);
+}
+
+// The whole scene file, top level included: paths to real assets (a path is not drawn), every
+// section at random valid values.
+TEST(ConfigSchema, SceneDumpParsesBack) {
+  Scene start;
+  const std::string assets = std::string(QL_SOURCE_DIR) + "/assets/";
+  start.vehicle_path = assets + "vehicles/ux4001.yaml";
+  start.camera_path = assets + "cameras/quickcam_messenger.yaml";
+  start.board_path = assets + "boards/default.board";
+  config::ExpectRoundTrip(SceneSchema(), 30, 1, start);
+}
+
+// A vehicle built in code meets the file's rules: VehicleSim checks it with the same table.
+TEST(ConfigSchema, VehicleSimChecksTheVehicleTable) {
+  VehicleParams v;
+  v.rotors.omega_min = 500.0;
+  v.rotors.omega_max = 400.0;
+  try {
+    VehicleSim sim(v, WorldParams{});
+    ADD_FAILURE() << "accepted omega_max < omega_min";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("rotors.omega_max"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("greater than omega_min"), std::string::npos) << e.what();
+  }
+  v = VehicleParams{};
+  v.p_B_C.z() = 0.01;
+  EXPECT_THROW(VehicleSim(v, WorldParams{}), std::invalid_argument);
+  v = VehicleParams{};
+  v.gear.foot_radius = 0.04;
+  v.gear.drop = 0.03;
+  EXPECT_THROW(VehicleSim(v, WorldParams{}), std::invalid_argument);
 }
 
 TEST(ConfigSchema, InitialPositionIsRequired) {

@@ -204,7 +204,7 @@ TEST(Dynamics, MotorLagIsFirstOrder) {
   InitialState init;
   init.omega = {400, 400, 400, 400};
   sim.SetState(init);
-  const int n = static_cast<int>(std::round(v.motor_time_constant / 1e-3));
+  const int n = static_cast<int>(std::round(v.rotors.motor_time_constant / 1e-3));
   for (int k = 0; k < n; ++k) sim.Step(1e-3, {500, 500, 500, 500}, Vec3::Zero());
   // After one time constant, 1 - 1/e of the step.
   EXPECT_NEAR(sim.state().omega[0], 400 + 100 * (1 - std::exp(-1.0)), 1e-6);

@@ -28,7 +28,7 @@ TEST(Scene, LandingSceneLoads) {
   EXPECT_DOUBLE_EQ(s.vehicle.rotors.d, 2e-7);
   EXPECT_DOUBLE_EQ(s.vehicle.rotors.l, 0.2);
   EXPECT_DOUBLE_EQ(s.vehicle.rotors.omega_max, 900.0);
-  EXPECT_DOUBLE_EQ(s.vehicle.motor_time_constant, 0.03);
+  EXPECT_DOUBLE_EQ(s.vehicle.rotors.motor_time_constant, 0.03);
   EXPECT_DOUBLE_EQ(s.vehicle.linear_drag, 0.1);
   EXPECT_DOUBLE_EQ(s.vehicle.gear.drop, 0.08);  // thesis 3.5.1
   EXPECT_LT(s.vehicle.p_B_C.z(), 0.0);
