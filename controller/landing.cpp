@@ -132,6 +132,8 @@ const config::Schema<LandingTuning>& LandingTuningSchema() {
              "dead-reckoned blind excursion beyond which the search gives up");
     s.Number("max_blind_climb_disagreement", &P::max_blind_climb_disagreement, "m/s", "(0, 10]",
              "blind: a propagated climb rate this far from the baro's is not trusted");
+    s.Number("blind_velocity_hold_gain", &P::blind_velocity_hold_gain, "1/s", "[0, 5]",
+             "blind with the GNSS velocity: holds the blind start's velocity; 0 = off");
     const char* vehicle =
         "moved to the vehicle geometry: the vehicle asset in a scene, section "
         "`vehicle` of a flight file";
@@ -295,6 +297,16 @@ void LandingController::HoldBlindHeading(const LandingInputs& in, Trpy* cmd) {
   const double ax = cmd->pitch, ay = -cmd->roll;
   cmd->pitch = std::cos(d) * ax + std::sin(d) * ay;
   cmd->roll = -(-std::sin(d) * ax + std::cos(d) * ay);
+  const double gain = params_.tuning.blind_velocity_hold_gain;
+  if (!in.has_velocity_A || !in.v_A_B.allFinite() || !(gain > 0.0)) return;
+  if (!blind_v0_A_) blind_v0_A_ = in.v_A_B;
+  // The acceleration back to that velocity, from A into the heading frame: R_H_A = Rz(-yaw).
+  const Eigen::Vector2d a_A = gain * (*blind_v0_A_ - in.v_A_B);
+  const double c = std::cos(in.attitude_yaw), s = std::sin(in.attitude_yaw);
+  const double a_x = c * a_A.x() + s * a_A.y(), a_y = -s * a_A.x() + c * a_A.y();
+  const double g = hover_params_.gravity, tilt = hover_params_.max_tilt;
+  cmd->pitch = std::clamp(cmd->pitch + a_x / g, -tilt, tilt);
+  cmd->roll = std::clamp(cmd->roll - a_y / g, -tilt, tilt);
 }
 
 double LandingController::BlindExcursion(double t, const LandingInputs& in) const {
@@ -342,6 +354,9 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
   const bool visible = BoardVisible(t, in);
   // (b), (c): once per new detection.
   if (visible && in.t_detection > last_frame_t_) {
+    detected_p_G_ = PositionNow(t, in.pose);
+    detected_v_G_ = VelocityNow(in);
+    have_detected_p_ = true;
     Eigen::Vector2d px;
     bool ok;
     if (in.has_ref_pixel && in.ref_pixel.allFinite()) {
@@ -483,9 +498,14 @@ void LandingController::EnterLastResort(double t, const char* reason, const Land
 bool LandingController::HandleLoss(double t, const LandingInputs& in) {
   if (BoardVisible(t, in)) return false;
   const bool descending = state_ == LandingState::kDescend || state_ == LandingState::kFinalDescent;
-  // The last usable pose says where a cut now would land; off the pad, hold instead.
-  const bool on_pad =
-      have_last_p_ && FootprintOnPad(PredictedTouchdown(last_p_G_, last_v_G_), last_yaw_);
+  // The last usable pose says where a cut now would land; off the pad, hold instead. Over a
+  // moving board the pose at the last detection says it: a hold beside a moving deck loses it,
+  // and the dead reckoning since drifts by centimetres (seen: 2 cm in 0.5 s, the vehicle still
+  // over the point), enough to fail the footprint.
+  const bool detected = in.has_board_motion && have_detected_p_;
+  const Vec3& p_cut = detected ? detected_p_G_ : last_p_G_;
+  const Vec3& v_cut = detected ? detected_v_G_ : last_v_G_;
+  const bool on_pad = have_last_p_ && FootprintOnPad(PredictedTouchdown(p_cut, v_cut), last_yaw_);
   if (descending && std::isfinite(last_gear_height_) &&
       last_gear_height_ <= params_.tuning.blind_cut_height && on_pad) {
     // Climbing back from a few centimetres is riskier than dropping them (thesis 3.4.3:
@@ -645,7 +665,13 @@ void LandingController::StepFinalDescent(double t, double dt, const LandingInput
     // What the vehicle does at the cut is where it lands: wait (Z_d held) for the guard; after
     // final_cut_wait accept any cut whose predicted touchdown is near the target with the feet
     // on the pad; failing that too, back up and try again (kRealign) rather than cut blind.
-    if (std::isnan(below_cut_since_)) below_cut_since_ = t;
+    if (std::isnan(below_cut_since_)) {
+      below_cut_since_ = t;
+      // Over a moving board, hold here, not at the ramp's set point, which leads the vehicle
+      // by its lag (~2.5 cm): below cut_height the camera soon sees too little of the board to
+      // detect it, and a blind hold beside a moving deck loses it.
+      if (in.has_board_motion) z_d_ = ClampZd(PositionNow(t, in.pose).z());
+    }
     const double below = t - below_cut_since_;
     const Vec3 p = PositionNow(t, in.pose);
     const Eigen::Vector2d p_td = PredictedTouchdown(p, VelocityNow(in));
@@ -874,6 +900,7 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
   if (!blind_step_) {
     blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();
     blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();
+    blind_v0_A_.reset();
   }
 
   LandingOutputs out;

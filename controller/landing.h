@@ -27,7 +27,8 @@
 //   relative to the deck within cut_max_contact_speed (timed on the heave).
 //   Cut rule (the 5 cm fall keeps the horizontal position: cutting while off centre or
 //   drifting is what puts the vehicle off the point, or with a foot over the pad's edge, where
-//   it tips over; below cut_height Z_d holds until a cut or kRealign). "Footprint on pad": the
+//   it tips over; below cut_height Z_d holds until a cut or kRealign; over a moving board at
+//   the height where the vehicle first is below it). "Footprint on pad": the
 //   four feet, at the predicted touchdown point p_td = p_xy + v_xy sqrt(2 h_gear / g) and the
 //   current heading, lie inside the pad shrunk by foot_radius + pad_margin (always true
 //   without a pad). With below = time spent below cut_height in this attempt:
@@ -46,7 +47,8 @@
 //   kRealign ──[board lost]──► kHoldLost (resumes kRealign; never a blind cut off centre)
 //   kAlign/kDescend/kFinalDescent/kRealign ──[board lost]──► kHoldLost, except
 //   kDescend/kFinalDescent ──[board lost, last h_gear <= blind_cut_height and the footprint at
-//                             the last usable pose on the pad]──► kMotorsOff
+//                             the last usable pose (a moving board: the pose at the latest
+//                             detection) on the pad]──► kMotorsOff
 //   kHoldLost : holds position at Z_d := max(Z_d, Z) with a usable pose, else flies blind
 //   kHoldLost ──[board seen again]──► the state it came from (Z_d kept, no entry actions)
 //   kHoldLost ──[hold_timeout, retries_used < max_retries]──► kClimbSearch (retries_used++)
@@ -130,12 +132,16 @@
 // a propagated velocity can be wrong without bound (seen: an accelerometer spike taught the
 // fusion a bias and the blind vehicle climbed at 1.2 m/s believing it descended); the baro's
 // error does not grow. Open loop only when neither is there. The horizontal channel stays open
-// loop (trim and brake): its propagated velocity drifts with g times the attitude error.
+// loop (trim and brake): its propagated velocity drifts with g times the attitude error. With the
+// autopilot's GNSS-aided velocity (LandingInputs::has_velocity_A, measured, not propagated) it
+// also holds the horizontal velocity of the blind start (blind_velocity_hold_gain): over a
+// moving dock the trim's drift and the dock running on carried the blind vehicle out of view.
 //
 // Pure: Step(t, dt, inputs) has no clock, no files, no allocation; same inputs => same outputs.
 #pragma once
 
 #include <limits>
+#include <optional>
 
 #include "common/camera_model.h"
 #include "common/config.h"
@@ -257,6 +263,11 @@ struct LandingTuning {
   // [m/s] blind flight's propagated climb rate this far from the baro's is not trusted (10 sigma
   // of the autopilot's climb noise).
   double max_blind_climb_disagreement = 0.5;
+  // [1/s] blind flight with the autopilot's GNSS-aided velocity (LandingInputs::has_velocity_A):
+  // tilt [rad] = gain / g times the change of the horizontal velocity since the blind start, so
+  // the vehicle keeps flying as it did (along with a moving dock) instead of drifting on the
+  // trim; 0 = off.
+  double blind_velocity_hold_gain = 1.0;
 };
 
 // The vehicle as the controller sees it: the camera mount T_B_C (the one the renderer and the
@@ -331,6 +342,10 @@ struct LandingInputs {
   bool has_altitude = false;
   double altitude = 0.0;
   double climb_rate = 0.0;
+  // The autopilot's GNSS-aided horizontal velocity [m/s] in its local frame A (X north, Y west;
+  // attitude_yaw is the heading in A), when fresh (flight/flight_stack.h OnVelocity).
+  bool has_velocity_A = false;
+  Eigen::Vector2d v_A_B = Eigen::Vector2d::Zero();
   // The attitude the autopilot holds [rad] (roll, pitch) and its heading [rad] (its own
   // reference): the blind trim at the start, and the heading blind flight keeps its tilt in.
   bool has_attitude = false;
@@ -440,7 +455,8 @@ class LandingController {
   Trpy BlindStep(double t, const LandingInputs& in, double climb, double v_max, double v_z_d,
                  double a_z_ff);
   // Keeps a blind tilt command fixed in the frame of the heading at the start of the blind
-  // phase while the vehicle turns (the trim cancels a wind fixed in G).
+  // phase while the vehicle turns (the trim cancels a wind fixed in G); with the GNSS velocity,
+  // adds the tilt that holds the velocity of the blind start.
   void HoldBlindHeading(const LandingInputs& in, Trpy* cmd);
   // The dead-reckoned distance [m] from where the board was last seen (0 without a pose).
   double BlindExcursion(double t, const LandingInputs& in) const;
@@ -473,6 +489,9 @@ class LandingController {
   bool have_last_p_ = false;
   Vec3 seen_p_G_ = Vec3::Zero();  // [m] CM position at the last step with the board visible
   bool have_seen_p_ = false;
+  Vec3 detected_p_G_ = Vec3::Zero();  // [m] CM position at the step of the latest detection
+  Vec3 detected_v_G_ = Vec3::Zero();  // [m/s] velocity with it
+  bool have_detected_p_ = false;
   double land_pause_since_ = std::numeric_limits<double>::quiet_NaN();  // [s] kLandInPlace
   double blind_climb_ = 0.0;  // [m] open-loop climb still to do in kClimbSearch
   double blind_since_ = 0.0;  // [s] start of the blind part of kClimbSearch / kLandInPlace
@@ -480,7 +499,8 @@ class LandingController {
   double blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();  // [m] altitude, blind start
   bool blind_baro_ = false;  // this phase's propagated velocity disagreed with the baro
   double blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();  // [rad] heading, blind start
-  bool blind_step_ = false;  // this step's command was a blind one
+  std::optional<Eigen::Vector2d> blind_v0_A_;  // [m/s] GNSS velocity in A, blind start
+  bool blind_step_ = false;                    // this step's command was a blind one
 
   // Perception filters.
   Eigen::Vector2d cmd_mean_ = Eigen::Vector2d::Zero();

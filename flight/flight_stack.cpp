@@ -277,6 +277,7 @@ void FlightStack::OnAltitude(const AltitudeEvent& e) {
 
 void FlightStack::OnVelocity(const VelocityEvent& e) {
   if (!config_.board_motion.enabled) return;
+  if (std::isfinite(e.t) && e.v_A_B.allFinite()) velocity_ = e;
   board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
 }
 
@@ -319,6 +320,10 @@ const StepRecord& FlightStack::Step(double t) {
       in.has_board_motion = true;
       in.board_velocity_G = bm.v_D;
       in.board_accel_G = bm.a_D;
+    }
+    if (velocity_ && Fresh(t, velocity_->t, config_.board_motion.max_gap)) {
+      in.has_velocity_A = true;
+      in.v_A_B = velocity_->v_A_B.head<2>();
     }
     if (altitude_fresh) {
       in.has_altitude = true;

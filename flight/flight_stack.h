@@ -236,6 +236,7 @@ class FlightStack {
   int clock_steps_ = 0;
   bool landed_ = false;
   std::optional<AltitudeEvent> altitude_;
+  std::optional<VelocityEvent> velocity_;  // the latest, kept with board_motion enabled
   double next_step_ = 0.0;
   std::optional<double> last_step_t_;
   int resets_ = 0;
