@@ -31,13 +31,12 @@ wind:
 
 duration: 60.0               # [s] trial length, (0, 36000]
 
-# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
-# on the fused estimate being IMU-propagated to the present (no latency left).
-controller:
-  hover:
-    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
-
-# The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
-# acceleration fed forward, the cut timed on the heave (README "Moving dock").
-flight:
+flight:                      # the flight code: estimator, fusion, controller, stack
+  # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+  # on the fused estimate being IMU-propagated to the present (no latency left).
+  controller:
+    hover:
+      xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+  # The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
+  # acceleration fed forward, the cut timed on the heave (README "Moving dock").
   board_motion: {enabled: true}

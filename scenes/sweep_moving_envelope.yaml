@@ -42,12 +42,6 @@ duration: 120.0              # [s]
 errors:
   marker_placement: 0.0002   # [m] sigma per marker and axis, drawn from the trial's seed
 
-# The prior-bias estimate learns only from fits over at least three markers: a sheet that is not
-# flat tilts the two small markers, all that is seen below ~0.6 m, by up to ~20 mrad, which the
-# two-marker default takes for an attitude bias (README "Error budget").
-estimator:
-  prior_bias: {min_markers: 3}
-
 randomize:
   dock.motion.circle.speed: {uniform: [0.0, 4.0]}           # [m/s]
   dock.motion.circle.heading: {uniform: [-3.14159, 3.14159]}  # [rad]
@@ -79,13 +73,17 @@ randomize:
   errors.imu_yaw: {normal: [0.0, 0.0087], clip: [-0.026, 0.026]}       # [rad] 0.5 deg sigma
   errors.time_offset: {normal: [0.0, 0.005], clip: [-0.015, 0.015]}    # [s]
 
-# Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
-# on the fused estimate being IMU-propagated to the present (no latency left).
-controller:
-  hover:
-    xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
-
-# The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
-# acceleration fed forward, the cut timed on the heave (README "Moving dock").
-flight:
+flight:                      # the flight code: estimator, fusion, controller, stack
+  # The prior-bias estimate learns only from fits over at least three markers: a sheet that is not
+  # flat tilts the two small markers, all that is seen below ~0.6 m, by up to ~20 mrad, which the
+  # two-marker default takes for an attitude bias (README "Error budget").
+  estimator:
+    prior_bias: {min_markers: 3}
+  # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
+  # on the fused estimate being IMU-propagated to the present (no latency left).
+  controller:
+    hover:
+      xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+  # The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
+  # acceleration fed forward, the cut timed on the heave (README "Moving dock").
   board_motion: {enabled: true}
