@@ -27,6 +27,7 @@ enum class Stream : std::uint64_t {
   kNavigation = 10,
   kBoardPlacement = 11,
   kGnss = 12,
+  kClutter = 13,
 };
 
 // SplitMix64 finaliser: a bijective 64-bit mix.

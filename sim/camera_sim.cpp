@@ -448,9 +448,30 @@ const config::Schema<LightingParams>& LightingParamsSchema() {
              "towards the sun in G (any length; the renderer normalises it)");
     s.Number("shadow_depth", &L::shadow_depth, "", "[0, 1]",
              "share of the sun's light the vehicle's shadow cuts (0: no shadow)");
+    s.Number("gloss", &L::gloss, "", "[0, 10]",
+             "glare: peak of the sheet's specular highlight per unit of sun (0: matte paper)");
+    s.Number("gloss_width", &L::gloss_width, "rad", "(0, 1]",
+             "glare: the highlight's angular spread (Gaussian sigma)");
     s.Rule({"sun_direction"}, [](const L& l) {
       return l.sun_direction_G.z() > 0.0 ? "" : "must point up (z > 0): the sun is above";
     });
+    return s;
+  }();
+  return schema;
+}
+
+const config::Schema<ClutterParams>& ClutterParamsSchema() {
+  using C = ClutterParams;
+  static const config::Schema<C> schema = [] {
+    config::Schema<C> s("clutter params");
+    s.Integer("markers", &C::markers, "", "[0, 200]",
+              "ArUco markers with ids not on the board, on the ground and the dock's top");
+    s.Integer("squares", &C::squares, "", "[0, 500]", "black squares in a white border");
+    s.Number("size_min", &C::size_min, "m", "(0, 2]", "smallest side of a look-alike");
+    s.Number("size_max", &C::size_max, "m", "(0, 2]", "largest side of a look-alike");
+    s.Number("radius", &C::radius, "m", "(0, 50]", "look-alikes lie within this of the dock");
+    s.Rule({"size_max"},
+           [](const C& c) { return c.size_max >= c.size_min ? "" : "must be at least size_min"; });
     return s;
   }();
   return schema;
@@ -485,6 +506,7 @@ const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
     s.Flag("distortion", &P::distortion,
            "apply the calibration's distortion (false: ideal pinhole)");
     s.Section("lighting", &P::lighting, LightingParamsSchema());
+    s.Section("clutter", &P::clutter, ClutterParamsSchema());
     s.Rule({"exposure"}, [](const P& p) {
       return p.exposure <= 1.0 / p.rate
                  ? ""
@@ -518,6 +540,9 @@ CameraSim::CameraSim(const CameraSimParams& params, const CameraModel& camera,
       seed_(seed),
       renderer_(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion) {
   MakeGainMap(camera);
+  if (p_.clutter.markers + p_.clutter.squares > 0) {
+    renderer_.set_clutter(LayOutClutter(p_.clutter, board, dock, seed_));
+  }
 }
 
 void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
@@ -535,6 +560,9 @@ void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
   ae_mean_ = 0.0;
   renderer_.Reset(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion);
   if (!same_map) MakeGainMap(camera);
+  if (p_.clutter.markers + p_.clutter.squares > 0) {
+    renderer_.set_clutter(LayOutClutter(p_.clutter, board, dock, seed_));
+  }
 }
 
 void CameraSim::MakeGainMap(const CameraModel& camera) {

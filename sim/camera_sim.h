@@ -107,11 +107,13 @@ struct CameraSimParams {
   double auto_exposure_target = 110.0;  // [DN] mean brightness it aims for, [1, 254]
   bool distortion = true;               // apply the calibration's distortion (false: ideal pinhole)
   LightingParams lighting;              // `lighting: {ambient, sun, sun_direction}` (renderer.h)
+  ClutterParams clutter;                // `clutter:` look-alikes, laid out from the seed
 };
 
 // The section and its `lighting:` (camera_sim.cpp); Parse rejects unknown keys and values out
 // of range.
 const config::Schema<LightingParams>& LightingParamsSchema();
+const config::Schema<ClutterParams>& ClutterParamsSchema();
 const config::Schema<CameraSimParams>& CameraSimParamsSchema();
 CameraSimParams ParseCameraSimParams(config::Map& m);
 

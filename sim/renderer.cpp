@@ -11,6 +11,8 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <vector>
+
+#include "common/rng.h"
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define QL_AVX2_DISPATCH 1  // AVX2 remap compiled with target("avx2"), chosen at run time
@@ -211,6 +213,66 @@ double SheetBow::Height(double x, double y) const {
 
 Pose CameraPoseInG(const Pose& T_G_B, const CameraMount& mount) { return mount.T_G_C(T_G_B); }
 
+namespace {
+
+// The white border of a look-alike square, as a share of its side on every side.
+constexpr double kClutterQuiet = 0.25;
+
+// The sheet's extent in G: x0, x1, y0, y1 [m].
+std::array<double, 4> SheetBox(const estimator::BoardSheet& sh) {
+  return {sh.centre_G.x() - 0.5 * sh.extent_x, sh.centre_G.x() + 0.5 * sh.extent_x,
+          sh.centre_G.y() - 0.5 * sh.extent_y, sh.centre_G.y() + 0.5 * sh.extent_y};
+}
+
+// Distance from (x, y) to the rectangle [x0, x1] x [y0, y1] (0 inside).
+double DistanceToBox(double x, double y, double x0, double x1, double y0, double y1) {
+  const double dx = std::max({x0 - x, 0.0, x - x1}), dy = std::max({y0 - y, 0.0, y - y1});
+  return std::hypot(dx, dy);
+}
+
+}  // namespace
+
+std::vector<ClutterItem> LayOutClutter(const ClutterParams& params, const estimator::Board& board,
+                                       const DockParams& dock, std::uint64_t seed) {
+  std::vector<ClutterItem> items;
+  const int total = params.markers + params.squares;
+  if (total <= 0) return items;
+  Rng rng(seed, Stream::kClutter);
+  const double x0 = dock.centre_x - 0.5 * dock.size_x, x1 = dock.centre_x + 0.5 * dock.size_x;
+  const double y0 = dock.centre_y - 0.5 * dock.size_y, y1 = dock.centre_y + 0.5 * dock.size_y;
+  const auto [sx0, sx1, sy0, sy1] = SheetBox(board.sheet);
+  const int ids = board.dictionary.size;
+  constexpr int kTries = 100;
+  for (int n = 0; n < total; ++n) {
+    ClutterItem it;
+    it.side = rng.Uniform(params.size_min, params.size_max);
+    it.yaw = rng.Uniform(-M_PI, M_PI);
+    if (n < params.markers) {
+      do {
+        it.id = static_cast<int>(rng.Next() % static_cast<std::uint64_t>(ids));
+      } while (board.Find(it.id) != nullptr);
+    }
+    // Half the diagonal of the print with its white border: clear of what it must not cover.
+    const double reach = 0.5 * std::sqrt(2.0) * it.side * (1.0 + 2.0 * kClutterQuiet);
+    for (int t = 0; t < kTries; ++t) {
+      const double r = params.radius * std::sqrt(rng.Uniform()), a = rng.Uniform(-M_PI, M_PI);
+      const double x = dock.centre_x + r * std::cos(a), y = dock.centre_y + r * std::sin(a);
+      const bool on_top = x > x0 && x < x1 && y > y0 && y < y1;
+      if (on_top) {
+        const bool inside = x - reach > x0 && x + reach < x1 && y - reach > y0 && y + reach < y1;
+        if (!inside || DistanceToBox(x, y, sx0, sx1, sy0, sy1) <= reach) continue;
+        it.p_G = Vec3(x, y, 0.0);
+      } else {
+        if (DistanceToBox(x, y, x0, x1, y0, y1) <= reach) continue;
+        it.p_G = Vec3(x, y, -dock.height);
+      }
+      items.push_back(it);
+      break;
+    }
+  }
+  return items;
+}
+
 struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
@@ -277,6 +339,8 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
   bow_ = SheetBow{};
   T_D_G_.reset();
   caster_ = ShadowCaster{};
+  clutter_.clear();
+  clutter_tex_.clear();
   distort_ = want_distort;
   MakeCurrent();
 
@@ -381,22 +445,69 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
   }
   gl_->drawn_tex.clear();
   for (const auto& m : board_.markers) {
-    if (!m.p_G) continue;
-    const std::pair<int, int> key(board_.dictionary.opencv_id, m.id);
-    auto it = gl_->marker_tex.find(key);
-    if (it == gl_->marker_tex.end()) {
-      GLuint t = 0;
-      glGenTextures(1, &t);
-      Upload(t,
-             MipChain(MarkerTexture(m.id, kTexelsPerCell, kMarginTexels, albedo_.print,
-                                    board_.dictionary),
-                      kMarkerLevels),
-             GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
-      it = gl_->marker_tex.emplace(key, t).first;
-    }
-    gl_->drawn_tex.push_back(it->second);
+    if (m.p_G) gl_->drawn_tex.push_back(MarkerTex(m.id));
   }
   glFinish();
+}
+
+unsigned Renderer::MarkerTex(int id) {
+  const std::pair<int, int> key(board_.dictionary.opencv_id, id);
+  auto it = gl_->marker_tex.find(key);
+  if (it == gl_->marker_tex.end()) {
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    Upload(
+        t,
+        MipChain(MarkerTexture(id, kTexelsPerCell, kMarginTexels, albedo_.print, board_.dictionary),
+                 kMarkerLevels),
+        GL_LINEAR_MIPMAP_NEAREST, GL_LINEAR, false);
+    it = gl_->marker_tex.emplace(key, t).first;
+  }
+  return it->second;
+}
+
+void Renderer::set_clutter(const std::vector<ClutterItem>& items) {
+  MakeCurrent();
+  clutter_ = items;
+  clutter_tex_.clear();
+  for (const ClutterItem& c : clutter_) clutter_tex_.push_back(c.id >= 0 ? MarkerTex(c.id) : 0);
+}
+
+void Renderer::DrawClutter(double z, float light) {
+  const double cell_quiet = static_cast<double>(kMarginTexels) / kTexelsPerCell;
+  for (std::size_t i = 0; i < clutter_.size(); ++i) {
+    const ClutterItem& c = clutter_[i];
+    if (c.p_G.z() != z) continue;
+    const double ca = std::cos(c.yaw), sa = std::sin(c.yaw);
+    // Corners of the square of half side h, in the order of the board's textured squares.
+    const auto quad = [&](double h, bool textured) {
+      const double corner[4][2] = {{h, h}, {h, -h}, {-h, -h}, {-h, h}};
+      const double tex[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+      for (int k = 0; k < 4; ++k) {
+        if (textured) glTexCoord2d(tex[k][0], tex[k][1]);
+        const double x = corner[k][0], y = corner[k][1];
+        glVertex3d(c.p_G.x() + ca * x - sa * y, c.p_G.y() + sa * x + ca * y, z);
+      }
+    };
+    if (clutter_tex_[i] != 0) {
+      glEnable(GL_TEXTURE_2D);
+      glBindTexture(GL_TEXTURE_2D, clutter_tex_[i]);
+      glColor3f(light, light, light);
+      glBegin(GL_QUADS);
+      quad(0.5 * c.side + c.side / board_.MarkerCells() * cell_quiet, true);
+      glEnd();
+    } else {
+      glDisable(GL_TEXTURE_2D);
+      glBegin(GL_QUADS);
+      const float paper = static_cast<float>(std::min(1.0, albedo_.print.paper * light));
+      const float ink = static_cast<float>(std::min(1.0, albedo_.print.ink * light));
+      glColor3f(paper, paper, paper);
+      quad(0.5 * c.side * (1.0 + 2.0 * kClutterQuiet), false);
+      glColor3f(ink, ink, ink);
+      quad(0.5 * c.side, false);
+      glEnd();
+    }
+  }
 }
 
 Renderer::~Renderer() {
@@ -458,6 +569,9 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     glColor3f(g, g, g);
   };
   const double zg = -dock_.height;
+  // Irradiance on an upward face (prints carry their albedo in the texture).
+  const float up_light = static_cast<float>(
+      std::clamp(lighting_.ambient + lighting_.sun * std::max(0.0, sun.z()), 0.0, 1.0));
   // The camera in G, for the ground (fixed in G).
   const Vec3 cam_G = T_D_G_ ? Vec3(T_D_G_->inverse() * cam) : cam;
   const double x0 = dock_.centre_x - 0.5 * dock_.size_x, x1 = dock_.centre_x + 0.5 * dock_.size_x;
@@ -499,6 +613,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       quad(x1, y0, g, y1);
     }
     glEnd();
+    if (!clutter_.empty()) DrawClutter(zg, up_light);
     if (T_D_G_) {
       m_map = T_C_G.matrix();
       glLoadMatrixd(M);
@@ -554,11 +669,13 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   glBegin(GL_QUADS);
   shade(up, albedo_.dock);
   glVertex3d(x0, y0, 0), glVertex3d(x1, y0, 0), glVertex3d(x1, y1, 0), glVertex3d(x0, y1, 0);
+  glEnd();
+  if (!clutter_.empty()) DrawClutter(0.0, up_light);
+  glDisable(GL_TEXTURE_2D);
+  glBegin(GL_QUADS);
   // The sheet (white paper).
-  const estimator::BoardSheet& sh = board_.sheet;
-  const double sx0 = sh.centre_G.x() - 0.5 * sh.extent_x, sx1 = sh.centre_G.x() + 0.5 * sh.extent_x;
-  const double sy0 = sh.centre_G.y() - 0.5 * sh.extent_y, sy1 = sh.centre_G.y() + 0.5 * sh.extent_y;
-  const double sz = sh.centre_G.z();
+  const auto [sx0, sx1, sy0, sy1] = SheetBox(board_.sheet);
+  const double sz = board_.sheet.centre_G.z();
   shade(up, albedo_.print.paper);
   glVertex3d(sx0, sy0, sz), glVertex3d(sx1, sy0, sz), glVertex3d(sx1, sy1, sz),
       glVertex3d(sx0, sy1, sz);
@@ -566,9 +683,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
 
   // Textured squares: texture row 0 / column 0 is the printed top (+X_G) / left (+Y_G).
   glEnable(GL_TEXTURE_2D);
-  const float light = static_cast<float>(
-      std::clamp(lighting_.ambient + lighting_.sun * std::max(0.0, up.dot(sun)), 0.0, 1.0));
-  glColor3f(light, light, light);  // the albedo is in the texture
+  glColor3f(up_light, up_light, up_light);  // the albedo is in the texture
   auto square = [&](const Vec3& c, double h) {
     glBegin(GL_QUADS);
     if (bow_.flat()) {
@@ -606,6 +721,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     const double cell = m.size / board_.MarkerCells();
     square(*m.p_G, 0.5 * m.size + cell * kMarginTexels / kTexelsPerCell);
   }
+  if (lighting_.gloss > 0.0) DrawGlare(cam, sz);
   if (!top_shadow.empty()) {
     // On the dock's top face (dock, sheet and markers): clipped to it.
     glDisable(GL_TEXTURE_2D);
@@ -618,6 +734,56 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     DrawShadow(top_shadow, GL_NOTEQUAL, 2, GL_REPLACE);
     for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
   }
+}
+
+void Renderer::DrawGlare(const Vec3& cam_G, double z) {
+  const Vec3 sun = lighting_.sun_direction_G.normalized();
+  const double peak = lighting_.gloss * lighting_.sun;
+  if (!(peak > 0.0) || !(sun.z() > 0.0) || !(cam_G.z() > z)) return;
+  // The mirror point q: the ray from q to the camera is the sun's ray reflected in the sheet.
+  const double t = (cam_G.z() - z) / sun.z();
+  const Vec3 q(cam_G.x() + sun.x() * t, cam_G.y() + sun.y() * t, z);
+  // Radius on the sheet that holds the lobe out to 3.5 sigma: across the plane of incidence
+  // an angle a moves the point by ~a D, along it by ~a D / cos(incidence).
+  const double w = lighting_.gloss_width;
+  const double reach = 3.5 * w * (cam_G - q).norm() / std::max(0.2, sun.z());
+  const auto lobe = [&](double x, double y) {
+    const Vec3 view = (cam_G - Vec3(x, y, z)).normalized();
+    const Vec3 mirrored(-view.x(), -view.y(), view.z());
+    const double a = std::acos(std::clamp(mirrored.dot(sun), -1.0, 1.0));
+    const float g = static_cast<float>(std::min(1.0, peak * std::exp(-a * a / (2.0 * w * w))));
+    glColor3f(g, g, g);
+    glVertex3d(x, y, z);
+  };
+  const auto [sx0, sx1, sy0, sy1] = SheetBox(board_.sheet);
+  if (q.x() + reach < sx0 || q.x() - reach > sx1 || q.y() + reach < sy0 || q.y() - reach > sy1) {
+    return;
+  }
+  const GLdouble planes[4][4] = {
+      {1, 0, 0, -sx0}, {-1, 0, 0, sx1}, {0, 1, 0, -sy0}, {0, -1, 0, sy1}};
+  for (int i = 0; i < 4; ++i) {
+    glClipPlane(GL_CLIP_PLANE0 + i, planes[i]);
+    glEnable(GL_CLIP_PLANE0 + i);
+  }
+  glDisable(GL_TEXTURE_2D);
+  glShadeModel(GL_SMOOTH);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_ONE, GL_ONE);  // added light, clamped at full scale
+  constexpr int kRings = 16, kSegments = 32;
+  const double kPi = std::acos(-1.0);
+  for (int r = 0; r < kRings; ++r) {
+    const double r0 = reach * r / kRings, r1 = reach * (r + 1) / kRings;
+    glBegin(GL_QUAD_STRIP);
+    for (int s = 0; s <= kSegments; ++s) {
+      const double phi = 2.0 * kPi * s / kSegments, c = std::cos(phi), n = std::sin(phi);
+      lobe(q.x() + r1 * c, q.y() + r1 * n);
+      lobe(q.x() + r0 * c, q.y() + r0 * n);
+    }
+    glEnd();
+  }
+  glDisable(GL_BLEND);
+  glShadeModel(GL_FLAT);
+  for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
 }
 
 void Renderer::EnsureStencil() {

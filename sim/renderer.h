@@ -16,6 +16,18 @@
 // sun shadow, not drawn itself) gets none. Not modelled: shadows on the dock's sides, the bow of
 // the sheet, and on the ground of a moving dock.
 //
+// Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
+// markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
+// the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
+// full scale) as a disk of Gouraud-shaded rings around the mirror point (where a = 0), with the
+// exact lobe at every vertex, clipped to the sheet. Under the vehicle's shadow it is scaled as
+// the diffuse light is.
+//
+// Clutter (set_clutter): look-alike prints lying flat on the ground and on the dock's top around
+// the sheet, drawn after the surface under them (so the dock hides them and the vehicle's shadow
+// falls on them): ArUco markers of the board's dictionary with ids not on the board, and black
+// squares in a white border (quiet zone a quarter of the side), each with a side and a yaw.
+//
 // Projection: exactly K of the calibration with OpenCV's pixel-centre convention — pixel (u, v)
 // is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
 // image is rendered on a canvas grown by margin() pixels on every side (principal point moved by
@@ -61,6 +73,8 @@ struct LightingParams {
   double sun = 0.55;      // [-] directional irradiance on a face towards the sun, [0, 2]
   Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (any length), z > 0
   double shadow_depth = 0.0;  // [-] share of the sun's light the vehicle's shadow cuts, [0, 1]
+  double gloss = 0.0;  // [-] peak of the sheet's specular highlight per unit of `sun`, [0, 10]
+  double gloss_width = 0.05;  // [rad] the highlight's angular spread (Gaussian sigma), (0, 1]
 };
 
 // What casts the shadow: convex polygons in B (sim/vehicle.h VehicleSilhouette) and where B is
@@ -75,6 +89,31 @@ struct SceneAlbedo {
   double dock = 0.70;   // [-] the dock's painted box (light grey)
   double ground = 1.0;  // [-] multiplies the ground texture (grey levels ~60..170)
 };
+
+// Scene section `camera_sim.clutter:` (camera_sim.h): how many look-alikes LayOutClutter places.
+struct ClutterParams {
+  int markers = 0;         // [-] ArUco markers with ids not on the board, [0, 200]
+  int squares = 0;         // [-] black squares in a white border, [0, 500]
+  double size_min = 0.04;  // [m] smallest side (marker without its quiet zone), (0, 2]
+  double size_max = 0.20;  // [m] largest side, [size_min, 2]
+  double radius = 2.0;     // [m] placed within this of the dock's centre, (0, 50]
+};
+
+// One look-alike print: its centre (on the ground or the dock's top), side, yaw about Z_G and
+// the marker id it shows (-1: a plain square).
+struct ClutterItem {
+  Vec3 p_G = Vec3::Zero();  // [m]
+  double side = 0.1;        // [m]
+  double yaw = 0.0;         // [rad]
+  int id = -1;
+};
+
+// The look-alikes of `params` placed from `seed`: uniformly in the disk of `radius` around the
+// dock's centre, off the dock's footprint on the ground, or on the dock's top clear of the
+// sheet (each the same chance per unit area); marker ids drawn from the board's dictionary
+// minus the board's ids.
+std::vector<ClutterItem> LayOutClutter(const ClutterParams& params, const estimator::Board& board,
+                                       const DockParams& dock, std::uint64_t seed);
 
 // A printed sheet that is not flat: the markers and the reference dot lie at the height
 // Height(x, y) above the sheet's plane, rise_x (1 - u^2) + rise_y (1 - v^2), u and v the
@@ -153,6 +192,8 @@ class Renderer {
   // The vehicle whose shadow is drawn when lighting.shadow_depth > 0 (none after construction
   // and Reset).
   void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
+  // The look-alikes drawn (none after construction and Reset).
+  void set_clutter(const std::vector<ClutterItem>& items);
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
@@ -168,6 +209,11 @@ class Renderer {
   // Draws them darkened by the shadow's factor for an upward face, each pixel once: where the
   // stencil passes `func` against `ref`, which then `op` updates.
   void DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref, unsigned op);
+  // The glare's highlight (header) on the sheet at height z, seen from cam_G.
+  void DrawGlare(const Vec3& cam_G, double z);
+  // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`.
+  void DrawClutter(double z, float light);
+  unsigned MarkerTex(int id);  // the texture of marker `id` of the board's dictionary (cached)
   bool ShadowOn() const { return lighting_.shadow_depth > 0.0 && !caster_.polygons_B.empty(); }
   void EnsureStencil();
 
@@ -179,6 +225,8 @@ class Renderer {
   SheetBow bow_;
   std::optional<Pose> T_D_G_;
   ShadowCaster caster_;
+  std::vector<ClutterItem> clutter_;
+  std::vector<unsigned> clutter_tex_;  // per item: its marker texture (0: a plain square)
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
