@@ -12,7 +12,7 @@
 // BM_NewRendererFirstFrame / BM_ResetRendererFirstFrame: the cost per trial of a new Renderer
 // (context, textures, distortion tables, shader compilation at the first frame) vs Reset.
 // BM_Effects: the harsher camera's effects (rolling shutter, auto-exposure, the vehicle's shadow,
-// all) against none, moving at 150 mm/s.
+// glare, clutter, all) against none, moving at 150 mm/s.
 // BM_Rss10000 renders 10,000 frames in one process and reports resident memory before and after.
 #include <benchmark/benchmark.h>
 
@@ -128,7 +128,8 @@ BENCHMARK(BM_FullPipeline)
     ->Unit(benchmark::kMillisecond);
 
 // The camera effects against the full pipeline without them, moving at 150 mm/s (image blur).
-// Arg: 0 none, 1 rolling shutter (30 ms readout), 2 auto-exposure, 3 the vehicle's shadow, 4 all.
+// Arg: 0 none, 1 rolling shutter (30 ms readout), 2 auto-exposure, 3 the vehicle's shadow, 4 all,
+// 5 glare (its highlight in view), 6 clutter (20 look-alike markers and 20 squares).
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_filter=Effects --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true      (ratio of medians: effect / none)
 void BM_Effects(benchmark::State& state) {
@@ -141,6 +142,11 @@ void BM_Effects(benchmark::State& state) {
   if (effect == 1 || effect == 4) params.readout_time = 0.03;
   if (effect == 2 || effect == 4) params.auto_exposure_tau = 0.5;
   if (effect == 3 || effect == 4) params.lighting.shadow_depth = 0.7;
+  if (effect == 5 || effect == 4) {
+    params.lighting.gloss = 1.0;
+    params.lighting.sun_direction_G = Vec3(0.05, 0.02, 1.0);  // the mirror point on the sheet
+  }
+  if (effect == 6 || effect == 4) params.clutter = {20, 20, 0.04, 0.2, 1.5};
   CameraSim sim(params, cam, board, DockParams{}, 1);
   sim.renderer().set_shadow_caster(
       {VehicleSilhouette(vehicle), vehicle.camera_mount().T_B_C().inverse()});
@@ -157,7 +163,7 @@ void BM_Effects(benchmark::State& state) {
 BENCHMARK(BM_Effects)
     ->MeasureProcessCPUTime()
     ->ArgName("effect")
-    ->DenseRange(0, 4)
+    ->DenseRange(0, 6)
     ->Unit(benchmark::kMillisecond);
 
 void BM_NewRendererFirstFrame(benchmark::State& state) {

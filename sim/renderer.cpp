@@ -31,6 +31,7 @@ constexpr int kGroundSize = 512;       // [texels] ground tile
 constexpr double kGroundTile = 2.0;    // [m] ground tile side
 constexpr double kGroundHalf = 200.0;  // [m] half side of the ground plane
 constexpr int kDotSize = 64;           // [texels] reference dot texture
+constexpr int kShadowTexels = 512;     // [texels] most along a side of the shadow's mask
 constexpr double kNear = 0.005;        // [m]
 constexpr double kFar = 1000.0;        // [m]
 // OSMesa's own colour buffer: never drawn into (the scene goes to the R8 framebuffer object),
@@ -277,7 +278,7 @@ struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
   GLuint fbo = 0, colour = 0;       // the R8 framebuffer object and its renderbuffer
-  GLuint stencil = 0;               // its depth-stencil renderbuffer (made for the first shadow)
+  GLuint shadow_tex = 0;            // the shadow's mask (made for the first shadow)
   int fbo_w = 0, fbo_h = 0;         // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
@@ -396,10 +397,6 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
     if (gl_->fbo_w != canvas_w_ || gl_->fbo_h != canvas_h_) {
       glBindRenderbuffer(GL_RENDERBUFFER, gl_->colour);
       glRenderbufferStorage(GL_RENDERBUFFER, GL_R8, canvas_w_, canvas_h_);
-      if (gl_->stencil) {
-        glBindRenderbuffer(GL_RENDERBUFFER, gl_->stencil);
-        glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, canvas_w_, canvas_h_);
-      }
       glBindFramebuffer(GL_FRAMEBUFFER, gl_->fbo);
       glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, gl_->colour);
       if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
@@ -516,7 +513,7 @@ Renderer::~Renderer() {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     glDeleteFramebuffers(1, &gl_->fbo);
     glDeleteRenderbuffers(1, &gl_->colour);
-    if (gl_->stencil) glDeleteRenderbuffers(1, &gl_->stencil);
+    if (gl_->shadow_tex) glDeleteTextures(1, &gl_->shadow_tex);
     glDeleteTextures(1, &gl_->ground_tex);
     if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
     for (auto& [id, t] : gl_->marker_tex) glDeleteTextures(1, &t);
@@ -542,26 +539,13 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   const Vec3 cam = T_G_C.translation();
   const Vec3 sun = lighting_.sun_direction_G.normalized();
   // The shadow's polygons on the ground (fixed in G: not for a moving dock) and on the dock's
-  // top, and one stencil clear over the part of the canvas they can reach.
+  // top, when they reach the view.
   std::vector<std::vector<Vec3>> ground_shadow, top_shadow;
   if (ShadowOn()) {
     if (!T_D_G_) ground_shadow = ShadowPolygons(T_G_C, -dock_.height);
     top_shadow = ShadowPolygons(T_G_C, 0.0);
-    const auto gb = ShadowBox(T_G_C, ground_shadow), tb = ShadowBox(T_G_C, top_shadow);
-    if (!gb) ground_shadow.clear();
-    if (!tb) top_shadow.clear();
-    if (gb || tb) {
-      EnsureStencil();
-      std::array<int, 4> b = gb ? *gb : *tb;
-      if (gb && tb)
-        b = {std::min(b[0], (*tb)[0]), std::min(b[1], (*tb)[1]), std::max(b[2], (*tb)[2]),
-             std::max(b[3], (*tb)[3])};
-      // Window row v is canvas row v (the projection is flipped).
-      glEnable(GL_SCISSOR_TEST);
-      glScissor(b[0], b[1], b[2] - b[0], b[3] - b[1]);
-      glClear(GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
-      glDisable(GL_SCISSOR_TEST);
-    }
+    if (!ShadowBox(T_G_C, ground_shadow)) ground_shadow.clear();
+    if (!ShadowBox(T_G_C, top_shadow)) top_shadow.clear();
   }
   auto shade = [&](const Vec3& n, double albedo) {
     const float g = static_cast<float>(std::clamp(
@@ -619,27 +603,21 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       glLoadMatrixd(M);
     }
     if (!ground_shadow.empty()) {
-      glDisable(GL_TEXTURE_2D);
-      // The dock's own sun shadow on the ground (its footprint swept along the sun) blocks the
-      // vehicle's there: marked 1 in the stencil, no colour drawn.
-      glEnable(GL_STENCIL_TEST);
-      glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
-      glStencilFunc(GL_ALWAYS, 1, 0xff);
-      glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
+      // The dock's own sun shadow on the ground (its footprint swept along the sun) keeps the
+      // vehicle's off there.
       const double dx = -sun.x() / sun.z() * dock_.height, dy = -sun.y() / sun.z() * dock_.height;
       const double cx[4] = {x0, x1, x1, x0}, cy[4] = {y0, y0, y1, y1};
-      glBegin(GL_QUADS);
-      for (const double d : {0.0, 1.0}) {
-        for (int i = 0; i < 4; ++i) glVertex3d(cx[i] + d * dx, cy[i] + d * dy, zg);
-      }
+      std::vector<std::vector<Vec3>> lit;
       for (int i = 0; i < 4; ++i) {
         const int j = (i + 1) % 4;
-        glVertex3d(cx[i], cy[i], zg), glVertex3d(cx[j], cy[j], zg);
-        glVertex3d(cx[j] + dx, cy[j] + dy, zg), glVertex3d(cx[i] + dx, cy[i] + dy, zg);
+        lit.push_back({Vec3(cx[i], cy[i], zg), Vec3(cx[j], cy[j], zg),
+                       Vec3(cx[j] + dx, cy[j] + dy, zg), Vec3(cx[i] + dx, cy[i] + dy, zg)});
       }
-      glEnd();
-      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
-      DrawShadow(ground_shadow, GL_EQUAL, 0, GL_INCR);  // 0 -> 1: once
+      for (const double d : {0.0, 1.0}) {
+        lit.push_back({Vec3(x0 + d * dx, y0 + d * dy, zg), Vec3(x1 + d * dx, y0 + d * dy, zg),
+                       Vec3(x1 + d * dx, y1 + d * dy, zg), Vec3(x0 + d * dx, y1 + d * dy, zg)});
+      }
+      DrawShadow(cam.z() - zg, ground_shadow, lit, std::nullopt);
     }
   }
 
@@ -724,15 +702,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   if (lighting_.gloss > 0.0) DrawGlare(cam, sz);
   if (!top_shadow.empty()) {
     // On the dock's top face (dock, sheet and markers): clipped to it.
-    glDisable(GL_TEXTURE_2D);
-    const GLdouble planes[4][4] = {{1, 0, 0, -x0}, {-1, 0, 0, x1}, {0, 1, 0, -y0}, {0, -1, 0, y1}};
-    for (int i = 0; i < 4; ++i) {
-      glClipPlane(GL_CLIP_PLANE0 + i, planes[i]);
-      glEnable(GL_CLIP_PLANE0 + i);
-    }
-    // The ground's marks (1) may lie under the top face: anything but 2 passes, once.
-    DrawShadow(top_shadow, GL_NOTEQUAL, 2, GL_REPLACE);
-    for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
+    DrawShadow(cam.z(), top_shadow, {}, std::array<double, 4>{x0, x1, y0, y1});
   }
 }
 
@@ -743,10 +713,11 @@ void Renderer::DrawGlare(const Vec3& cam_G, double z) {
   // The mirror point q: the ray from q to the camera is the sun's ray reflected in the sheet.
   const double t = (cam_G.z() - z) / sun.z();
   const Vec3 q(cam_G.x() + sun.x() * t, cam_G.y() + sun.y() * t, z);
-  // Radius on the sheet that holds the lobe out to 3.5 sigma: across the plane of incidence
-  // an angle a moves the point by ~a D, along it by ~a D / cos(incidence).
+  // Radius on the sheet that holds the lobe down to 1 DN: across the plane of incidence an
+  // angle a moves the point by ~a D, along it by ~a D / cos(incidence).
   const double w = lighting_.gloss_width;
-  const double reach = 3.5 * w * (cam_G - q).norm() / std::max(0.2, sun.z());
+  const double sigmas = std::sqrt(2.0 * std::log(std::max(2.0, 255.0 * peak)));
+  const double reach = sigmas * w * (cam_G - q).norm() / std::max(0.2, sun.z());
   const auto lobe = [&](double x, double y) {
     const Vec3 view = (cam_G - Vec3(x, y, z)).normalized();
     const Vec3 mirrored(-view.x(), -view.y(), view.z());
@@ -769,7 +740,7 @@ void Renderer::DrawGlare(const Vec3& cam_G, double z) {
   glShadeModel(GL_SMOOTH);
   glEnable(GL_BLEND);
   glBlendFunc(GL_ONE, GL_ONE);  // added light, clamped at full scale
-  constexpr int kRings = 16, kSegments = 32;
+  constexpr int kRings = 10, kSegments = 24;
   const double kPi = std::acos(-1.0);
   for (int r = 0; r < kRings; ++r) {
     const double r0 = reach * r / kRings, r1 = reach * (r + 1) / kRings;
@@ -784,18 +755,6 @@ void Renderer::DrawGlare(const Vec3& cam_G, double z) {
   glDisable(GL_BLEND);
   glShadeModel(GL_FLAT);
   for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
-}
-
-void Renderer::EnsureStencil() {
-  if (gl_->stencil) return;
-  glGenRenderbuffers(1, &gl_->stencil);
-  glBindRenderbuffer(GL_RENDERBUFFER, gl_->stencil);
-  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, canvas_w_, canvas_h_);
-  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER,
-                            gl_->stencil);
-  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
-    throw std::runtime_error("OSMesa: the framebuffer object with a stencil is incomplete");
-  }
 }
 
 std::vector<std::vector<Vec3>> Renderer::ShadowPolygons(const Pose& T_G_C, double z0) const {
@@ -840,25 +799,86 @@ std::optional<std::array<int, 4>> Renderer::ShadowBox(
   return std::array<int, 4>{x0, y0, x1, y1};
 }
 
-void Renderer::DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref,
-                          unsigned op) {
+void Renderer::DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+                          const std::vector<std::vector<Vec3>>& lit,
+                          const std::optional<std::array<double, 4>>& clip) {
+  // The polygons' box on their plane, clipped.
+  double bx0 = 1e300, bx1 = -1e300, by0 = 1e300, by1 = -1e300;
+  for (const auto& poly : polys) {
+    for (const Vec3& q : poly) {
+      bx0 = std::min(bx0, q.x()), bx1 = std::max(bx1, q.x());
+      by0 = std::min(by0, q.y()), by1 = std::max(by1, q.y());
+    }
+  }
+  if (clip) {
+    bx0 = std::max(bx0, (*clip)[0]), bx1 = std::min(bx1, (*clip)[1]);
+    by0 = std::max(by0, (*clip)[2]), by1 = std::min(by1, (*clip)[3]);
+  }
+  if (!(bx0 < bx1 && by0 < by1)) return;
+  // Texels about a pixel's footprint straight below (a third of it), at most kShadowTexels a side.
+  const double texel = std::max({std::max(bx1 - bx0, by1 - by0) / kShadowTexels,
+                                 1.5 * depth / std::max(camera_.fx, camera_.fy), 1e-4});
+  const int cols = std::max(1, static_cast<int>(std::ceil((bx1 - bx0) / texel)));
+  const int rows = std::max(1, static_cast<int>(std::ceil((by1 - by0) / texel)));
+  const double tx = (bx1 - bx0) / cols, ty = (by1 - by0) / rows;  // [m] the texels' sides
   const Vec3 sun = lighting_.sun_direction_G.normalized();
   const double direct = lighting_.sun * sun.z();  // on an upward face (> 0: ShadowPolygons)
-  const double lit = lighting_.ambient + direct;
-  const float f = static_cast<float>((lit - lighting_.shadow_depth * direct) / lit);
-  glEnable(GL_STENCIL_TEST);
-  glStencilFunc(func, ref, 0xff);
-  glStencilOp(GL_KEEP, GL_KEEP, op);
-  glEnable(GL_BLEND);
-  glBlendFunc(GL_ZERO, GL_SRC_COLOR);  // destination * f
-  glColor3f(f, f, f);
-  for (const auto& poly : polys) {
-    glBegin(GL_POLYGON);
-    for (const Vec3& q : poly) glVertex3d(q.x(), q.y(), q.z());
-    glEnd();
+  const double lit_level = lighting_.ambient + direct;
+  const double f = (lit_level - lighting_.shadow_depth * direct) / lit_level;
+  // The mask: f where shadowed, 1 elsewhere; texel (r, c) is centred at (x0 + (c + 0.5) tx,
+  // y0 + (r + 0.5) ty).
+  // One more row and column of 1: what the bilinear sampling reads past the last texel.
+  shadow_mask_.create(rows + 1, cols + 1, CV_8UC1);
+  shadow_mask_.setTo(255);
+  constexpr int kShift = 8;
+  const auto fill = [&](const std::vector<Vec3>& poly, int value) {
+    std::vector<cv::Point> px;
+    for (const Vec3& q : poly) {
+      px.emplace_back(static_cast<int>(std::lround(((q.x() - bx0) / tx - 0.5) * (1 << kShift))),
+                      static_cast<int>(std::lround(((q.y() - by0) / ty - 0.5) * (1 << kShift))));
+    }
+    cv::fillConvexPoly(shadow_mask_, px, cv::Scalar(value), cv::LINE_8, kShift);
+  };
+  for (const auto& poly : polys) fill(poly, static_cast<int>(std::lround(255.0 * f)));
+  for (const auto& poly : lit) fill(poly, 255);
+  if (!gl_->shadow_tex) {
+    // Storage made once (a new size every frame costs llvmpipe more than the upload).
+    glGenTextures(1, &gl_->shadow_tex);
+    Upload(gl_->shadow_tex,
+           {cv::Mat(kShadowTexels + 1, kShadowTexels + 1, CV_8UC1, cv::Scalar(255))}, GL_NEAREST,
+           GL_NEAREST, false);
   }
+  glBindTexture(GL_TEXTURE_2D, gl_->shadow_tex);
+  glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cols + 1, rows + 1, GL_LUMINANCE, GL_UNSIGNED_BYTE,
+                  shadow_mask_.data);
+  const double texel_s = 1.0 / (kShadowTexels + 1);  // texture coordinate per texel
+  const double z = polys.front().front().z();
+  glEnable(GL_TEXTURE_2D);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_ZERO, GL_SRC_COLOR);  // destination * mask
+  glColor3f(1.f, 1.f, 1.f);
+  // Only the blocks of the mask that hold shadow: the silhouette fills a fraction of its box.
+  constexpr int kBlock = 16;  // [texels]
+  glBegin(GL_QUADS);
+  for (int r0 = 0; r0 < rows; r0 += kBlock) {
+    const int r1 = std::min(rows, r0 + kBlock);
+    for (int c0 = 0; c0 < cols; c0 += kBlock) {
+      const int c1 = std::min(cols, c0 + kBlock);
+      bool shadowed = false;
+      for (int r = r0; r < r1 && !shadowed; ++r) {
+        const std::uint8_t* m = shadow_mask_.ptr<std::uint8_t>(r);
+        shadowed = std::any_of(m + c0, m + c1, [](std::uint8_t v) { return v != 255; });
+      }
+      if (!shadowed) continue;
+      const double xa = bx0 + c0 * tx, xb = bx0 + c1 * tx, ya = by0 + r0 * ty, yb = by0 + r1 * ty;
+      glTexCoord2d(c0 * texel_s, r0 * texel_s), glVertex3d(xa, ya, z);
+      glTexCoord2d(c1 * texel_s, r0 * texel_s), glVertex3d(xb, ya, z);
+      glTexCoord2d(c1 * texel_s, r1 * texel_s), glVertex3d(xb, yb, z);
+      glTexCoord2d(c0 * texel_s, r1 * texel_s), glVertex3d(xa, yb, z);
+    }
+  }
+  glEnd();
   glDisable(GL_BLEND);
-  glDisable(GL_STENCIL_TEST);
 }
 
 void Renderer::ReadPixels(cv::Mat* dst) {

@@ -11,11 +11,13 @@
 // the caster (set_shadow_caster, in B; the body pose from the camera pose) is projected along l
 // onto the dock's top plane (clipped to the top face: dock, sheet and markers) and onto the
 // ground, and there the direct light is cut by d: a shadowed point keeps
-// (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. A stencil buffer darkens
-// each pixel once where polygons overlap. On the ground the part the dock blocks (the dock's own
-// sun shadow, not drawn itself) gets none. Not modelled: shadows on the dock's sides, the bow of
-// the sheet, and on the ground of a moving dock.
-//
+// (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. Per plane the polygons
+// are filled on the CPU into one mask over their box (texels about a third of a pixel's
+// footprint, at most 512 a side; overlaps darken once), which one bilinear-sampled quad
+// multiplies into the image. On the ground the part the dock blocks (the dock's own sun shadow,
+// not drawn itself) gets none. Skipped when the polygons' image box misses the view. Not
+// modelled: shadows on the dock's sides, the bow of the sheet, and on the ground of a moving
+// dock.
 // Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
 // markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
 // the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
@@ -206,16 +208,18 @@ class Renderer {
   // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
   std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
                                               const std::vector<std::vector<Vec3>>& polys) const;
-  // Draws them darkened by the shadow's factor for an upward face, each pixel once: where the
-  // stencil passes `func` against `ref`, which then `op` updates.
-  void DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref, unsigned op);
+  // Darkens the polygons (on one plane, seen from `depth` [m] above it) by the shadow's factor
+  // for an upward face, each pixel once, except where a `lit` polygon lies; only inside `clip`
+  // (x0, x1, y0, y1 [m]) when given.
+  void DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+                  const std::vector<std::vector<Vec3>>& lit,
+                  const std::optional<std::array<double, 4>>& clip);
   // The glare's highlight (header) on the sheet at height z, seen from cam_G.
   void DrawGlare(const Vec3& cam_G, double z);
   // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`.
   void DrawClutter(double z, float light);
   unsigned MarkerTex(int id);  // the texture of marker `id` of the board's dictionary (cached)
   bool ShadowOn() const { return lighting_.shadow_depth > 0.0 && !caster_.polygons_B.empty(); }
-  void EnsureStencil();
 
   CameraModel camera_;
   estimator::Board board_;
@@ -230,7 +234,8 @@ class Renderer {
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
-  cv::Mat canvas_;  // CV_8UC1 canvas (pinhole image)
+  cv::Mat canvas_;       // CV_8UC1 canvas (pinhole image)
+  cv::Mat shadow_mask_;  // the shadow's mask on one plane (DrawShadow), reused
   // Distortion remap, per output pixel (row-major): canvas offset of the top-left source pixel
   // and the bilinear weights (x fraction | y fraction << 8, in 1/256 px).
   std::vector<std::int32_t> src_offset_;
