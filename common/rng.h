@@ -28,6 +28,7 @@ enum class Stream : std::uint64_t {
   kBoardPlacement = 11,
   kGnss = 12,
   kClutter = 13,
+  kOccluders = 14,
 };
 
 // SplitMix64 finaliser: a bijective 64-bit mix.

@@ -470,6 +470,10 @@ const config::Schema<ClutterParams>& ClutterParamsSchema() {
     s.Number("size_min", &C::size_min, "m", "(0, 2]", "smallest side of a look-alike");
     s.Number("size_max", &C::size_max, "m", "(0, 2]", "largest side of a look-alike");
     s.Number("radius", &C::radius, "m", "(0, 50]", "look-alikes lie within this of the dock");
+    s.Integer("leaves", &C::leaves, "", "[0, 20]", "occluders: leaves (ellipses) on the sheet");
+    s.Number("leaf_size", &C::leaf_size, "m", "(0, 1]", "a leaf's length (its width half that)");
+    s.Integer("cables", &C::cables, "", "[0, 5]", "occluders: straight cables across the sheet");
+    s.Number("cable_width", &C::cable_width, "m", "(0, 0.1]", "a cable's width");
     s.Rule({"size_max"},
            [](const C& c) { return c.size_max >= c.size_min ? "" : "must be at least size_min"; });
     return s;
@@ -540,9 +544,7 @@ CameraSim::CameraSim(const CameraSimParams& params, const CameraModel& camera,
       seed_(seed),
       renderer_(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion) {
   MakeGainMap(camera);
-  if (p_.clutter.markers + p_.clutter.squares > 0) {
-    renderer_.set_clutter(LayOutClutter(p_.clutter, board, dock, seed_));
-  }
+  PlaceClutter(board, dock);
 }
 
 void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
@@ -560,8 +562,15 @@ void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
   ae_mean_ = 0.0;
   renderer_.Reset(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion);
   if (!same_map) MakeGainMap(camera);
+  PlaceClutter(board, dock);
+}
+
+void CameraSim::PlaceClutter(const estimator::Board& board, const DockParams& dock) {
   if (p_.clutter.markers + p_.clutter.squares > 0) {
     renderer_.set_clutter(LayOutClutter(p_.clutter, board, dock, seed_));
+  }
+  if (p_.clutter.leaves + p_.clutter.cables > 0) {
+    renderer_.set_occluders(LayOutOccluders(p_.clutter, board, seed_));
   }
 }
 

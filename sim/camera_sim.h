@@ -158,6 +158,8 @@ class CameraSim {
   // (when `distort`; else `in` is already the image), exposure, noise and quantisation.
   void PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out);
   void MakeGainMap(const CameraModel& camera);
+  // The look-alikes and occluders of p_.clutter, laid out from seed_.
+  void PlaceClutter(const estimator::Board& board, const DockParams& dock);
   // Image mode: flow_ for the n exposure samples (header, step 1).
   // taps >= n samples per tile (sample i at instant min(i, n - 1)), tiles tile_h rows high;
   // with `rolling` each tile row's instants are those of its image row (header, step 0).

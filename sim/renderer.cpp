@@ -233,6 +233,44 @@ double DistanceToBox(double x, double y, double x0, double x1, double y0, double
 
 }  // namespace
 
+std::vector<Vec3> Occluder::Outline() const {
+  const double ca = std::cos(yaw), sa = std::sin(yaw);
+  std::vector<Vec3> out;
+  const auto at = [&](double u, double v) {
+    out.emplace_back(p_G.x() + ca * u - sa * v, p_G.y() + sa * u + ca * v, p_G.z());
+  };
+  if (cable) {
+    const double a = 0.5 * length, b = 0.5 * width;
+    at(-a, -b), at(a, -b), at(a, b), at(-a, b);
+  } else {
+    constexpr int kSides = 32;
+    for (int i = 0; i < kSides; ++i) {
+      const double t = 2.0 * M_PI * i / kSides;
+      at(0.5 * length * std::cos(t), 0.5 * width * std::sin(t));
+    }
+  }
+  return out;
+}
+
+std::vector<Occluder> LayOutOccluders(const ClutterParams& params, const estimator::Board& board,
+                                      std::uint64_t seed) {
+  std::vector<Occluder> out;
+  if (params.leaves + params.cables <= 0) return out;
+  Rng rng(seed, Stream::kOccluders);
+  const auto [sx0, sx1, sy0, sy1] = SheetBox(board.sheet);
+  const double z = board.sheet.centre_G.z();
+  for (int i = 0; i < params.leaves + params.cables; ++i) {
+    Occluder o;
+    o.cable = i >= params.leaves;
+    o.length = o.cable ? 2.0 : params.leaf_size;
+    o.width = o.cable ? params.cable_width : 0.5 * params.leaf_size;
+    o.p_G = Vec3(rng.Uniform(sx0, sx1), rng.Uniform(sy0, sy1), z + (o.cable ? 0.006 : 0.002));
+    o.yaw = rng.Uniform(-M_PI, M_PI);
+    out.push_back(o);
+  }
+  return out;
+}
+
 std::vector<ClutterItem> LayOutClutter(const ClutterParams& params, const estimator::Board& board,
                                        const DockParams& dock, std::uint64_t seed) {
   std::vector<ClutterItem> items;
@@ -342,6 +380,7 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
   caster_ = ShadowCaster{};
   clutter_.clear();
   clutter_tex_.clear();
+  occluders_.clear();
   distort_ = want_distort;
   MakeCurrent();
 
@@ -700,6 +739,15 @@ void Renderer::DrawScene(const Pose& T_G_C) {
     square(*m.p_G, 0.5 * m.size + cell * kMarginTexels / kTexelsPerCell);
   }
   if (lighting_.gloss > 0.0) DrawGlare(cam, sz);
+  if (!occluders_.empty()) {
+    glDisable(GL_TEXTURE_2D);
+    for (const Occluder& o : occluders_) {
+      shade(up, o.cable ? 0.08 : 0.3);
+      glBegin(GL_POLYGON);
+      for (const Vec3& p : o.Outline()) glVertex3d(p.x(), p.y(), p.z());
+      glEnd();
+    }
+  }
   if (!top_shadow.empty()) {
     // On the dock's top face (dock, sheet and markers): clipped to it.
     DrawShadow(cam.z(), top_shadow, {}, std::array<double, 4>{x0, x1, y0, y1});

@@ -29,6 +29,8 @@
 // the sheet, drawn after the surface under them (so the dock hides them and the vehicle's shadow
 // falls on them): ArUco markers of the board's dictionary with ids not on the board, and black
 // squares in a white border (quiet zone a quarter of the side), each with a side and a yaw.
+// Occluders (set_occluders) lie over the sheet, drawn after it and before the shadow: a leaf
+// (albedo 0.3) a few mm above it, a cable (albedo 0.08) higher.
 //
 // Projection: exactly K of the calibration with OpenCV's pixel-centre convention — pixel (u, v)
 // is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
@@ -94,12 +96,31 @@ struct SceneAlbedo {
 
 // Scene section `camera_sim.clutter:` (camera_sim.h): how many look-alikes LayOutClutter places.
 struct ClutterParams {
-  int markers = 0;         // [-] ArUco markers with ids not on the board, [0, 200]
-  int squares = 0;         // [-] black squares in a white border, [0, 500]
-  double size_min = 0.04;  // [m] smallest side (marker without its quiet zone), (0, 2]
-  double size_max = 0.20;  // [m] largest side, [size_min, 2]
-  double radius = 2.0;     // [m] placed within this of the dock's centre, (0, 50]
+  int markers = 0;             // [-] ArUco markers with ids not on the board, [0, 200]
+  int squares = 0;             // [-] black squares in a white border, [0, 500]
+  double size_min = 0.04;      // [m] smallest side (marker without its quiet zone), (0, 2]
+  double size_max = 0.20;      // [m] largest side, [size_min, 2]
+  double radius = 2.0;         // [m] placed within this of the dock's centre, (0, 50]
+  int leaves = 0;              // [-] leaves (ellipses) lying on the sheet, [0, 20]
+  double leaf_size = 0.06;     // [m] a leaf's length (its width half that), (0, 1]
+  int cables = 0;              // [-] cables (straight, 2 m long) across the sheet, [0, 5]
+  double cable_width = 0.008;  // [m] (0, 0.1]
 };
+
+// An occluder over the sheet: a leaf (an ellipse of `length` x `width`) or a cable (a strip of
+// `length` x `width`), centred at p_G, its length along yaw about Z_G.
+struct Occluder {
+  Vec3 p_G = Vec3::Zero();             // [m] (z: the sheet's plus a few mm)
+  double length = 0.06, width = 0.03;  // [m]
+  double yaw = 0.0;                    // [rad]
+  bool cable = false;
+  // Its outline in G (a leaf as a 32-gon, a cable as 4 corners), counter-clockwise.
+  std::vector<Vec3> Outline() const;
+};
+
+// The occluders of `params` placed from `seed`: centres uniformly over the sheet, yaw uniform.
+std::vector<Occluder> LayOutOccluders(const ClutterParams& params, const estimator::Board& board,
+                                      std::uint64_t seed);
 
 // One look-alike print: its centre (on the ground or the dock's top), side, yaw about Z_G and
 // the marker id it shows (-1: a plain square).
@@ -196,6 +217,8 @@ class Renderer {
   void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
   // The look-alikes drawn (none after construction and Reset).
   void set_clutter(const std::vector<ClutterItem>& items);
+  // The occluders drawn over the sheet (none after construction and Reset).
+  void set_occluders(const std::vector<Occluder>& o) { occluders_ = o; }
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
@@ -230,6 +253,7 @@ class Renderer {
   std::optional<Pose> T_D_G_;
   ShadowCaster caster_;
   std::vector<ClutterItem> clutter_;
+  std::vector<Occluder> occluders_;
   std::vector<unsigned> clutter_tex_;  // per item: its marker texture (0: a plain square)
   bool distort_ = false;
   int margin_ = 0;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <opencv2/imgproc.hpp>
 #include <set>
 #include <string>
 
@@ -105,6 +106,70 @@ TEST(RendererClutter, LookalikesAreNeverTakenForBoardMarkers) {
   EXPECT_GT(lookalike_hits, 1000);  // the look-alikes are seen and decoded
   EXPECT_EQ(misplaced, 0);
   EXPECT_EQ(on_board_ids, 0);
+}
+
+// A leaf and a cable over the sheet darken (or change) exactly the pixels their outlines
+// project to: none more than 1.5 px outside, all more than 1.5 px inside.
+TEST(RendererClutter, OccludersCoverThePixelsTheirGeometrySays) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  const CameraModel cam = LoadCameraModel(kCamera);
+  const DockParams dock;
+  Occluder leaf, cable;
+  leaf.p_G = Vec3(0.15, 0.06, 0.002);
+  leaf.length = 0.08, leaf.width = 0.04, leaf.yaw = 0.6;
+  cable.p_G = Vec3(0.0, 0.05, 0.006);
+  cable.cable = true, cable.length = 2.0, cable.width = 0.01, cable.yaw = -0.3;
+  Renderer plain(cam, board, dock, LightingParams{}, SceneAlbedo{}, false);
+  Renderer covered(cam, board, dock, LightingParams{}, SceneAlbedo{}, false);
+  covered.set_occluders({leaf, cable});
+  for (const double h : {0.5, 1.5, 3.0}) {
+    const Pose T_G_C = MakePose(RotationFromEuler({0.05, -0.04, 0.4}) * DownwardCameraRotation(),
+                                Vec3(0.09, 0.05, h));
+    const Pose T_C_G = T_G_C.inverse();
+    cv::Mat predicted(cam.height, cam.width, CV_8U, cv::Scalar(0));
+    for (const Occluder& o : {leaf, cable}) {
+      std::vector<cv::Point> px;
+      for (const Vec3& p_G : o.Outline()) {
+        const Vec3 p = T_C_G * p_G;
+        px.emplace_back(cvRound((cam.fx * p.x() / p.z() + cam.cx) * 256.0),
+                        cvRound((cam.fy * p.y() / p.z() + cam.cy) * 256.0));
+      }
+      cv::fillPoly(predicted, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255), cv::LINE_8,
+                   8);
+    }
+    // Where the occluders' shade differs from what they cover by at least 10 DN.
+    cv::Mat diff;
+    cv::absdiff(covered.Render(T_G_C), plain.Render(T_G_C), diff);
+    const cv::Mat changed = diff >= 10;
+    cv::Mat outside, inside;
+    cv::distanceTransform(~predicted, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    cv::distanceTransform(predicted, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    const int stray = cv::countNonZero(changed & (outside > 1.5f));
+    // Inside, the occluder's grey (~0.3 or 0.08 of the light) against the paper's (~0.85) or
+    // the ink's (~0.05): only over paper, or the dock, is the change certain.
+    const cv::Mat paper_under = plain.Render(T_G_C) > 120;
+    const int missed = cv::countNonZero(~changed & (inside > 1.5f) & paper_under);
+    const int covered_px = cv::countNonZero(predicted);
+    std::printf("h %.1f m: predicted %d px, stray %d, missed %d\n", h, covered_px, stray, missed);
+    EXPECT_GT(covered_px, 200) << h;
+    EXPECT_EQ(stray, 0) << h;
+    EXPECT_EQ(missed, 0) << h;
+  }
+}
+
+TEST(RendererClutter, OccludersLieOnTheSheet) {
+  const estimator::Board board = estimator::LoadBoard(kBoard);
+  ClutterParams p;
+  p.leaves = 5;
+  p.cables = 2;
+  const auto o = LayOutOccluders(p, board, 3);
+  ASSERT_EQ(o.size(), 7u);
+  for (const Occluder& x : o) {
+    EXPECT_LE(std::abs(x.p_G.x() - board.sheet.centre_G.x()), 0.5 * board.sheet.extent_x);
+    EXPECT_LE(std::abs(x.p_G.y() - board.sheet.centre_G.y()), 0.5 * board.sheet.extent_y);
+    EXPECT_GT(x.p_G.z(), board.sheet.centre_G.z());
+  }
+  EXPECT_EQ(std::count_if(o.begin(), o.end(), [](const Occluder& x) { return x.cable; }), 2);
 }
 
 }  // namespace
