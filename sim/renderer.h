@@ -11,10 +11,26 @@
 // the caster (set_shadow_caster, in B; the body pose from the camera pose) is projected along l
 // onto the dock's top plane (clipped to the top face: dock, sheet and markers) and onto the
 // ground, and there the direct light is cut by d: a shadowed point keeps
-// (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. A stencil buffer darkens
-// each pixel once where polygons overlap. On the ground the part the dock blocks (the dock's own
-// sun shadow, not drawn itself) gets none. Not modelled: shadows on the dock's sides, the bow of
-// the sheet, and on the ground of a moving dock.
+// (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. Per plane the polygons
+// are filled on the CPU into one mask over their box (texels about a third of a pixel's
+// footprint, at most 512 a side; overlaps darken once), which one bilinear-sampled quad
+// multiplies into the image. On the ground the part the dock blocks (the dock's own sun shadow,
+// not drawn itself) gets none. Skipped when the polygons' image box misses the view. Not
+// modelled: shadows on the dock's sides, the bow of the sheet, and on the ground of a moving
+// dock.
+// Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
+// markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
+// the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
+// full scale) as a disk of Gouraud-shaded rings around the mirror point (where a = 0), with the
+// exact lobe at every vertex, clipped to the sheet. Under the vehicle's shadow it is scaled as
+// the diffuse light is.
+//
+// Clutter (set_clutter): look-alike prints lying flat on the ground and on the dock's top around
+// the sheet, drawn after the surface under them (so the dock hides them and the vehicle's shadow
+// falls on them): ArUco markers of the board's dictionary with ids not on the board, and black
+// squares in a white border (quiet zone a quarter of the side), each with a side and a yaw.
+// Occluders (set_occluders) lie over the sheet, drawn after it and before the shadow: a leaf
+// (albedo 0.3) a few mm above it, a cable (albedo 0.08) higher.
 //
 // Projection: exactly K of the calibration with OpenCV's pixel-centre convention — pixel (u, v)
 // is the point u, v of K [x/z, y/z, 1]; the GL viewport's left edge is at u = -0.5. The pinhole
@@ -61,6 +77,8 @@ struct LightingParams {
   double sun = 0.55;      // [-] directional irradiance on a face towards the sun, [0, 2]
   Vec3 sun_direction_G = Vec3(0.3, 0.2, 1.0);  // [-] towards the sun in G (any length), z > 0
   double shadow_depth = 0.0;  // [-] share of the sun's light the vehicle's shadow cuts, [0, 1]
+  double gloss = 0.0;  // [-] peak of the sheet's specular highlight per unit of `sun`, [0, 10]
+  double gloss_width = 0.05;  // [rad] the highlight's angular spread (Gaussian sigma), (0, 1]
 };
 
 // What casts the shadow: convex polygons in B (sim/vehicle.h VehicleSilhouette) and where B is
@@ -75,6 +93,50 @@ struct SceneAlbedo {
   double dock = 0.70;   // [-] the dock's painted box (light grey)
   double ground = 1.0;  // [-] multiplies the ground texture (grey levels ~60..170)
 };
+
+// Scene section `camera_sim.clutter:` (camera_sim.h): how many look-alikes LayOutClutter places.
+struct ClutterParams {
+  int markers = 0;             // [-] ArUco markers with ids not on the board, [0, 200]
+  int squares = 0;             // [-] black squares in a white border, [0, 500]
+  double size_min = 0.04;      // [m] smallest side (marker without its quiet zone), (0, 2]
+  double size_max = 0.20;      // [m] largest side, [size_min, 2]
+  double radius = 2.0;         // [m] placed within this of the dock's centre, (0, 50]
+  int leaves = 0;              // [-] leaves (ellipses) lying on the sheet, [0, 20]
+  double leaf_size = 0.06;     // [m] a leaf's length (its width half that), (0, 1]
+  int cables = 0;              // [-] cables (straight, 2 m long) across the sheet, [0, 5]
+  double cable_width = 0.008;  // [m] (0, 0.1]
+};
+
+// An occluder over the sheet: a leaf (an ellipse of `length` x `width`) or a cable (a strip of
+// `length` x `width`), centred at p_G, its length along yaw about Z_G.
+struct Occluder {
+  Vec3 p_G = Vec3::Zero();             // [m] (z: the sheet's plus a few mm)
+  double length = 0.06, width = 0.03;  // [m]
+  double yaw = 0.0;                    // [rad]
+  bool cable = false;
+  // Its outline in G (a leaf as a 32-gon, a cable as 4 corners), counter-clockwise.
+  std::vector<Vec3> Outline() const;
+};
+
+// The occluders of `params` placed from `seed`: centres uniformly over the sheet, yaw uniform.
+std::vector<Occluder> LayOutOccluders(const ClutterParams& params, const estimator::Board& board,
+                                      std::uint64_t seed);
+
+// One look-alike print: its centre (on the ground or the dock's top), side, yaw about Z_G and
+// the marker id it shows (-1: a plain square).
+struct ClutterItem {
+  Vec3 p_G = Vec3::Zero();  // [m]
+  double side = 0.1;        // [m]
+  double yaw = 0.0;         // [rad]
+  int id = -1;
+};
+
+// The look-alikes of `params` placed from `seed`: uniformly in the disk of `radius` around the
+// dock's centre, off the dock's footprint on the ground, or on the dock's top clear of the
+// sheet (each the same chance per unit area); marker ids drawn from the board's dictionary
+// minus the board's ids.
+std::vector<ClutterItem> LayOutClutter(const ClutterParams& params, const estimator::Board& board,
+                                       const DockParams& dock, std::uint64_t seed);
 
 // A printed sheet that is not flat: the markers and the reference dot lie at the height
 // Height(x, y) above the sheet's plane, rise_x (1 - u^2) + rise_y (1 - v^2), u and v the
@@ -153,6 +215,10 @@ class Renderer {
   // The vehicle whose shadow is drawn when lighting.shadow_depth > 0 (none after construction
   // and Reset).
   void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
+  // The look-alikes drawn (none after construction and Reset).
+  void set_clutter(const std::vector<ClutterItem>& items);
+  // The occluders drawn over the sheet (none after construction and Reset).
+  void set_occluders(const std::vector<Occluder>& o) { occluders_ = o; }
 
  private:
   struct Gl;  // OSMesa context, buffers and textures (keeps GL headers out of this header)
@@ -165,11 +231,18 @@ class Renderer {
   // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
   std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
                                               const std::vector<std::vector<Vec3>>& polys) const;
-  // Draws them darkened by the shadow's factor for an upward face, each pixel once: where the
-  // stencil passes `func` against `ref`, which then `op` updates.
-  void DrawShadow(const std::vector<std::vector<Vec3>>& polys, unsigned func, int ref, unsigned op);
+  // Darkens the polygons (on one plane, seen from `depth` [m] above it) by the shadow's factor
+  // for an upward face, each pixel once, except where a `lit` polygon lies; only inside `clip`
+  // (x0, x1, y0, y1 [m]) when given.
+  void DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+                  const std::vector<std::vector<Vec3>>& lit,
+                  const std::optional<std::array<double, 4>>& clip);
+  // The glare's highlight (header) on the sheet at height z, seen from cam_G.
+  void DrawGlare(const Vec3& cam_G, double z);
+  // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`.
+  void DrawClutter(double z, float light);
+  unsigned MarkerTex(int id);  // the texture of marker `id` of the board's dictionary (cached)
   bool ShadowOn() const { return lighting_.shadow_depth > 0.0 && !caster_.polygons_B.empty(); }
-  void EnsureStencil();
 
   CameraModel camera_;
   estimator::Board board_;
@@ -179,10 +252,14 @@ class Renderer {
   SheetBow bow_;
   std::optional<Pose> T_D_G_;
   ShadowCaster caster_;
+  std::vector<ClutterItem> clutter_;
+  std::vector<Occluder> occluders_;
+  std::vector<unsigned> clutter_tex_;  // per item: its marker texture (0: a plain square)
   bool distort_ = false;
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
-  cv::Mat canvas_;  // CV_8UC1 canvas (pinhole image)
+  cv::Mat canvas_;       // CV_8UC1 canvas (pinhole image)
+  cv::Mat shadow_mask_;  // the shadow's mask on one plane (DrawShadow), reused
   // Distortion remap, per output pixel (row-major): canvas offset of the top-left source pixel
   // and the bilinear weights (x fraction | y fraction << 8, in 1/256 px).
   std::vector<std::int32_t> src_offset_;
