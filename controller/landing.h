@@ -332,10 +332,9 @@ struct LandingInputs {
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();
   // Land detector (contact with the surface), when available.
   bool touchdown_detected = false;
-  // The board's own motion in the world, in G's axes (a moving dock; flight/flight_stack.h
-  // OnVelocity), when estimated: its velocity [m/s] and acceleration [m/s^2].
+  // The board's own motion, when estimated (a moving dock; flight/flight_stack.h OnVelocity):
+  // the moving-dock rules apply, and its acceleration [m/s^2, G's axes] is fed forward.
   bool has_board_motion = false;
-  Vec3 board_velocity_G = Vec3::Zero();
   Vec3 board_accel_G = Vec3::Zero();
   // The autopilot's vertical estimate (barometer): altitude on an unknown datum [m, up] and
   // climb rate [m/s, up], when fresh. Blind flight closes its vertical loops on it.

@@ -318,7 +318,6 @@ const StepRecord& FlightStack::Step(double t) {
     const estimator::BoardMotion& bm = board_motion_.motion();
     if (bm.valid && Fresh(t, bm.t, config_.board_motion.max_gap)) {
       in.has_board_motion = true;
-      in.board_velocity_G = bm.v_D;
       in.board_accel_G = bm.a_D;
     }
     if (velocity_ && Fresh(t, velocity_->t, config_.board_motion.max_gap)) {
