@@ -468,14 +468,12 @@ const config::Schema<ClutterParams>& ClutterParamsSchema() {
               "ArUco markers with ids not on the board, on the ground and the dock's top");
     s.Integer("squares", &C::squares, "", "[0, 500]", "black squares in a white border");
     s.Number("size_min", &C::size_min, "m", "(0, 2]", "smallest side of a look-alike");
-    s.Number("size_max", &C::size_max, "m", "(0, 2]", "largest side of a look-alike");
+    s.Number("size_max", &C::size_max, "m", "[size_min, 2]", "largest side of a look-alike");
     s.Number("radius", &C::radius, "m", "(0, 50]", "look-alikes lie within this of the dock");
     s.Integer("leaves", &C::leaves, "", "[0, 20]", "occluders: leaves (ellipses) on the sheet");
     s.Number("leaf_size", &C::leaf_size, "m", "(0, 1]", "a leaf's length (its width half that)");
     s.Integer("cables", &C::cables, "", "[0, 5]", "occluders: straight cables across the sheet");
     s.Number("cable_width", &C::cable_width, "m", "(0, 0.1]", "a cable's width");
-    s.Rule({"size_max"},
-           [](const C& c) { return c.size_max >= c.size_min ? "" : "must be at least size_min"; });
     return s;
   }();
   return schema;

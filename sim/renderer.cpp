@@ -281,12 +281,15 @@ std::vector<ClutterItem> LayOutClutter(const ClutterParams& params, const estima
   const double y0 = dock.centre_y - 0.5 * dock.size_y, y1 = dock.centre_y + 0.5 * dock.size_y;
   const auto [sx0, sx1, sy0, sy1] = SheetBox(board.sheet);
   const int ids = board.dictionary.size;
+  // A board that uses every id of its dictionary leaves no id for a look-alike marker.
+  const bool free_id = static_cast<int>(board.markers.size()) < ids;
   constexpr int kTries = 100;
   for (int n = 0; n < total; ++n) {
     ClutterItem it;
     it.side = rng.Uniform(params.size_min, params.size_max);
     it.yaw = rng.Uniform(-M_PI, M_PI);
     if (n < params.markers) {
+      if (!free_id) continue;
       do {
         it.id = static_cast<int>(rng.Next() % static_cast<std::uint64_t>(ids));
       } while (board.Find(it.id) != nullptr);

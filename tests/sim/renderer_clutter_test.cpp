@@ -28,6 +28,22 @@ ClutterParams Lookalikes() {
   return c;
 }
 
+// A board with every id of its dictionary leaves none for a look-alike marker: only the
+// squares are placed (the layout ends).
+TEST(RendererClutter, NoFreeIdPlacesNoLookalikeMarker) {
+  estimator::Board board;
+  board.dictionary = *estimator::FindMarkerDictionary("DICT_4X4_50");
+  for (int id = 0; id < board.dictionary.size; ++id) {
+    estimator::BoardMarker m;
+    m.id = id;
+    m.size = 0.05;
+    board.markers.push_back(m);
+  }
+  const auto items = LayOutClutter(Lookalikes(), board, DockParams{}, 7);
+  EXPECT_FALSE(items.empty());
+  for (const ClutterItem& c : items) EXPECT_EQ(c.id, -1);
+}
+
 TEST(RendererClutter, LayoutKeepsOffTheSheetAndOffBoardIds) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
   const DockParams dock;
