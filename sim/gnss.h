@@ -1,11 +1,6 @@
 // The autopilot's GNSS-aided horizontal estimate as it streams it (LOCAL_POSITION_NED x, y, vx,
-// vy): the truth plus errors that agree with each other as an EKF's do (EKF2 on a standard
-// receiver): per horizontal axis the velocity error e_v is Gauss-Markov, stationary sigma
-// vel_sigma over vel_tau, and the position error integrates it, leaking back over pos_tau
-// (de_p/dt = e_v - e_p / pos_tau), both drawn stationary at t = 0. Sample k is taken on the
-// first step with t >= k / rate. Draws from Rng(seed, kGnss) in a fixed order (per axis e_p then
-// e_v at the start, then per sample and axis the e_v step): a pure function of the call
-// sequence and the seed.
+// vy): the truth plus NavError's errors. Sample k is taken on the first step with t >= k / rate.
+// Draws from Rng(seed, kGnss): a pure function of the call sequence and the seed.
 #pragma once
 
 #include <cstdint>
@@ -30,6 +25,24 @@ struct GnssParams {
 const config::Schema<GnssParams>& GnssParamsSchema();
 GnssParams ParseGnssParams(config::Map& m);
 
+// The horizontal errors of a GNSS-aided EKF (EKF2 on a standard receiver), agreeing with each
+// other as an EKF's do: per axis the velocity error e_v is Gauss-Markov, stationary sigma
+// vel_sigma over vel_tau, and the position error integrates it, leaking back over pos_tau
+// (de_p/dt = e_v - e_p / pos_tau); both start stationary. Draws, in a fixed order: per axis e_p
+// then e_v at construction, then per step and axis the e_v step.
+class NavError {
+ public:
+  NavError(const GnssParams& params, Rng* rng);
+  void Step(double dt, Rng* rng);                           // dt [s] > 0
+  const Eigen::Vector2d& position() const { return pos_; }  // [m] e_p
+  const Eigen::Vector2d& velocity() const { return vel_; }  // [m/s] e_v
+
+ private:
+  double vel_sigma_, vel_tau_, pos_tau_;
+  Eigen::Vector2d pos_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d vel_ = Eigen::Vector2d::Zero();
+};
+
 struct GnssSample {
   double t = 0.0;                                     // [s] k / rate
   Eigen::Vector2d p_G = Eigen::Vector2d::Zero();      // [m] horizontal CM position in G
@@ -49,8 +62,7 @@ class Gnss {
   Rng rng_;
   double period_;
   std::int64_t samples_ = 0;
-  Eigen::Vector2d pos_error_ = Eigen::Vector2d::Zero();
-  Eigen::Vector2d vel_error_ = Eigen::Vector2d::Zero();
+  NavError error_;
 };
 
 }  // namespace quadland::sim

@@ -28,12 +28,6 @@ constexpr double kYawRateMax = 0.785;    // [rad/s] MPC_YAWRAUTO_MAX 45 deg/s
 // G <-> NED (onboard/frames.h): (x, -y, -z).
 Vec3 Flip(const Vec3& v) { return Vec3(v.x(), -v.y(), -v.z()); }
 
-// One step of a first-order Gauss-Markov error of stationary sigma and correlation time tau.
-double GaussMarkov(double e, double sigma, double tau, double dt, Rng* rng) {
-  const double a = std::exp(-dt / tau);
-  return a * e + sigma * std::sqrt(1.0 - a * a) * rng->Normal();
-}
-
 Vec2 Xy(const Vec3& v) { return v.head<2>(); }
 
 Vec2 LimitNorm(const Vec2& v, double max) {
@@ -75,11 +69,9 @@ const config::Schema<PrecLandParams>& PrecLandParamsSchema() {
              "approach setpoint's slew speed limit (MPC_XY_CRUISE)");
     s.Number("mpc_acc_hor", &P::mpc_acc_hor, "m/s^2", "(0, 15]",
              "approach setpoint's slew acceleration limit (MPC_ACC_HOR)");
-    s.Number("nav_vel_sigma", &P::nav_vel_sigma, "m/s", "[0, 10]",
-             "the autopilot's horizontal velocity error (Gauss-Markov sigma)");
-    s.Number("nav_vel_tau", &P::nav_vel_tau, "s", "(0, 1e4]", "its correlation time");
-    s.Number("nav_pos_tau", &P::nav_pos_tau, "s", "(0, 1e5]",
-             "return time of the position error it integrates");
+    s.Removed("nav_vel_sigma", "the autopilot's horizontal error is the vehicle's gnss.vel_sigma");
+    s.Removed("nav_vel_tau", "the autopilot's horizontal error is the vehicle's gnss.vel_tau");
+    s.Removed("nav_pos_tau", "the autopilot's horizontal error is the vehicle's gnss.pos_tau");
     s.Choice("land_heading", &P::land_heading_dock, {{"current", false}, {"dock", true}},
              "heading held while landing: the start's (PX4's default) or the dock's");
     return s;
@@ -110,21 +102,15 @@ std::string ToString(PrecLandState s) {
 }
 
 PrecLandAutopilot::PrecLandAutopilot(const PrecLandParams& params, double mass, double gravity,
-                                     double datum, double dock_yaw, std::uint64_t seed)
+                                     double datum, double dock_yaw, const GnssParams& nav,
+                                     std::uint64_t seed)
     : p_(params),
       mass_(mass),
       gravity_(gravity),
       datum_(datum),
       dock_yaw_(dock_yaw),
-      rng_(seed, Stream::kNavigation) {
-  // Stationary draws: sigma_p^2 = sigma_v^2 tau_v tau_p / (1 + tau_v / tau_p).
-  const double tv = p_.nav_vel_tau, tp = p_.nav_pos_tau;
-  const double pos_sigma = p_.nav_vel_sigma * std::sqrt(tv * tp / (1.0 + tv / tp));
-  for (int i = 0; i < 2; ++i) {
-    pos_error_[i] = pos_sigma * rng_.Normal();
-    vel_error_[i] = p_.nav_vel_sigma * rng_.Normal();
-  }
-}
+      rng_(seed, Stream::kNavigation),
+      nav_error_(nav, &rng_) {}
 
 void PrecLandAutopilot::OnLandingTarget(const onboard::mavlink::LandingTarget& m) {
   if (m.position_valid == 0 || m.frame != onboard::mavlink::kMavFrameLocalNed) return;
@@ -148,17 +134,12 @@ onboard::mavlink::LocalPositionNed PrecLandAutopilot::LocalPosition() const {
 }
 
 void PrecLandAutopilot::UpdateNav(double t, const NavTruth& truth, const Euler& attitude_G) {
-  if (last_t_) {
-    const double dt = t - *last_t_;
-    for (int i = 0; i < 2; ++i) {
-      pos_error_[i] += (vel_error_[i] - pos_error_[i] / p_.nav_pos_tau) * dt;
-      vel_error_[i] = GaussMarkov(vel_error_[i], p_.nav_vel_sigma, p_.nav_vel_tau, dt, &rng_);
-    }
-  }
+  if (last_t_) nav_error_.Step(t - *last_t_, &rng_);
   nav_.t = t;
   nav_.attitude_G = attitude_G;
-  nav_.p_ned = Flip(truth.p_G_B) + pos_error_;
-  nav_.v_ned = Flip(truth.v_G) + vel_error_;
+  const Eigen::Vector2d &e_p = nav_error_.position(), &e_v = nav_error_.velocity();
+  nav_.p_ned = Flip(truth.p_G_B) + Vec3(e_p.x(), e_p.y(), 0.0);
+  nav_.v_ned = Flip(truth.v_G) + Vec3(e_v.x(), e_v.y(), 0.0);
   if (baro_) {  // the vertical channel is the barometer's
     nav_.p_ned.z() = -(baro_->alt - datum_);
     nav_.v_ned.z() = -baro_->climb;

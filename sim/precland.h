@@ -7,11 +7,8 @@
 //               it streams as ATTITUDE;
 //   vertical    its baro-aided altitude and climb rate (sim/barometer.h, what it streams as
 //               VFR_HUD); z_NED = -(alt - datum): the local origin is at the dock's top (home);
-//   horizontal  a GNSS-aided EKF's position and velocity: truth plus errors that agree with each
-//               other as an EKF's do: the velocity error e_v is Gauss-Markov (nav_vel_sigma over
-//               nav_vel_tau) and the position error integrates it, leaking back over
-//               nav_pos_tau (de_p/dt = e_v - e_p / nav_pos_tau; our figures for EKF2 on a
-//               standard GNSS receiver), drawn from Rng(seed, kNavigation);
+//   horizontal  a GNSS-aided EKF's position and velocity: truth plus the vehicle's `gnss:` errors
+//               (sim/gnss.h NavError), drawn from Rng(seed, kNavigation);
 //   target      the last LANDING_TARGET: x, y, z in its local NED frame, stamped with time_usec.
 // It streams that local position as LOCAL_POSITION_NED, which the flight computer needs to
 // place the target in local NED. Local NED here is G turned by F = diag(1, -1, -1) (north = +X_G:
@@ -58,6 +55,7 @@
 #include "controller/types.h"
 #include "onboard/mavlink.h"
 #include "sim/barometer.h"
+#include "sim/gnss.h"
 
 namespace quadland::sim {
 
@@ -72,9 +70,6 @@ struct PrecLandParams {
   double mpc_land_speed = 0.7;  // [m/s] descent speed while landing
   double mpc_xy_cruise = 5.0;   // [m/s] setpoint slew speed limit
   double mpc_acc_hor = 3.0;     // [m/s^2] setpoint slew acceleration limit
-  double nav_vel_sigma = 0.05;  // [m/s] horizontal velocity error (stationary sigma)
-  double nav_vel_tau = 1.0;     // [s] its correlation time
-  double nav_pos_tau = 300.0;   // [s] return time of the position error it integrates
   // Heading held while landing: the one at the start (PX4's default, a land command with yaw NaN)
   // or the dock's (MAV_CMD_NAV_LAND param 4 set to it): land_heading: current | dock.
   bool land_heading_dock = false;
@@ -112,9 +107,10 @@ class PrecLandAutopilot {
  public:
   // mass [kg], gravity [m/s^2]: what the autopilot believes of the vehicle (the controller's
   // hover mass); datum [m]: its home altitude (the barometer's datum); dock_yaw [rad]: the dock's
-  // heading in G (land_heading: dock). seed: the trial's.
+  // heading in G (land_heading: dock); nav: its horizontal errors (the vehicle's `gnss:`).
+  // seed: the trial's.
   PrecLandAutopilot(const PrecLandParams& params, double mass, double gravity, double datum,
-                    double dock_yaw, std::uint64_t seed);
+                    double dock_yaw, const GnssParams& nav, std::uint64_t seed);
 
   // A LANDING_TARGET as the autopilot receives it (PX4 keeps only position_valid frames in
   // MAV_FRAME_LOCAL_NED, mavlink_receiver.cpp handle_message_landing_target).
@@ -166,8 +162,7 @@ class PrecLandAutopilot {
   double mass_, gravity_, datum_, dock_yaw_;
   Rng rng_;
   NavState nav_;
-  Vec3 pos_error_ = Vec3::Zero();  // [m] horizontal EKF errors (x, y used)
-  Vec3 vel_error_ = Vec3::Zero();  // [m/s]
+  NavError nav_error_;  // in local NED's x, y
   std::optional<BarometerSample> baro_;
   bool landed_ = false;
   std::optional<double> last_t_;

@@ -70,7 +70,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   std::optional<PrecLandAutopilot> precland;
   if (scene.trial.landing_control == LandingControl::kAutopilotPrecland) {
     precland.emplace(scene.precland, hover.mass, hover.gravity, scene.vehicle.barometer.datum,
-                     flight_config.controller.landing.target_yaw, seed);
+                     flight_config.controller.landing.target_yaw, scene.vehicle.gnss, seed);
   }
   onboard::BridgeParams bridge_params;
   bridge_params.hover_thrust = scene.trial.hover_throttle;

@@ -37,10 +37,11 @@ BarometerSample Baro(double t, double h) {
   return s;
 }
 
-PrecLandParams Exact() {
-  PrecLandParams p;
-  p.nav_vel_sigma = 0.0;
-  return p;
+// The autopilot's navigation without errors.
+GnssParams ExactNav() {
+  GnssParams g;
+  g.vel_sigma = 0.0;
+  return g;
 }
 
 // Steps at 50 Hz from t0 to t1 with the vehicle held at p_G (a kinematic world); target_at:
@@ -59,7 +60,7 @@ void Hold(PrecLandAutopilot* ap, double t0, double t1, const Vec3& p_G,
 }
 
 TEST(PrecLand, NoTargetSearchesAtPldSrchAltThenFallsBackToALand) {
-  PrecLandAutopilot ap(Exact(), kMass, kG, kDatum, 0.0, 1);
+  PrecLandAutopilot ap(PrecLandParams{}, kMass, kG, kDatum, 0.0, ExactNav(), 1);
   const Vec3 p(0.3, 0.2, 1.5);
   Hold(&ap, 0.0, 2.0, p, std::nullopt);
   EXPECT_EQ(ap.state(), PrecLandState::kStart);
@@ -82,7 +83,7 @@ TEST(PrecLand, NoTargetSearchesAtPldSrchAltThenFallsBackToALand) {
 }
 
 TEST(PrecLand, ApproachesTheTargetThenDescendsAboveIt) {
-  PrecLandAutopilot ap(Exact(), kMass, kG, kDatum, 0.0, 1);
+  PrecLandAutopilot ap(PrecLandParams{}, kMass, kG, kDatum, 0.0, ExactNav(), 1);
   // The target 1 m north of the vehicle: approach, tilting north (+pitch in G).
   Hold(&ap, 0.0, 1.0, Vec3(0.0, 0.0, 1.5), Eigen::Vector2d(1.0, 0.0));
   EXPECT_EQ(ap.state(), PrecLandState::kHorizontalApproach);
@@ -100,13 +101,13 @@ TEST(PrecLand, ApproachesTheTargetThenDescendsAboveIt) {
 }
 
 TEST(PrecLand, HoldsTheStartHeadingOrTurnsToTheDocks) {
-  PrecLandParams p = Exact();
-  PrecLandAutopilot held(p, kMass, kG, kDatum, 0.5, 1);
+  PrecLandParams p;
+  PrecLandAutopilot held(p, kMass, kG, kDatum, 0.5, ExactNav(), 1);
   held.OnAltitude(Baro(0.0, 1.0));
   held.Step(0.0, {Vec3(0.0, 0.0, 1.0), Vec3::Zero()}, Euler{0.0, 0.0, -1.0});
   EXPECT_NEAR(held.command().yaw_rate, 0.0, 1e-9);
   p.land_heading_dock = true;
-  PrecLandAutopilot dock(p, kMass, kG, kDatum, 0.5, 1);
+  PrecLandAutopilot dock(p, kMass, kG, kDatum, 0.5, ExactNav(), 1);
   dock.OnAltitude(Baro(0.0, 1.0));
   dock.Step(0.0, {Vec3(0.0, 0.0, 1.0), Vec3::Zero()}, Euler{0.0, 0.0, -1.0});
   EXPECT_NEAR(dock.command().yaw_rate, 0.785, 1e-9);  // toward +0.5, at MPC_YAWRAUTO_MAX
@@ -114,7 +115,7 @@ TEST(PrecLand, HoldsTheStartHeadingOrTurnsToTheDocks) {
 
 TEST(PrecLand, LocalPositionIsTheNoisyEstimateInNed) {
   PrecLandParams p;
-  PrecLandAutopilot ap(p, kMass, kG, kDatum, 0.0, 5);
+  PrecLandAutopilot ap(p, kMass, kG, kDatum, 0.0, GnssParams{}, 5);
   ap.OnAltitude(Baro(0.0, 1.2));
   ap.Step(0.0, {Vec3(0.5, 0.25, 1.2), Vec3(0.1, 0.2, 0.0)}, Euler{});
   const mav::LocalPositionNed m = ap.LocalPosition();
