@@ -3,13 +3,15 @@
 // simulator and is no ctest (it takes minutes); its small-sample twin with assertions is
 // tests/sim/estimator_envelope_test.cpp. Deterministic for a given --seed.
 //
-//   LP_NUM_THREADS=1 build/sim_estimator_study_bench [--part envelope|fig54|vbhea|all]
+//   LP_NUM_THREADS=1 build/sim_estimator_study_bench [--part envelope|effects|fig54|vbhea|all]
 //       [--poses N (default 600, split evenly over the three height bands)] [--seed S]
 //       [--board FILE (envelope only; default assets/boards/default.board)]
 //
 // envelope: per height band (0.15-0.5, 0.5-1.5, 1.5-3.5 m) detection rate, Z error (median /
 //           p95, % of height) and XY error (median / p95) of VBPEA, VBHEA (thesis) and the
 //           IMU-aided estimate (see tests/sim/estimator_study.h for the pose distribution).
+// effects:  the same table per harsh-camera effect (sim/camera_sim.h), one at a time, all and none,
+//           on the same poses: detection, Z and XY p95 (--effect NAME: one of them).
 // fig54:    thesis Fig. 5.4: boards of 1, 4, 8 markers of 6 cm (assets/boards/thesis_fig4_6_*),
 //           camera level above the reference point at 0.40, 0.50, ..., 1.40, 1.45 m; mean |Z
 //           error| of VBPEA over 10 noisy frames per height. With --budget SCENE (e.g.
@@ -24,9 +26,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "sim/camera_sim.h"
 #include "sim/error_budget.h"
 #include "sim/randomize.h"
 #include "sim/trial.h"
+#include "sim/vehicle.h"
 #include "tests/sim/estimator_study.h"
 
 using namespace quadland;
@@ -234,6 +238,178 @@ void VbheaTrials(std::uint64_t seed) {
   }
 }
 
+// The harsh camera world, one effect at a time: the envelope's poses seen through the simulated
+// camera (sim/camera_sim.h with its defaults: read and shot noise, motion blur, distortion), with
+// the values at the hard end of scenes/sweep_harsh.yaml's ranges. Every setup sees the same
+// poses, the same per-pose draws (sun, motion, clutter seed) and the same noise.
+enum class Sun {
+  kDrawn,     // the pose's draw (sweep_harsh's range)
+  kShadowOn,  // behind the camera as seen from the sheet's centre: the shadow falls on it
+  kMirrorOn,  // the camera's ray to the sheet's centre mirrored in the sheet: glare on it
+};
+
+struct EffectSetup {
+  const char* name;
+  bool moving;  // the camera moves during the exposure (the draw's v and w)
+  void (*apply)(sim::CameraSimParams*);
+  Sun sun = Sun::kDrawn;
+};
+
+const EffectSetup kEffectSetups[] = {
+    {"none", false, [](sim::CameraSimParams*) {}},
+    {"shadow", false, [](sim::CameraSimParams* p) { p->lighting.shadow_depth = 0.8; }},
+    {"shadow on the sheet", false, [](sim::CameraSimParams* p) { p->lighting.shadow_depth = 0.8; },
+     Sun::kShadowOn},
+    {"glare", false, [](sim::CameraSimParams* p) { p->lighting.gloss = 1.5; }},
+    {"glare on the sheet", false, [](sim::CameraSimParams* p) { p->lighting.gloss = 1.5; },
+     Sun::kMirrorOn},
+    {"motion blur", true, [](sim::CameraSimParams*) {}},
+    {"rolling shutter", true, [](sim::CameraSimParams* p) { p->readout_time = 0.03; }},
+    {"auto-exposure", false, [](sim::CameraSimParams* p) { p->auto_exposure_tau = 0.2; }},
+    {"look-alikes", false,
+     [](sim::CameraSimParams* p) {
+       p->clutter.markers = 20;
+       p->clutter.squares = 20;
+     }},
+    {"occluders", false,
+     [](sim::CameraSimParams* p) {
+       p->clutter.leaves = 3;
+       p->clutter.cables = 1;
+     }},
+    {"all", true,
+     [](sim::CameraSimParams* p) {
+       p->lighting.shadow_depth = 0.8;
+       p->lighting.gloss = 1.5;
+       p->readout_time = 0.03;
+       p->auto_exposure_tau = 0.2;
+       p->clutter.markers = 20;
+       p->clutter.squares = 20;
+       p->clutter.leaves = 3;
+       p->clutter.cables = 1;
+     }},
+};
+
+// What one pose draws besides the pose itself.
+struct WorldDraw {
+  Vec3 sun_direction_G;  // x, y uniform in [-0.6, 0.6], z = 1
+  double gloss_width;    // [rad] uniform in [0.02, 0.1]
+  Vec3 v_G;              // [m/s] uniform direction, magnitude uniform in [0, 0.5]
+  Vec3 w_G;              // [rad/s] uniform direction, magnitude uniform in [0, 1]
+  std::uint64_t seed;    // the camera's: noise, look-alikes, occluders
+};
+
+Vec3 RandomDirection(Rng& rng) {
+  const double z = rng.Uniform(-1.0, 1.0), phi = rng.Uniform(-M_PI, M_PI);
+  const double r = std::sqrt(1.0 - z * z);
+  return Vec3(r * std::cos(phi), r * std::sin(phi), z);
+}
+
+// The camera pose at `dt` [s] from T_G_C moving at v_G, turning at w_G.
+Pose MovedBy(const Pose& T_G_C, const WorldDraw& d, double dt) {
+  Pose T = T_G_C;
+  T.translation() += d.v_G * dt;
+  if (d.w_G.norm() > 0) {
+    T.linear() = Eigen::AngleAxisd(d.w_G.norm() * dt, d.w_G.normalized()) * T_G_C.linear();
+  }
+  return T;
+}
+
+Vec3 SunDirection(Sun sun, const WorldDraw& d, const Pose& T_G_C, const Board& board) {
+  const Vec3 c = T_G_C.translation() - board.sheet.centre_G;  // sheet centre -> camera
+  switch (sun) {
+    case Sun::kShadowOn:
+      return c;
+    case Sun::kMirrorOn:
+      return Vec3(-c.x(), -c.y(), c.z());
+    case Sun::kDrawn:
+      break;
+  }
+  return d.sun_direction_G;
+}
+
+// The pose of the image's middle row at mid-exposure is the truth: the window runs from
+// -W/2 to +W/2 about it. Auto-exposure is seen converged: 12 frames at the pose (tau 0.2 s at
+// 15 Hz leaves 2 % of the first frame's error), the last one measured.
+cv::Mat ExposeEffect(sim::CameraSim& camera, const sim::CameraSimParams& p, const Sample& s,
+                     const WorldDraw& d, bool moving, std::int64_t k0) {
+  const double half = moving ? 0.5 * (p.exposure + p.readout_time) : 0.0;
+  const Pose a = MovedBy(s.T_G_C, d, -half), b = MovedBy(s.T_G_C, d, half);
+  const int frames = p.auto_exposure_tau > 0 ? 12 : 1;
+  cv::Mat img;
+  for (int f = 0; f < frames; ++f) camera.Expose(k0 + f, a, b, &img);
+  return img;
+}
+
+void Effects(int poses, std::uint64_t seed, const std::string& only) {
+  const std::string dir = std::string(QL_SOURCE_DIR) + "/assets/";
+  const Board board = estimator::LoadBoard(dir + "boards/default.board");
+  const CameraModel cam = LoadCameraModel(dir + "cameras/quickcam_messenger.yaml");
+  const sim::VehicleParams vehicle = sim::LoadVehicle(dir + "vehicles/ux4001.yaml");
+  const sim::ShadowCaster caster{sim::VehicleSilhouette(vehicle),
+                                 vehicle.camera_mount().T_B_C().inverse()};
+  const double bands[3][2] = {{0.15, 0.5}, {0.5, 1.5}, {1.5, 3.5}};
+  const int per_band = poses / 3;
+  std::vector<Sample> samples;
+  std::vector<WorldDraw> draws;
+  Rng pose_rng(seed, Stream::kScene), world_rng(Mix64(seed), Stream::kScene);
+  for (const auto& band : bands) {
+    for (int i = 0; i < per_band; ++i) {
+      samples.push_back(RandomPose(pose_rng, cam, band[0], band[1]));
+      WorldDraw d;
+      d.sun_direction_G = Vec3(world_rng.Uniform(-0.6, 0.6), world_rng.Uniform(-0.6, 0.6), 1.0);
+      d.gloss_width = world_rng.Uniform(0.02, 0.1);
+      d.v_G = RandomDirection(world_rng) * world_rng.Uniform(0.0, 0.5);
+      d.w_G = RandomDirection(world_rng) * world_rng.Uniform(0.0, 1.0);
+      d.seed = Mix64(seed ^ Mix64(samples.size()));
+      draws.push_back(d);
+    }
+  }
+  std::printf(
+      "## Envelope with each camera effect, %d poses (seed %llu), default board and camera, "
+      "sim/camera_sim.h noise\n",
+      3 * per_band, static_cast<unsigned long long>(seed));
+  std::printf(
+      "| effect | band | detection | VBPEA Z p95 | VBPEA XY p95 | gravity-aided Z p95 | "
+      "gravity-aided XY p95 |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+  sim::CameraSim camera(sim::CameraSimParams{}, cam, board, DockFor(board), seed);
+  for (const EffectSetup& setup : kEffectSetups) {
+    if (!only.empty() && only != setup.name) continue;
+    Rng imu_rng(seed, Stream::kImu);
+    for (int b = 0; b < 3; ++b) {
+      BandStats st;
+      st.h_lo = bands[b][0];
+      st.h_hi = bands[b][1];
+      for (int i = 0; i < per_band; ++i) {
+        const std::size_t j = static_cast<std::size_t>(b * per_band + i);
+        const WorldDraw& d = draws[j];
+        sim::CameraSimParams p;
+        p.lighting.sun_direction_G = SunDirection(setup.sun, d, samples[j].T_G_C, board);
+        p.lighting.gloss_width = d.gloss_width;
+        setup.apply(&p);
+        camera.Reset(p, cam, board, DockFor(board), d.seed);
+        camera.renderer().set_shadow_caster(caster);
+        const cv::Mat img = ExposeEffect(camera, p, samples[j], d, setup.moving, 0);
+        const FrameErrors fe = Evaluate(img, samples[j], board, cam, imu_rng);
+        if (std::getenv("QL_STUDY_VERBOSE") && (!fe.detected || fe.xy_vbpea > 0.1)) {
+          std::printf("    %s pose %zu h %.2f: %s, xy %.3f m, ids", setup.name, j, samples[j].h,
+                      fe.detected ? "detected" : fe.reason.c_str(), fe.xy_vbpea);
+          for (int id : fe.ids_seen) std::printf(" %d", id);
+          std::printf("\n");
+          if (std::getenv("QL_STUDY_DUMP")) {
+            cv::imwrite("/tmp/ql_effect_" + std::to_string(j) + ".png", img);
+          }
+        }
+        st.Add(fe);
+      }
+      std::printf("| %s | %.2f-%.2f m | %.1f %% | %.2f %% | %.2f cm | %.3f %% | %.2f cm |\n",
+                  setup.name, st.h_lo, st.h_hi, 100.0 * st.rate(), Quantile(st.z_pct, 0.95),
+                  100 * Quantile(st.xy_vbpea, 0.95), Quantile(st.z_pct_aided, 0.95),
+                  100 * Quantile(st.xy_aided, 0.95));
+      std::fflush(stdout);
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -243,6 +419,7 @@ int main(int argc, char** argv) {
   std::string board = AssetBoard("default.board");
   std::string budget;
   int setups = 20;
+  std::string effect;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--part"))
       part = argv[i + 1];
@@ -256,15 +433,31 @@ int main(int argc, char** argv) {
       budget = argv[i + 1];
     else if (!std::strcmp(argv[i], "--setups"))
       setups = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--effect"))
+      effect = argv[i + 1];
     else {
       std::fprintf(stderr,
-                   "usage: %s [--part envelope|fig54|vbhea|all] [--poses N] [--seed S] "
-                   "[--board FILE] [--budget SCENE [--setups N]]\n",
+                   "usage: %s [--part envelope|effects|fig54|vbhea|all] [--poses N] [--seed S] "
+                   "[--board FILE] [--effect NAME] [--budget SCENE [--setups N]]\n",
                    argv[0]);
       return 2;
     }
   }
+  const bool known_part = part == "envelope" || part == "effects" || part == "fig54" ||
+                          part == "vbhea" || part == "all";
+  bool known_effect = effect.empty();
+  for (const EffectSetup& e : kEffectSetups) known_effect = known_effect || effect == e.name;
+  if (!known_part || !known_effect) {
+    std::fprintf(stderr,
+                 "%s: unknown %s '%s' (effects: none, shadow, shadow on the sheet, "
+                 "glare, glare on the sheet, motion blur, rolling shutter, auto-exposure, "
+                 "look-alikes, occluders, all)\n",
+                 argv[0], known_part ? "--effect" : "--part",
+                 known_part ? effect.c_str() : part.c_str());
+    return 2;
+  }
   if (part == "envelope" || part == "all") Envelope(poses, seed, board);
+  if (part == "effects" || part == "all") Effects(poses, seed, effect);
   if (part == "fig54" || part == "all") Fig54(seed, budget, setups);
   if (part == "vbhea" || part == "all") VbheaTrials(seed);
   return 0;
