@@ -65,7 +65,7 @@ int RunLand(const LandOptions& o) {
                   "%s: touchdown error %.1f mm at (%.1f, %.1f) mm, yaw error %.1f deg, landed in "
                   "%.1f s, contact %.2f m/s down; %lld frames used; %.1fx real time",
                   sim::OutcomeName(r.outcome), 1000 * *r.touchdown_error_m,
-                  1000 * (*r.touchdown_xy_G_m)[0], 1000 * (*r.touchdown_xy_G_m)[1],
+                  1000 * (*r.touchdown_xy_D_m)[0], 1000 * (*r.touchdown_xy_D_m)[1],
                   *r.yaw_error_rad * 180 / M_PI, *r.time_to_land_s,
                   r.v_vertical_contact_mps.value_or(0.0), static_cast<long long>(r.frames_used),
                   tm.total > 0 ? tm.simulated / tm.total : 0.0);

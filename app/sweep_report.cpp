@@ -283,8 +283,8 @@ std::string BoardView(const ReportInput& in, const View& v, double px_w, const s
   o << "<path class=\"ref\" d=\"M" << Fmt(-k, 3) << " 0H" << Fmt(k, 3) << "M0 " << Fmt(-k, 3) << "V"
     << Fmt(k, 3) << "\"/>";
   for (const TrialResult& t : in.records) {
-    if (!t.touchdown_xy_G_m) continue;
-    const double x = -1000.0 * (*t.touchdown_xy_G_m)[1], y = -1000.0 * (*t.touchdown_xy_G_m)[0];
+    if (!t.touchdown_xy_D_m) continue;
+    const double x = -1000.0 * (*t.touchdown_xy_D_m)[1], y = -1000.0 * (*t.touchdown_xy_D_m)[0];
     o << "<circle class=\"td\" data-trial=\"" << t.index << "\" cx=\"" << Fmt(x, 3) << "\" cy=\""
       << Fmt(y, 3) << "\" r=\"" << Fmt(r, 3) << "\" fill=\"" << OutcomeColour(t.outcome)
       << "\"><title>trial " << t.index << " (seed " << t.seed << "): " << OutcomeName(t.outcome)
@@ -305,8 +305,8 @@ std::string TouchdownSection(const ReportInput& in) {
   }
   std::vector<double> errs;
   for (const TrialResult& t : in.records) {
-    if (!t.touchdown_xy_G_m) continue;
-    const double x = -1000.0 * (*t.touchdown_xy_G_m)[1], y = -1000.0 * (*t.touchdown_xy_G_m)[0];
+    if (!t.touchdown_xy_D_m) continue;
+    const double x = -1000.0 * (*t.touchdown_xy_D_m)[1], y = -1000.0 * (*t.touchdown_xy_D_m)[0];
     lo_x = std::min(lo_x, x);
     hi_x = std::max(hi_x, x);
     lo_y = std::min(lo_y, y);

@@ -39,7 +39,7 @@ TrialResult Record(std::uint64_t index, std::mt19937_64& rng) {
               : p < 0.96 ? Outcome::kLandedOffTarget
                          : Outcome::kCrash;
   const double x = 0.03 * (u(rng) - 0.5), y = 0.03 * (u(rng) - 0.5);
-  r.touchdown_xy_G_m = std::array<double, 2>{x, y};
+  r.touchdown_xy_D_m = std::array<double, 2>{x, y};
   r.touchdown_error_m = std::hypot(x, y);
   r.yaw_error_rad = 0.1 * (u(rng) - 0.5);
   r.time_to_land_s = 14.0 + 10.0 * u(rng);

@@ -596,9 +596,9 @@ json Summarize(const SweepManifest& manifest, std::vector<TrialResult> records) 
     }
     if (r.touchdown_error_m) {
       td.push_back(*r.touchdown_error_m);
-      if (r.touchdown_xy_G_m) {
-        tx.push_back((*r.touchdown_xy_G_m)[0]);
-        ty.push_back((*r.touchdown_xy_G_m)[1]);
+      if (r.touchdown_xy_D_m) {
+        tx.push_back((*r.touchdown_xy_D_m)[0]);
+        ty.push_back((*r.touchdown_xy_D_m)[1]);
       } else {
         all_xy = false;
       }

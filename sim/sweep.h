@@ -177,7 +177,7 @@ Interval WilsonInterval(std::uint64_t k, std::uint64_t n, double z = 1.959963984
 //  error (they touched down and came to rest: landed on or off target, crashed at contact).
 //  cep50 is the circular error probable about the reference point: the radius of the circle
 //  around it that holds half the touchdown points, i.e. the median of the touchdown errors
-//  (equal to p50 by definition). When every such record has touchdown_xy_G_m, also
+//  (equal to p50 by definition). When every such record has touchdown_xy_D_m, also
 //  mean_point_G_m [x, y] and cep50_about_mean_m (the same about the mean point of impact:
 //  dispersion without bias);
 //  time_to_land_s {n, p50, p95}: over records with a time to land;

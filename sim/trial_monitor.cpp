@@ -89,7 +89,7 @@ void TrialMonitor::Finish(const VehicleState& fin, const DeckState& deck, TrialR
   } else if (motors_on_) {
     res.outcome = Outcome::kTimeout;
   } else {
-    res.touchdown_xy_G_m = std::array<double, 2>{p_D_B.x(), p_D_B.y()};
+    res.touchdown_xy_D_m = std::array<double, 2>{p_D_B.x(), p_D_B.y()};
     res.touchdown_error_m = p_D_B.head<2>().norm();
     res.yaw_error_rad =
         WrapAngle(EulerFromRotation(R_D_B).yaw - scene_.flight.controller.landing.target_yaw);

@@ -12,7 +12,7 @@ constexpr const char* kKeys[] = {"index",
                                  "seed",
                                  "outcome",
                                  "touchdown_error_m",
-                                 "touchdown_xy_G_m",
+                                 "touchdown_xy_D_m",
                                  "yaw_error_rad",
                                  "time_to_land_s",
                                  "v_vertical_contact_mps",
@@ -25,6 +25,8 @@ constexpr const char* kKeys[] = {"index",
                                  "autopilot_failsafe",
                                  "sampled",
                                  "error"};
+
+constexpr const char* kLegacyTouchdownKey = "touchdown_xy_G_m";
 
 double Finite(double v, const char* key) {
   if (!std::isfinite(v)) {
@@ -99,11 +101,11 @@ json ToJson(const TrialResult& r) {
   j["seed"] = r.seed;
   j["outcome"] = OutcomeName(r.outcome);
   j["touchdown_error_m"] = Opt(r.touchdown_error_m, "touchdown_error_m");
-  if (r.touchdown_xy_G_m) {
-    j["touchdown_xy_G_m"] = json::array({Finite((*r.touchdown_xy_G_m)[0], "touchdown_xy_G_m"),
-                                         Finite((*r.touchdown_xy_G_m)[1], "touchdown_xy_G_m")});
+  if (r.touchdown_xy_D_m) {
+    j["touchdown_xy_D_m"] = json::array({Finite((*r.touchdown_xy_D_m)[0], "touchdown_xy_D_m"),
+                                         Finite((*r.touchdown_xy_D_m)[1], "touchdown_xy_D_m")});
   } else {
-    j["touchdown_xy_G_m"] = nullptr;
+    j["touchdown_xy_D_m"] = nullptr;
   }
   j["yaw_error_rad"] = Opt(r.yaw_error_rad, "yaw_error_rad");
   j["time_to_land_s"] = Opt(r.time_to_land_s, "time_to_land_s");
@@ -125,7 +127,8 @@ json ToJson(const TrialResult& r) {
 
 TrialResult TrialResultFromJson(const json& j) {
   if (!j.is_object()) throw std::invalid_argument("trial record: not a JSON object");
-  const std::set<std::string> known(std::begin(kKeys), std::end(kKeys));
+  std::set<std::string> known(std::begin(kKeys), std::end(kKeys));
+  known.insert(kLegacyTouchdownKey);
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (!known.count(it.key())) Bad(it.key(), "unknown key");
   }
@@ -140,11 +143,17 @@ TrialResult TrialResultFromJson(const json& j) {
     Bad("outcome", e.what());
   }
   r.touchdown_error_m = ReadOpt(j, "touchdown_error_m");
-  const json& xy = Need(j, "touchdown_xy_G_m");
+  // Records written before the key named its frame carry the same point as touchdown_xy_G_m.
+  const bool legacy = j.contains(kLegacyTouchdownKey);
+  if (legacy && j.contains("touchdown_xy_D_m")) {
+    Bad(kLegacyTouchdownKey, "given with touchdown_xy_D_m (the same point, under its old name)");
+  }
+  const char* xy_key = legacy ? kLegacyTouchdownKey : "touchdown_xy_D_m";
+  const json& xy = Need(j, xy_key);
   if (!xy.is_null()) {
-    if (!xy.is_array() || xy.size() != 2) Bad("touchdown_xy_G_m", "not null or [x, y]");
-    r.touchdown_xy_G_m = std::array<double, 2>{ReadNumber(xy[0], "touchdown_xy_G_m"),
-                                               ReadNumber(xy[1], "touchdown_xy_G_m")};
+    if (!xy.is_array() || xy.size() != 2) Bad(xy_key, "not null or [x, y]");
+    r.touchdown_xy_D_m =
+        std::array<double, 2>{ReadNumber(xy[0], xy_key), ReadNumber(xy[1], xy_key)};
   }
   r.yaw_error_rad = ReadOpt(j, "yaw_error_rad");
   r.time_to_land_s = ReadOpt(j, "time_to_land_s");

@@ -2,12 +2,14 @@
 // JSON form: one line of a sweep's `trials.jsonl` (SPEC §7).
 //
 // Units are SI: metres, radians, seconds, metres per second. Positions are in the ground frame G
-// (origin at the board's reference point, Z up; SPEC §2).
+// (origin at the board's reference point, Z up; SPEC §2), the touchdown point in the deck frame
+// D (D = G for a static dock). Records of earlier versions name that point touchdown_xy_G_m;
+// TrialResultFromJson reads them too.
 //
 // JSON form (one object; keys exactly these, `null` for an absent optional, `error` only when
 // non-empty):
 //   {"index": 7, "seed": 123..., "outcome": "landed_on_target",
-//    "touchdown_error_m": 0.012, "touchdown_xy_G_m": [0.010, -0.007], "yaw_error_rad": 0.03,
+//    "touchdown_error_m": 0.012, "touchdown_xy_D_m": [0.010, -0.007], "yaw_error_rad": 0.03,
 //    "time_to_land_s": 18.2, "v_vertical_contact_mps": 0.31, "v_horizontal_contact_mps": 0.04,
 //    "max_tilt_rad": 0.12, "frames_used": 240, "sampled": {...}, "error": "..."}
 // Numbers are written with the shortest representation that reads back to the same double
@@ -52,8 +54,9 @@ struct TrialResult {
   // timeout, an abort in the air, or a trial that failed to run):
   // horizontal distance from the reference point to the point under the CM at rest [m]
   std::optional<double> touchdown_error_m;
-  // that point itself, (x, y) in G [m]; its norm is touchdown_error_m
-  std::optional<std::array<double, 2>> touchdown_xy_G_m;
+  // that point itself, (x, y) in the deck frame D [m] (the dock's frame at rest, its origin the
+  // reference point; D = G for a static dock); its norm is touchdown_error_m
+  std::optional<std::array<double, 2>> touchdown_xy_D_m;
   // wrapped yaw at rest minus the desired yaw, in (−π, π] [rad]
   std::optional<double> yaw_error_rad;
   // simulated time from the trial's start to rest [s]

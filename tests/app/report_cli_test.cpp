@@ -69,7 +69,7 @@ fs::path MakeSweepDir(const std::string& name) {
                              : Outcome::kLandedOnTarget;
     if (r.outcome != Outcome::kTimeout) {
       r.touchdown_error_m = e;
-      r.touchdown_xy_G_m = std::array<double, 2>{0.6 * e, -0.8 * e};
+      r.touchdown_xy_D_m = std::array<double, 2>{0.6 * e, -0.8 * e};
       r.yaw_error_rad = 0.01;
       r.time_to_land_s = 12.0 + 0.1 * static_cast<double>(i);
       r.v_vertical_contact_mps = 0.9;

@@ -203,8 +203,8 @@ TEST(DockMotion, TheRefereeJudgesRelativeToTheDeck) {
   EXPECT_EQ(run.end_reason, "at rest after the cut");
   EXPECT_NEAR(*run.result.v_vertical_contact_mps, 0.4, 1e-12);
   EXPECT_NEAR(*run.result.v_horizontal_contact_mps, 0.0, 1e-12);
-  EXPECT_NEAR(run.result.touchdown_xy_G_m->at(0), 0.012, 1e-9);
-  EXPECT_NEAR(run.result.touchdown_xy_G_m->at(1), -0.005, 1e-9);
+  EXPECT_NEAR(run.result.touchdown_xy_D_m->at(0), 0.012, 1e-9);
+  EXPECT_NEAR(run.result.touchdown_xy_D_m->at(1), -0.005, 1e-9);
   EXPECT_NEAR(*run.result.yaw_error_rad, 0.0, 1e-12);  // level on the deck, square to it
   EXPECT_EQ(run.result.outcome, Outcome::kLandedOnTarget);
 }

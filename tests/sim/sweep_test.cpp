@@ -62,7 +62,7 @@ TrialResult MachineryTestTrial(std::uint64_t index, std::uint64_t seed, int slee
                          : Outcome::kCrash;
   if (r.outcome != Outcome::kTimeout) {
     const double x = rng.Normal(0.002, 0.01), y = rng.Normal(-0.001, 0.01);
-    r.touchdown_xy_G_m = std::array<double, 2>{x, y};
+    r.touchdown_xy_D_m = std::array<double, 2>{x, y};
     r.touchdown_error_m = std::hypot(x, y);
     r.yaw_error_rad = rng.Normal(0.0, 0.05);
     r.time_to_land_s = rng.Uniform(10.0, 30.0);
@@ -173,7 +173,7 @@ TEST(SweepStats, SummarizeHandRecords) {
   for (int i = 0; i < 4; ++i) {
     recs[i].index = 4 - i;  // unsorted on purpose
     recs[i].outcome = i == 0 ? Outcome::kLandedOffTarget : Outcome::kLandedOnTarget;
-    recs[i].touchdown_xy_G_m = std::array<double, 2>{xs[i][0], xs[i][1]};
+    recs[i].touchdown_xy_D_m = std::array<double, 2>{xs[i][0], xs[i][1]};
     recs[i].touchdown_error_m = std::hypot(xs[i][0], xs[i][1]);
     recs[i].time_to_land_s = 10.0 + i;
     recs[i].max_tilt_rad = 0.1 * i;
@@ -281,8 +281,28 @@ TEST(TrialResultJson, RejectsBadRecords) {
   j["index"] = -1;
   EXPECT_THROW(TrialResultFromJson(j), std::invalid_argument);
   j = good;
-  j["touchdown_xy_G_m"] = json::array({1.0});
+  j["touchdown_xy_D_m"] = json::array({1.0});
   EXPECT_THROW(TrialResultFromJson(j), std::invalid_argument);
+  j = good;
+  j["touchdown_xy_G_m"] = json::array({0.1, 0.2});  // both names of one point
+  EXPECT_THROW(TrialResultFromJson(j), std::invalid_argument);
+}
+
+// A record written before the touchdown point's key named its frame reads as the same point,
+// so sweeps begun by an earlier version resume and merge.
+TEST(TrialResultJson, ReadsTheTouchdownPointUnderItsOldName) {
+  TrialResult r;
+  r.touchdown_error_m = 0.05;
+  r.touchdown_xy_D_m = std::array<double, 2>{0.03, -0.04};
+  json old = ToJson(r);
+  old["touchdown_xy_G_m"] = old["touchdown_xy_D_m"];
+  old.erase("touchdown_xy_D_m");
+  const TrialResult back = TrialResultFromJson(old);
+  ASSERT_TRUE(back.touchdown_xy_D_m.has_value());
+  EXPECT_EQ(*back.touchdown_xy_D_m, *r.touchdown_xy_D_m);
+  EXPECT_EQ(ToJson(back), ToJson(r));
+  old["touchdown_xy_G_m"] = nullptr;
+  EXPECT_FALSE(TrialResultFromJson(old).touchdown_xy_D_m.has_value());
 }
 
 // ---------- the engine ----------
