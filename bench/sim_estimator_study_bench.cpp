@@ -253,7 +253,19 @@ struct EffectSetup {
   bool moving;  // the camera moves during the exposure (the draw's v and w)
   void (*apply)(sim::CameraSimParams*);
   Sun sun = Sun::kDrawn;
+  bool corrected = false;  // the estimator is told the readout time and the camera's motion
 };
+
+void AllEffects(sim::CameraSimParams* p) {
+  p->lighting.shadow_depth = 0.8;
+  p->lighting.gloss = 1.5;
+  p->readout_time = 0.03;
+  p->auto_exposure_tau = 0.2;
+  p->clutter.markers = 20;
+  p->clutter.squares = 20;
+  p->clutter.leaves = 3;
+  p->clutter.cables = 1;
+}
 
 const EffectSetup kEffectSetups[] = {
     {"none", false, [](sim::CameraSimParams*) {}},
@@ -265,6 +277,8 @@ const EffectSetup kEffectSetups[] = {
      Sun::kMirrorOn},
     {"motion blur", true, [](sim::CameraSimParams*) {}},
     {"rolling shutter", true, [](sim::CameraSimParams* p) { p->readout_time = 0.03; }},
+    {"rolling shutter, corrected", true, [](sim::CameraSimParams* p) { p->readout_time = 0.03; },
+     Sun::kDrawn, true},
     {"auto-exposure", false, [](sim::CameraSimParams* p) { p->auto_exposure_tau = 0.2; }},
     {"look-alikes", false,
      [](sim::CameraSimParams* p) {
@@ -276,17 +290,8 @@ const EffectSetup kEffectSetups[] = {
        p->clutter.leaves = 3;
        p->clutter.cables = 1;
      }},
-    {"all", true,
-     [](sim::CameraSimParams* p) {
-       p->lighting.shadow_depth = 0.8;
-       p->lighting.gloss = 1.5;
-       p->readout_time = 0.03;
-       p->auto_exposure_tau = 0.2;
-       p->clutter.markers = 20;
-       p->clutter.squares = 20;
-       p->clutter.leaves = 3;
-       p->clutter.cables = 1;
-     }},
+    {"all", true, AllEffects},
+    {"all, corrected", true, AllEffects, Sun::kDrawn, true},
 };
 
 // What one pose draws besides the pose itself.
@@ -389,7 +394,14 @@ void Effects(int poses, std::uint64_t seed, const std::string& only) {
         camera.Reset(p, cam, board, DockFor(board), d.seed);
         camera.renderer().set_shadow_caster(caster);
         const cv::Mat img = ExposeEffect(camera, p, samples[j], d, setup.moving, 0);
-        const FrameErrors fe = Evaluate(img, samples[j], board, cam, imu_rng);
+        CameraModel believed = cam;
+        std::optional<estimator::FrameMotion> motion;
+        if (setup.corrected) {
+          believed.readout_time = p.readout_time;
+          const Mat3 R_G_B = samples[j].T_G_C.linear() * DownwardCameraRotation().transpose();
+          motion = estimator::FrameMotion{R_G_B.transpose() * d.w_G, d.v_G};
+        }
+        const FrameErrors fe = Evaluate(img, samples[j], board, believed, imu_rng, 0.005, motion);
         if (std::getenv("QL_STUDY_VERBOSE") && (!fe.detected || fe.xy_vbpea > 0.1)) {
           std::printf("    %s pose %zu h %.2f: %s, xy %.3f m, ids", setup.name, j, samples[j].h,
                       fe.detected ? "detected" : fe.reason.c_str(), fe.xy_vbpea);
@@ -450,8 +462,8 @@ int main(int argc, char** argv) {
   if (!known_part || !known_effect) {
     std::fprintf(stderr,
                  "%s: unknown %s '%s' (effects: none, shadow, shadow on the sheet, "
-                 "glare, glare on the sheet, motion blur, rolling shutter, auto-exposure, "
-                 "look-alikes, occluders, all)\n",
+                 "glare, glare on the sheet, motion blur, rolling shutter, rolling shutter, "
+                 "corrected, auto-exposure, look-alikes, occluders, all, all, corrected)\n",
                  argv[0], known_part ? "--effect" : "--part",
                  known_part ? effect.c_str() : part.c_str());
     return 2;

@@ -97,6 +97,9 @@ const config::Schema<CameraModel>& CameraCalibrationSchema() {
              "K (Eq. 2.30), {rows: 3, cols: 3, data: [fx, s, cx, 0, fy, cy, 0, 0, 1]}")
         .Required();
     s.Constant("distortion_model", "plumb_bob", "the distortion of Eq. 2.32");
+    s.Number("readout_time", &P::readout_time, "s", "[0, 1]",
+             "rolling shutter: first to last row's exposure start (0: global shutter; not a ROS "
+             "key)");
     s.Matrix("distortion_coefficients", 1, 5,
              {S::Element(&P::dist, 0), S::Element(&P::dist, 1), S::Element(&P::dist, 2),
               S::Element(&P::dist, 3), S::Element(&P::dist, 4)},

@@ -28,6 +28,9 @@ struct CameraModel {
   double cy = 239.5;                             // [px]
   double skew = 0.0;                             // [px] gamma of Eq. 2.30
   std::array<double, 5> dist = {0, 0, 0, 0, 0};  // k1, k2, p1, p2, k3 (Eq. 2.32)
+  // [s] rolling shutter: row v starts its exposure readout_time * v / (height - 1) after row 0
+  // (0: a global shutter).
+  double readout_time = 0.0;
   std::string name;
 
   Eigen::Matrix3d K() const;

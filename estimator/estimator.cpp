@@ -81,8 +81,39 @@ Euler FrameEstimator::CorrectedAttitude(const Euler& prior) const {
   return e;
 }
 
+Detections RollingShutterCorrected(const Detections& d, const CameraModel& camera,
+                                   const CameraMount& mount, const Pose& T_G_C,
+                                   const FrameMotion& motion) {
+  const Mat3 R_C_G = T_G_C.linear().transpose();
+  const Vec3 p_G_C = T_G_C.translation();
+  const Vec3 w_C = mount.R_B_C.transpose() * motion.w_B;
+  const Vec3 v_C = R_C_G * motion.v_G;
+  const double row_time = camera.readout_time / std::max(1, camera.height - 1);
+  Detections out = d;
+  for (MarkerDetection& m : out.markers) {
+    for (cv::Point2f& c : m.corners) {
+      const Eigen::Vector2d n = camera.Undistort(Eigen::Vector2d(c.x, c.y));
+      const Vec3 ray_C(n.x(), n.y(), 1.0);
+      const double ray_z_G = (T_G_C.linear() * ray_C).z();
+      if (ray_z_G >= -1e-9) continue;  // the ray does not meet the board plane
+      const Vec3 X_C = ray_C * (-p_G_C.z() / ray_z_G);
+      const double tau = row_time * (c.y - 0.5 * (camera.height - 1));
+      const Vec3 X_mid =
+          (w_C.norm() > 0 ? Mat3(Eigen::AngleAxisd(w_C.norm() * tau, w_C.normalized()))
+                          : Mat3::Identity()) *
+              X_C +
+          v_C * tau;
+      if (X_mid.z() <= 1e-9) continue;
+      const Eigen::Vector2d px = camera.Project(X_mid);
+      c = cv::Point2f(static_cast<float>(px.x()), static_cast<float>(px.y()));
+    }
+  }
+  return out;
+}
+
 FrameEstimate FrameEstimator::Process(const cv::Mat& image,
-                                      const std::optional<Euler>& raw_attitude) {
+                                      const std::optional<Euler>& raw_attitude,
+                                      const std::optional<FrameMotion>& motion) {
   std::optional<Euler> attitude;
   if (raw_attitude) attitude = CorrectedAttitude(*raw_attitude);
   if (image.empty()) throw std::invalid_argument("empty image");
@@ -103,6 +134,10 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image,
   prior.attitude = attitude;
   if (config_.track_previous_pose) prior.T_G_C_previous = previous_;
   e.vbpea = EstimatePose(e.detections, board_, camera_, mount_, config_.vbpea, prior);
+  if (e.vbpea.ok && motion && camera_.readout_time > 0.0) {
+    e.detections = RollingShutterCorrected(e.detections, camera_, mount_, e.vbpea.T_G_C, *motion);
+    e.vbpea = EstimatePose(e.detections, board_, camera_, mount_, config_.vbpea, prior);
+  }
   if (!e.vbpea.ok) {
     previous_.reset();
     return e;

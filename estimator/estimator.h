@@ -74,6 +74,22 @@ const config::Schema<EstimatorConfig>& EstimatorConfigSchema();
 // attitude_filter: {...}, track_previous_pose} (all optional); rejects unknown keys.
 EstimatorConfig ParseEstimatorConfig(config::Map& m);
 
+// The camera's motion during a frame, for a rolling shutter (CameraModel::readout_time > 0):
+// each corner is moved to where it would have been seen at the middle row's instant, from the
+// board plane through the first pose found, and the pose is found again from the moved corners.
+// Row v is exposed readout_time (v / (height - 1) - 1/2) after the middle row.
+struct FrameMotion {
+  Vec3 w_B = Vec3::Zero();  // [rad/s] body angular velocity in B (the gyro)
+  Vec3 v_G = Vec3::Zero();  // [m/s] the camera's velocity in G (relative to the board)
+};
+
+// The detections as the camera would have seen them at once at the middle row's instant: a
+// corner of row v, at time tau = readout_time (v / (height - 1) - 1/2), is the ray to the board
+// plane (z = 0 in G, depth from T_G_C) moved by X_mid = exp([w_C] tau) X + v_C tau.
+Detections RollingShutterCorrected(const Detections& d, const CameraModel& camera,
+                                   const CameraMount& mount, const Pose& T_G_C,
+                                   const FrameMotion& motion);
+
 struct FrameEstimate {
   Detections detections;
   VbpeaResult vbpea;
@@ -98,7 +114,9 @@ class FrameEstimator {
   // image: 8-bit grey or BGR, the camera's size (std::invalid_argument otherwise).
   // attitude: IMU roll/pitch prior [rad] (yaw ignored), or nullopt. It is used as
   // CorrectedAttitude(attitude), and the frame updates the prior-bias estimate.
-  FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude);
+  // motion: the camera's during the frame; used only with a rolling shutter.
+  FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude,
+                        const std::optional<FrameMotion>& motion = std::nullopt);
   // Forgets the last pose and the prior-bias estimate.
   void Reset() {
     previous_.reset();

@@ -151,8 +151,8 @@ void FlightStack::OnImu(const ImuEvent& e) {
   const double dt = last_imu_t_ ? e.t - *last_imu_t_ : 1.0 / config_.stack.imu_rate;
   const Euler reference{attitude_->roll, attitude_->pitch, 0.0};
   attitude_filter_.Step(dt, e.gyro_B, reference);
-  filtered_.emplace_back(e.t, attitude_filter_.attitude());
-  while (!filtered_.empty() && filtered_.front().first < e.t - kPriorHistory) filtered_.pop_front();
+  filtered_.push_back({e.t, attitude_filter_.attitude(), e.gyro_B});
+  while (!filtered_.empty() && filtered_.front().t < e.t - kPriorHistory) filtered_.pop_front();
   // The fusion rotates the sample with the filtered attitude less the prior-bias estimate, the
   // same correction the vision prior gets.
   const Euler attitude = estimator_.CorrectedAttitude(attitude_filter_.attitude());
@@ -180,9 +180,17 @@ void FlightStack::OnImu(const ImuEvent& e) {
 
 std::optional<Euler> FlightStack::PriorBefore(double t) const {
   for (auto it = filtered_.rbegin(); it != filtered_.rend(); ++it) {
-    if (it->first < t - 1e-9) return it->second;
+    if (it->t < t - 1e-9) return it->filtered;
   }
   if (attitude_) return Euler{attitude_->roll, attitude_->pitch, 0.0};
+  return std::nullopt;
+}
+
+std::optional<estimator::FrameMotion> FlightStack::MotionAt(double t) const {
+  if (!fusion_.state().initialized) return std::nullopt;
+  for (auto it = filtered_.rbegin(); it != filtered_.rend(); ++it) {
+    if (it->t < t - 1e-9) return estimator::FrameMotion{it->gyro_B, fusion_.state().v_G};
+  }
   return std::nullopt;
 }
 
@@ -250,7 +258,9 @@ const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& raw) {
   }
   last_prior_ = PriorBefore(e.t_exposure_end);
   if (last_prior_) last_prior_->yaw = 0.0;
-  last_frame_ = estimator_.Process(e.image, last_prior_);
+  const std::optional<estimator::FrameMotion> motion =
+      estimator_.camera().readout_time > 0.0 ? MotionAt(e.t_capture) : std::nullopt;
+  last_frame_ = estimator_.Process(e.image, last_prior_, motion);
   if (last_frame_.ok()) {
     ++frames_used_;
     t_detection_ = e.t_capture;

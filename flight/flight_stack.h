@@ -203,6 +203,9 @@ class FlightStack {
   // false while a candidate step is being confirmed (the frame is stale).
   bool TrackFrameClock(FrameEvent* e);
   std::optional<Euler> PriorBefore(double t) const;
+  // The camera's motion at t for a rolling shutter: the gyro of the last IMU sample before t and
+  // the fusion's velocity; nullopt without either.
+  std::optional<estimator::FrameMotion> MotionAt(double t) const;
   // The autopilot's heading at t (the latest before it in the short history).
   double HeadingAt(double t) const;
 
@@ -219,7 +222,12 @@ class FlightStack {
   std::optional<double> last_imu_t_;                // [s]
   std::optional<Vec3> last_accel_B_;                // [m/s^2] last plausible specific force
   std::int64_t implausible_imu_ = 0;
-  std::deque<std::pair<double, Euler>> filtered_;  // (IMU sample time, filtered attitude)
+  struct ImuHistory {
+    double t;        // [s] IMU sample time
+    Euler filtered;  // the filtered attitude after it
+    Vec3 gyro_B;     // [rad/s] its gyro
+  };
+  std::deque<ImuHistory> filtered_;
   estimator::FrameEstimate last_frame_;
   std::optional<Euler> last_prior_;
   double t_detection_ = -std::numeric_limits<double>::infinity();

@@ -33,6 +33,8 @@ CameraModel BelievedCamera(const Scene& scene, const CameraModel& truth) {
   c.cx += scene.trial.calib_cx_error;
   c.cy += scene.trial.calib_cy_error;
   c.dist[0] += scene.trial.calib_k1_error;
+  // The sensor's readout, as its datasheet gives it (no error term).
+  c.readout_time = scene.camera_sim ? scene.camera_sim->readout_time : 0.0;
   return c;
 }
 

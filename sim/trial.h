@@ -66,7 +66,8 @@ struct TrialRun {
   bool hover_ok = false;
 };
 
-// The calibration the flight code is told: the true one with the scene's calibration error.
+// The calibration the flight code is told: the true one with the scene's calibration error, and
+// the simulated camera's readout time (camera_sim.readout_time).
 CameraModel BelievedCamera(const Scene& scene, const CameraModel& truth);
 // The flight configuration of a scene: its estimator, fusion and controller sections, the camera
 // mount and gear of its vehicle, its dock as the pad, and its control and IMU rates.

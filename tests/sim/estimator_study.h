@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -93,13 +94,15 @@ struct FrameErrors {
 };
 
 // Runs the three estimators on one image (fresh estimators: single frames, no tracking).
+// motion: the camera's during the frame, for a rolling shutter (cam.readout_time > 0).
 inline FrameErrors Evaluate(const cv::Mat& img, const Sample& s, const Board& board,
-                            const CameraModel& cam, Rng& imu_rng, double imu_sigma = 0.005) {
+                            const CameraModel& cam, Rng& imu_rng, double imu_sigma = 0.005,
+                            const std::optional<estimator::FrameMotion>& motion = std::nullopt) {
   FrameErrors e;
   estimator::EstimatorConfig cfg;
   cfg.track_previous_pose = false;
   estimator::FrameEstimator plain(board, cam, estimator::CameraMount{}, cfg);
-  const estimator::FrameEstimate a = plain.Process(img, std::nullopt);
+  const estimator::FrameEstimate a = plain.Process(img, std::nullopt, motion);
   const Vec3 p = s.T_G_C.translation();
   for (const auto& m : a.detections.markers) e.ids_seen.push_back(m.id);
   if (!a.ok()) e.reason = a.vbpea.reason;
@@ -113,7 +116,7 @@ inline FrameErrors Evaluate(const cv::Mat& img, const Sample& s, const Board& bo
   const Euler prior{s.att.roll + imu_rng.Normal(0, imu_sigma),
                     s.att.pitch + imu_rng.Normal(0, imu_sigma), 0.0};
   estimator::FrameEstimator aided(board, cam, estimator::CameraMount{}, cfg);
-  const estimator::FrameEstimate b = aided.Process(img, prior);
+  const estimator::FrameEstimate b = aided.Process(img, prior, motion);
   if (b.ok()) {
     e.detected_imu = true;
     e.z_pct_imu = 100.0 * std::abs(b.vbpea.T_G_C.translation().z() - p.z()) / p.z();
