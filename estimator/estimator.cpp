@@ -33,6 +33,10 @@ const config::Schema<PriorBiasConfig>& PriorBiasConfigSchema() {
     s.Integer("min_markers", &B::min_markers, "", "[1, 100]",
               "markers the vision-only fit must use");
     s.Number("max_rms_px", &B::max_rms_px, "px", "(0, 50]", "its largest RMS reprojection error");
+    s.Flag("tilting_board", &B::tilting_board,
+           "the board tilts in G (a ship's deck): the bias tracks its tilt with a rate");
+    s.Number("ambiguity_ratio", &B::ambiguity_ratio, "", "[1, 1000]",
+             "tilting board: the other IPPE solution's RMS over the chosen one's a frame needs");
     return s;
   }();
   return schema;
@@ -81,6 +85,35 @@ Euler FrameEstimator::CorrectedAttitude(const Euler& prior) const {
   return e;
 }
 
+void FrameEstimator::UpdateBias(const VbpeaResult& vbpea, const Euler& raw_attitude) {
+  const PriorBiasConfig& pb = config_.prior_bias;
+  const Euler vision = EulerFromRotation(vbpea.T_G_B.linear());
+  const double d_roll = WrapAngle(raw_attitude.roll - vision.roll);
+  const double d_pitch = WrapAngle(raw_attitude.pitch - vision.pitch);
+  if (!pb.tilting_board) {
+    const double e_roll = d_roll - bias_roll_, e_pitch = d_pitch - bias_pitch_;
+    if (std::abs(e_roll) > pb.gate || std::abs(e_pitch) > pb.gate) return;
+    bias_count_ = std::min(std::max(bias_count_, pb.initial_frames) + 1, pb.frames);
+    bias_roll_ += e_roll / bias_count_;
+    bias_pitch_ += e_pitch / bias_count_;
+    return;
+  }
+  const bool ambiguous =
+      vbpea.rms_other_px >= 0.0 && vbpea.rms_other_px < pb.ambiguity_ratio * vbpea.rms_px;
+  if (ambiguous) return;
+  // The residual against the bias predicted one frame on.
+  const double e_roll = d_roll - (bias_roll_ + bias_rate_roll_);
+  const double e_pitch = d_pitch - (bias_pitch_ + bias_rate_pitch_);
+  if (std::abs(e_roll) > pb.gate || std::abs(e_pitch) > pb.gate) return;
+  bias_count_ = std::min(std::max(bias_count_, pb.initial_frames) + 1, pb.frames);
+  const double theta = 1.0 - 1.0 / bias_count_;
+  const double g = 1.0 - theta * theta, h = (1.0 - theta) * (1.0 - theta);
+  bias_roll_ += bias_rate_roll_ + g * e_roll;
+  bias_pitch_ += bias_rate_pitch_ + g * e_pitch;
+  bias_rate_roll_ += h * e_roll;
+  bias_rate_pitch_ += h * e_pitch;
+}
+
 FrameEstimate FrameEstimator::Process(const cv::Mat& image,
                                       const std::optional<Euler>& raw_attitude) {
   std::optional<Euler> attitude;
@@ -111,14 +144,7 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image,
   const PriorBiasConfig& pb = config_.prior_bias;
   if (pb.enabled && raw_attitude && e.vbpea.markers_used >= pb.min_markers &&
       e.vbpea.rms_px <= pb.max_rms_px) {
-    const Euler vision = EulerFromRotation(e.vbpea.T_G_B.linear());
-    const double d_roll = WrapAngle(raw_attitude->roll - vision.roll) - bias_roll_;
-    const double d_pitch = WrapAngle(raw_attitude->pitch - vision.pitch) - bias_pitch_;
-    if (std::abs(d_roll) <= pb.gate && std::abs(d_pitch) <= pb.gate) {
-      bias_count_ = std::min(std::max(bias_count_, pb.initial_frames) + 1, pb.frames);
-      bias_roll_ += d_roll / bias_count_;
-      bias_pitch_ += d_pitch / bias_count_;
-    }
+    UpdateBias(e.vbpea, *raw_attitude);
   }
   if (e.vbpea.dropped_ids.empty()) {
     e.reference = FindReferencePixel(e.detections, board_, camera_);

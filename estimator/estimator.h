@@ -49,13 +49,25 @@ struct VisionNoiseModel {
 // single frame's vision tilt noise a few mrad). A frame updates b only if its vision-only fit uses
 // at least `min_markers` markers at an RMS of at most `max_rms_px`, and |d_k - b_{k-1}| <= `gate`
 // (the other IPPE minimum, or a bad fit, must not enter the mean).
+// On a board that tilts in G (`tilting_board`, a ship's deck) the difference is mostly the deck's
+// roll and pitch, which swing over seconds: a mean lags them by half its length. Then b is a
+// fading-memory tracker of d with a rate (the g-h filter of discount theta = 1 - 1/n, n as
+// above: gains 1 - theta^2 and (1 - theta)^2 per frame, no lag on a ramp), the corrected prior
+// is the attitude relative to the deck, and the fusion removes gravity along the uncorrected
+// prior's vertical (flight/flight_stack.cpp), so an error in b rotates only the non-gravitational
+// acceleration.
 struct PriorBiasConfig {
   bool enabled = true;
-  int frames = 90;          // [frames] averaging length
-  int initial_frames = 10;  // [frames] weight of the zero initial bias
-  double gate = 0.05;       // [rad] largest accepted |d_k - b|
-  int min_markers = 2;      // [-] markers the vision-only fit must use
-  double max_rms_px = 1.0;  // [px] its largest RMS reprojection error
+  int frames = 90;             // [frames] averaging length
+  int initial_frames = 10;     // [frames] weight of the zero initial bias
+  double gate = 0.05;          // [rad] largest accepted |d_k - b|
+  int min_markers = 2;         // [-] markers the vision-only fit must use
+  double max_rms_px = 1.0;     // [px] its largest RMS reprojection error
+  bool tilting_board = false;  // the board tilts in G: b tracks its tilt (see above)
+  // [-] on a tilting board a frame updates b only if the other IPPE solution's RMS is at least
+  // this times the chosen one's: where the two fit alike, the prior chose the tilt, and a tilt
+  // the prior chose must not train the prior (it locks onto the wrong minimum).
+  double ambiguity_ratio = 2.0;
 };
 
 struct EstimatorConfig {
@@ -103,6 +115,7 @@ class FrameEstimator {
   void Reset() {
     previous_.reset();
     bias_roll_ = bias_pitch_ = 0.0;
+    bias_rate_roll_ = bias_rate_pitch_ = 0.0;
     bias_count_ = 0;
   }
 
@@ -130,7 +143,11 @@ class FrameEstimator {
   std::optional<Pose> previous_;  // T_G_C of the last good frame
   double bias_roll_ = 0.0;        // [rad] prior-bias estimate (PriorBiasConfig)
   double bias_pitch_ = 0.0;       // [rad]
+  double bias_rate_roll_ = 0.0;   // [rad/frame] its rate on a tilting board
+  double bias_rate_pitch_ = 0.0;  // [rad/frame]
   int bias_count_ = 0;            // [-] frames averaged so far, capped at prior_bias.frames
+  // One good frame's prior less its vision-only tilt, d_k, into the bias estimate.
+  void UpdateBias(const VbpeaResult& vbpea, const Euler& raw_attitude);
 };
 
 }  // namespace quadland::estimator

@@ -90,7 +90,10 @@ void PoseFusion::Propagate(VecN* xp, MatN* Pp, double dt, const ImuSample& imu) 
   const Mat3 R = RotationFromEuler({imu.roll, imu.pitch, psi});
   const Vec3 f = imu.accel_B - x.segment<3>(7);
   const Vec3 Rf = R * f;
-  const Vec3 a = Rf - Vec3(0, 0, config_.gravity) - imu.frame_accel_G;
+  const double c_psi = std::cos(psi), s_psi = std::sin(psi);
+  const Vec3& u = imu.up_H;
+  const Vec3 up_G(c_psi * u.x() - s_psi * u.y(), s_psi * u.x() + c_psi * u.y(), u.z());
+  const Vec3 a = Rf - config_.gravity * up_G - imu.frame_accel_G;
   const double c_th = std::cos(imu.pitch);
   const double r = imu.gyro_B.z() - x(10);  // bias-corrected body z rate
   // d psi_dot / d b_gz; near gimbal lock the kinematics degenerate to psi_dot = r.
@@ -100,7 +103,8 @@ void PoseFusion::Propagate(VecN* xp, MatN* Pp, double dt, const ImuSample& imu) 
       regular ? (imu.gyro_B.y() * std::sin(imu.roll) + r * std::cos(imu.roll)) / c_th : r;
   // Jacobian F = d x+ / d x.
   MatN F = MatN::Identity();
-  const Vec3 dRf_dpsi = Vec3::UnitZ().cross(Rf);  // dR/dpsi = [e_z]x R
+  // dR/dpsi = [e_z]x R; the world's vertical turns with psi too.
+  const Vec3 dRf_dpsi = Vec3::UnitZ().cross(Rf - config_.gravity * up_G);
   F.block<3, 3>(0, 3) = Mat3::Identity() * dt;
   F.block<3, 1>(0, 6) = 0.5 * dt * dt * dRf_dpsi;
   F.block<3, 3>(0, 7) = -0.5 * dt * dt * R;

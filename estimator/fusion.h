@@ -11,8 +11,9 @@
 // rotate the specific force into G.
 //
 // Process model (Predict, one IMU sample held over [t, t + dt]):
-//   R_G_B = Rz(psi) Ry(theta) Rx(phi),  a_G = R_G_B (f_B - b_a) + (0, 0, -g) - a_frame
-//   (a_frame: ImuSample::frame_accel_G, the board's own acceleration when it moves, else 0)
+//   R_G_B = Rz(psi) Ry(theta) Rx(phi),  a_G = R_G_B (f_B - b_a) - g Rz(psi) up_H - a_frame
+//   (a_frame: ImuSample::frame_accel_G, the board's own acceleration when it moves, else 0;
+//   up_H: ImuSample::up_H, the world's vertical, e_z unless the board tilts)
 //   p += v dt + a_G dt^2 / 2,  v += a_G dt
 //   psi += dt (q sin(phi) + (r - b_gz) cos(phi)) / cos(theta)   (Z-Y-X Euler kinematics, gyro
 //                                                                 (p,q,r))
@@ -108,6 +109,10 @@ struct ImuSample {
   // [m/s^2] acceleration in the world of the frame G itself (a moving board, in G's axes;
   // estimator/board_motion.h): the motion relative to G is the specific force's less it.
   Vec3 frame_accel_G = Vec3::Zero();
+  // [-] the world's vertical in H, G's axes turned by -psi (roll and pitch above are relative
+  // to G): +Z for a level board; on a board tilting in the world (roll and pitch relative to
+  // it) R(roll, pitch, 0) R(world roll, world pitch, 0)^T e_z, where gravity points.
+  Vec3 up_H = Vec3::UnitZ();
 };
 
 struct VisionMeasurement {

@@ -167,6 +167,12 @@ void FlightStack::OnImu(const ImuEvent& e) {
   in.accel_B = *last_accel_B_;
   in.roll = attitude.roll;
   in.pitch = attitude.pitch;
+  if (config_.estimator.prior_bias.tilting_board) {
+    // The correction is the board's tilt: gravity points along the uncorrected attitude's vertical.
+    const Euler& world = attitude_filter_.attitude();
+    in.up_H = RotationFromEuler({attitude.roll, attitude.pitch, 0.0}) *
+              RotationFromEuler({world.roll, world.pitch, 0.0}).transpose() * Vec3::UnitZ();
+  }
   const estimator::BoardMotion& bm = board_motion_.motion();
   if (bm.valid && Fresh(e.t, bm.t, config_.board_motion.max_gap)) in.frame_accel_G = bm.a_D;
   fusion_.Predict(e.t, dt, in);

@@ -86,11 +86,13 @@ randomize:
   errors.time_offset: {normal: [0.0, 0.005], clip: [-0.015, 0.015]}    # [s]
 
 flight:                      # the flight code: estimator, fusion, controller, stack
-  # The prior-bias estimate learns only from fits over at least three markers: a sheet that is not
-  # flat tilts the two small markers, all that is seen below ~0.6 m, by up to ~20 mrad, which the
-  # two-marker default takes for an attitude bias (README "Error budget").
+  # The deck rolls and pitches by up to 5 deg, so the prior's difference from the vision tilt is
+  # mostly the deck's: the bias tracks it with a rate over ~15 frames (estimator/estimator.h
+  # `tilting_board`; the gate wide enough to follow a 0.1 rad/s swing after a gap) and learns
+  # from the two small markers too (all that is seen below ~0.6 m, where the cut happens; their
+  # ~20 mrad tilt from a sheet that is not flat costs 4 mm at 0.2 m, a frozen deck tilt h * 0.1).
   estimator:
-    prior_bias: {min_markers: 3}
+    prior_bias: {min_markers: 2, frames: 15, gate: 0.15, tilting_board: true}
   # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
   # on the fused estimate being IMU-propagated to the present (no latency left).
   controller:

@@ -347,6 +347,52 @@ TEST(Fusion, PositionResetKeepsLearntVelocityAndBiases) {
   }
 }
 
+// A vehicle hovering level in the world over a board tilted by (0.08, -0.05) rad: relative to
+// the board it is at rest, and its roll and pitch relative to the board are the board's tilt.
+// One second of IMU only after a fix: with the world's vertical given (ImuSample::up_H) the
+// prediction stays put; taken as the board's Z (a level board), gravity's component along the
+// tilted board accelerates it by g * tilt less what the accelerometer-bias state learnt of it
+// during the fixes.
+double CoastOverTiltedBoard(bool give_world_vertical) {
+  const Mat3 R_G_D = RotationFromEuler({0.08, -0.05, 0.0});
+  const Mat3 R_G_B = RotationFromEuler({0.0, 0.0, 0.4});
+  const Euler e_D_B = EulerFromRotation(R_G_D.transpose() * R_G_B);
+  PoseFusion f{FusionConfig{}};
+  const double dt = 0.005;
+  double t = 0.0;
+  const auto predict = [&] {
+    ImuSample imu;
+    imu.accel_B = R_G_B.transpose() * Vec3(0, 0, kG);
+    imu.roll = e_D_B.roll;
+    imu.pitch = e_D_B.pitch;
+    if (give_world_vertical) {
+      imu.up_H = RotationFromEuler({e_D_B.roll, e_D_B.pitch, 0.0}) * Vec3::UnitZ();
+    }
+    f.Predict(t, dt, imu);
+    t += dt;
+  };
+  const Vec3 p_D_B(0.0, 0.0, 1.0);
+  for (int k = 0; k < 40; ++k) {  // 2 s of fixes at 20 Hz to settle
+    for (int i = 0; i < 10; ++i) predict();
+    VisionMeasurement z;
+    z.t_capture = t;
+    z.p_G_B = p_D_B;
+    z.yaw = e_D_B.yaw;
+    z.covariance = Eigen::Vector4d(1e-6, 1e-6, 1e-6, 2.5e-5).asDiagonal();
+    f.UpdateVision(z);
+  }
+  for (int i = 0; i < 200; ++i) predict();
+  return (f.state().p_G_B - p_D_B).norm();
+}
+
+TEST(Fusion, TiltedBoardRemovesGravityAlongTheWorldsVertical) {
+  const double level = CoastOverTiltedBoard(false), world = CoastOverTiltedBoard(true);
+  std::printf("1 s coast over a tilted board: %.1f mm (board's Z as vertical), %.1f mm\n",
+              level * 1e3, world * 1e3);
+  EXPECT_GT(level, 0.02);
+  EXPECT_LT(world, 0.001);
+}
+
 TEST(Fusion, RejectsInvalidAndTooOldMeasurements) {
   PoseFusion f;
   ImuSample hover;
