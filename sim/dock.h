@@ -59,6 +59,7 @@ struct DockMotion {
   DockPath path;
   DockShip ship;
   DockMotionKind kind() const;
+  bool moving() const { return kind() != DockMotionKind::kStatic; }  // T_G_D is not I always
 };
 
 struct DockParams {

@@ -112,7 +112,7 @@ VehicleSim::VehicleSim(const VehicleParams& vehicle, const WorldParams& world)
     di.m_startWorldTransform = t;
     di.m_friction = d.friction;
     b.dock = std::make_unique<btRigidBody>(di);
-    if (d.motion.kind() != DockMotionKind::kStatic) {
+    if (d.motion.moving()) {
       b.dock->setCollisionFlags(b.dock->getCollisionFlags() |
                                 btCollisionObject::CF_KINEMATIC_OBJECT);
       b.dock->setActivationState(DISABLE_DEACTIVATION);
@@ -206,7 +206,7 @@ void VehicleSim::Advance(double dt, const Inputs& U, const Vec3& f_ext_G) {
 
 void VehicleSim::PlaceDock(double t, double dt) {
   const DockMotion& motion = world_.dock.motion;
-  if (motion.kind() == DockMotionKind::kStatic || !bt_->dock) return;
+  if (!motion.moving() || !bt_->dock) return;
   const DockParams& d = world_.dock;
   const Eigen::Translation3d p_D_box(d.centre_x, d.centre_y, -d.height / 2.0);
   // Bullet finds the contacts at the step's start, where the vehicle is, so the dock is placed

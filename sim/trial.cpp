@@ -78,7 +78,7 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
   onboard::MavlinkBridge bridge(bridge_params, &stack, 0.0);
   TrialMonitor monitor(scene);
 
-  TraceWriter trace(options.trace_csv, scene.dock.motion.kind() != DockMotionKind::kStatic);
+  TraceWriter trace(options.trace_csv, scene.dock.motion.moving());
   const double fps = scene.camera_sim.value_or(CameraSimParams{}).rate;
   VideoWriter video(options.video_path, fps, camera.width, camera.height);
   std::optional<ReplayRecorder> replay;

@@ -111,10 +111,9 @@ void TrialWorld::Capture(double t) {
   if (!exposure_start_ || t + 1e-12 < cam.ExposureEnd(next_frame_)) return;
   const std::int64_t k = next_frame_++;
   const double t_start = cam.ExposureStart(k);
-  const bool moving_dock = scene_.dock.motion.kind() != DockMotionKind::kStatic;
   if (!Started(faults_.camera_dead_after, t_start) && !cam.Dropped(k)) {
     DeliveredFrame f;
-    if (moving_dock) {
+    if (scene_.dock.motion.moving()) {
       const DockMotion& motion = scene_.dock.motion;
       cam.renderer().set_ground_pose(
           DeckAt(motion, 0.5 * (t_start + cam.ExposureEnd(k))).T_G_D.inverse());
@@ -147,7 +146,7 @@ void TrialWorld::Capture(double t) {
 
 Pose TrialWorld::RenderedCameraPose(const Pose& T_G_B) const {
   const Pose T_G_C = CameraPoseInG(T_G_B, mount_);
-  if (scene_.dock.motion.kind() == DockMotionKind::kStatic) return T_G_C;
+  if (!scene_.dock.motion.moving()) return T_G_C;
   return vehicle_.deck().T_G_D.inverse() * T_G_C;
 }
 
