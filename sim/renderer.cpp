@@ -32,6 +32,7 @@ constexpr double kGroundTile = 2.0;    // [m] ground tile side
 constexpr double kGroundHalf = 200.0;  // [m] half side of the ground plane
 constexpr int kDotSize = 64;           // [texels] reference dot texture
 constexpr int kShadowTexels = 512;     // [texels] most along a side of the shadow's mask
+constexpr int kGlareTexels = 16;       // [texels] the glare's lobe texture, a side
 constexpr double kNear = 0.005;        // [m]
 constexpr double kFar = 1000.0;        // [m]
 // OSMesa's own colour buffer: never drawn into (the scene goes to the R8 framebuffer object),
@@ -319,8 +320,12 @@ struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
   GLuint fbo = 0, colour = 0;       // the R8 framebuffer object and its renderbuffer
-  GLuint shadow_tex = 0;            // the shadow's mask (made for the first shadow)
-  int fbo_w = 0, fbo_h = 0;         // [px] its size
+  // The shadow's masks, one per plane (a texture the frame already draws from would make
+  // llvmpipe finish the frame so far before the upload), and the glare's lobe; made when first
+  // needed.
+  GLuint shadow_tex[2] = {0, 0};
+  GLuint glare_tex = 0;
+  int fbo_w = 0, fbo_h = 0;  // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
   std::map<std::pair<int, int>, GLuint> marker_tex;  // (dictionary, id)
@@ -555,7 +560,10 @@ Renderer::~Renderer() {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     glDeleteFramebuffers(1, &gl_->fbo);
     glDeleteRenderbuffers(1, &gl_->colour);
-    if (gl_->shadow_tex) glDeleteTextures(1, &gl_->shadow_tex);
+    for (const GLuint t : gl_->shadow_tex) {
+      if (t) glDeleteTextures(1, &t);
+    }
+    if (gl_->glare_tex) glDeleteTextures(1, &gl_->glare_tex);
     glDeleteTextures(1, &gl_->ground_tex);
     if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
     for (auto& [id, t] : gl_->marker_tex) glDeleteTextures(1, &t);
@@ -659,7 +667,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
         lit.push_back({Vec3(x0 + d * dx, y0 + d * dy, zg), Vec3(x1 + d * dx, y0 + d * dy, zg),
                        Vec3(x1 + d * dx, y1 + d * dy, zg), Vec3(x0 + d * dx, y1 + d * dy, zg)});
       }
-      DrawShadow(cam.z() - zg, ground_shadow, lit, std::nullopt);
+      DrawShadow(0, cam.z() - zg, ground_shadow, lit, std::nullopt);
     }
   }
 
@@ -753,7 +761,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   }
   if (!top_shadow.empty()) {
     // On the dock's top face (dock, sheet and markers): clipped to it.
-    DrawShadow(cam.z(), top_shadow, {}, std::array<double, 4>{x0, x1, y0, y1});
+    DrawShadow(1, cam.z(), top_shadow, {}, std::array<double, 4>{x0, x1, y0, y1});
   }
 }
 
@@ -769,43 +777,45 @@ void Renderer::DrawGlare(const Vec3& cam_G, double z) {
   const double w = lighting_.gloss_width;
   const double sigmas = std::sqrt(2.0 * std::log(std::max(2.0, 255.0 * peak)));
   const double reach = sigmas * w * (cam_G - q).norm() / std::max(0.2, sun.z());
-  const auto lobe = [&](double x, double y) {
-    const Vec3 view = (cam_G - Vec3(x, y, z)).normalized();
-    const Vec3 mirrored(-view.x(), -view.y(), view.z());
-    const double a = std::acos(std::clamp(mirrored.dot(sun), -1.0, 1.0));
-    const float g = static_cast<float>(std::min(1.0, peak * std::exp(-a * a / (2.0 * w * w))));
-    glColor3f(g, g, g);
-    glVertex3d(x, y, z);
-  };
+  // The lobe over the square of half side `reach` around q: exact at the texel centres,
+  // bilinear between (texels of ~0.4 sigma: within ~2 % of the peak).
+  const double x_lo = q.x() - reach, y_lo = q.y() - reach, texel = 2.0 * reach / kGlareTexels;
+  std::uint8_t lobe[kGlareTexels * kGlareTexels];
+  for (int r = 0; r < kGlareTexels; ++r) {
+    for (int c = 0; c < kGlareTexels; ++c) {
+      const Vec3 view = (cam_G - Vec3(x_lo + (c + 0.5) * texel, y_lo + (r + 0.5) * texel, z));
+      const Vec3 mirrored = Vec3(-view.x(), -view.y(), view.z()).normalized();
+      const double a = std::acos(std::clamp(mirrored.dot(sun), -1.0, 1.0));
+      const double g = std::min(1.0, peak * std::exp(-a * a / (2.0 * w * w)));
+      lobe[r * kGlareTexels + c] = static_cast<std::uint8_t>(std::lround(255.0 * g));
+    }
+  }
+  // The square clipped to the sheet, and its texture coordinates.
   const auto [sx0, sx1, sy0, sy1] = SheetBox(board_.sheet);
-  if (q.x() + reach < sx0 || q.x() - reach > sx1 || q.y() + reach < sy0 || q.y() - reach > sy1) {
-    return;
+  const double xa = std::max(x_lo, sx0), xb = std::min(x_lo + 2.0 * reach, sx1);
+  const double ya = std::max(y_lo, sy0), yb = std::min(y_lo + 2.0 * reach, sy1);
+  if (!(xa < xb && ya < yb)) return;
+  if (!gl_->glare_tex) {
+    glGenTextures(1, &gl_->glare_tex);
+    Upload(gl_->glare_tex, {cv::Mat(kGlareTexels, kGlareTexels, CV_8UC1, cv::Scalar(0))}, GL_LINEAR,
+           GL_LINEAR, false);
   }
-  const GLdouble planes[4][4] = {
-      {1, 0, 0, -sx0}, {-1, 0, 0, sx1}, {0, 1, 0, -sy0}, {0, -1, 0, sy1}};
-  for (int i = 0; i < 4; ++i) {
-    glClipPlane(GL_CLIP_PLANE0 + i, planes[i]);
-    glEnable(GL_CLIP_PLANE0 + i);
-  }
-  glDisable(GL_TEXTURE_2D);
-  glShadeModel(GL_SMOOTH);
+  glBindTexture(GL_TEXTURE_2D, gl_->glare_tex);
+  glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, kGlareTexels, kGlareTexels, GL_LUMINANCE,
+                  GL_UNSIGNED_BYTE, lobe);
+  const auto s_of = [&](double x) { return (x - x_lo) / (2.0 * reach); };
+  const auto t_of = [&](double y) { return (y - y_lo) / (2.0 * reach); };
+  glEnable(GL_TEXTURE_2D);
   glEnable(GL_BLEND);
   glBlendFunc(GL_ONE, GL_ONE);  // added light, clamped at full scale
-  constexpr int kRings = 10, kSegments = 24;
-  const double kPi = std::acos(-1.0);
-  for (int r = 0; r < kRings; ++r) {
-    const double r0 = reach * r / kRings, r1 = reach * (r + 1) / kRings;
-    glBegin(GL_QUAD_STRIP);
-    for (int s = 0; s <= kSegments; ++s) {
-      const double phi = 2.0 * kPi * s / kSegments, c = std::cos(phi), n = std::sin(phi);
-      lobe(q.x() + r1 * c, q.y() + r1 * n);
-      lobe(q.x() + r0 * c, q.y() + r0 * n);
-    }
-    glEnd();
-  }
+  glColor3f(1.f, 1.f, 1.f);
+  glBegin(GL_QUADS);
+  glTexCoord2d(s_of(xa), t_of(ya)), glVertex3d(xa, ya, z);
+  glTexCoord2d(s_of(xb), t_of(ya)), glVertex3d(xb, ya, z);
+  glTexCoord2d(s_of(xb), t_of(yb)), glVertex3d(xb, yb, z);
+  glTexCoord2d(s_of(xa), t_of(yb)), glVertex3d(xa, yb, z);
+  glEnd();
   glDisable(GL_BLEND);
-  glShadeModel(GL_FLAT);
-  for (int i = 0; i < 4; ++i) glDisable(GL_CLIP_PLANE0 + i);
 }
 
 std::vector<std::vector<Vec3>> Renderer::ShadowPolygons(const Pose& T_G_C, double z0) const {
@@ -850,7 +860,7 @@ std::optional<std::array<int, 4>> Renderer::ShadowBox(
   return std::array<int, 4>{x0, y0, x1, y1};
 }
 
-void Renderer::DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+void Renderer::DrawShadow(int plane, double depth, const std::vector<std::vector<Vec3>>& polys,
                           const std::vector<std::vector<Vec3>>& lit,
                           const std::optional<std::array<double, 4>>& clip) {
   // The polygons' box on their plane, clipped.
@@ -892,14 +902,14 @@ void Renderer::DrawShadow(double depth, const std::vector<std::vector<Vec3>>& po
   };
   for (const auto& poly : polys) fill(poly, static_cast<int>(std::lround(255.0 * f)));
   for (const auto& poly : lit) fill(poly, 255);
-  if (!gl_->shadow_tex) {
+  GLuint& tex = gl_->shadow_tex[plane];
+  if (!tex) {
     // Storage made once (a new size every frame costs llvmpipe more than the upload).
-    glGenTextures(1, &gl_->shadow_tex);
-    Upload(gl_->shadow_tex,
-           {cv::Mat(kShadowTexels + 1, kShadowTexels + 1, CV_8UC1, cv::Scalar(255))}, GL_NEAREST,
-           GL_NEAREST, false);
+    glGenTextures(1, &tex);
+    Upload(tex, {cv::Mat(kShadowTexels + 1, kShadowTexels + 1, CV_8UC1, cv::Scalar(255))},
+           GL_NEAREST, GL_NEAREST, false);
   }
-  glBindTexture(GL_TEXTURE_2D, gl_->shadow_tex);
+  glBindTexture(GL_TEXTURE_2D, tex);
   glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cols + 1, rows + 1, GL_LUMINANCE, GL_UNSIGNED_BYTE,
                   shadow_mask_.data);
   const double texel_s = 1.0 / (kShadowTexels + 1);  // texture coordinate per texel

@@ -21,9 +21,9 @@
 // Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
 // markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
 // the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
-// full scale) as a disk of Gouraud-shaded rings around the mirror point (where a = 0), with the
-// exact lobe at every vertex, clipped to the sheet. Under the vehicle's shadow it is scaled as
-// the diffuse light is.
+// full scale) as one quad around the mirror point (where a = 0), clipped to the sheet, textured
+// with the lobe evaluated exactly at 16 x 16 texel centres (bilinear between). Under the
+// vehicle's shadow it is scaled as the diffuse light is.
 //
 // Clutter (set_clutter): look-alike prints lying flat on the ground and on the dock's top around
 // the sheet, drawn after the surface under them (so the dock hides them and the vehicle's shadow
@@ -231,10 +231,10 @@ class Renderer {
   // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
   std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
                                               const std::vector<std::vector<Vec3>>& polys) const;
-  // Darkens the polygons (on one plane, seen from `depth` [m] above it) by the shadow's factor
-  // for an upward face, each pixel once, except where a `lit` polygon lies; only inside `clip`
-  // (x0, x1, y0, y1 [m]) when given.
-  void DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+  // Darkens the polygons (on plane 0, the ground, or 1, the dock's top, seen from `depth` [m]
+  // above it) by the shadow's factor for an upward face, each pixel once, except where a `lit`
+  // polygon lies; only inside `clip` (x0, x1, y0, y1 [m]) when given.
+  void DrawShadow(int plane, double depth, const std::vector<std::vector<Vec3>>& polys,
                   const std::vector<std::vector<Vec3>>& lit,
                   const std::optional<std::array<double, 4>>& clip);
   // The glare's highlight (header) on the sheet at height z, seen from cam_G.
