@@ -392,6 +392,15 @@ class Schema {
     return Add(std::move(f));
   }
 
+  // A file path that may be absent (empty: none, not dumped); given, as Path.
+  Schema& OptionalPath(const char* key, std::string T::*m, const char* doc) {
+    Path(key, m, doc);
+    Field& f = fields_.back();
+    f.check = [m](const T& t) { return (t.*m).empty() ? std::string() : CheckText(t.*m); };
+    f.given = [m](const T& t) { return !(t.*m).empty(); };
+    return *this;
+  }
+
   // A whole number in [0, 2^64) that may be absent (a seed).
   Schema& OptionalUnsigned64(const char* key, std::optional<std::uint64_t> T::*m, const char* doc) {
     Field f = Base(key, "", "", doc);

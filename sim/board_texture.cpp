@@ -1,6 +1,7 @@
 #include "sim/board_texture.h"
 
 #include <opencv2/aruco.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -83,6 +84,47 @@ cv::Mat ReferenceDotTexture(int size, const PrintAlbedo& albedo) {
   return tex;
 }
 
+namespace {
+
+// Tileable smooth noise: a periodic grid x grid lattice of uniform values, cubic-upsampled to
+// size x size (CV_32F, about [0, 1]).
+cv::Mat PeriodicNoise(int size, int grid, Rng& rng) {
+  cv::Mat lattice(grid, grid, CV_32F);
+  for (int r = 0; r < grid; ++r)
+    for (int c = 0; c < grid; ++c) lattice.at<float>(r, c) = static_cast<float>(rng.Uniform());
+  const int pad = 2, scale = size / grid;
+  cv::Mat padded, up;
+  cv::copyMakeBorder(lattice, padded, pad, pad, pad, pad, cv::BORDER_WRAP);
+  cv::resize(padded, up, cv::Size(), scale, scale, cv::INTER_CUBIC);
+  return up(cv::Rect(pad * scale, pad * scale, size, size)).clone();
+}
+
+// Zero mean, unit standard deviation.
+cv::Mat Standardised(const cv::Mat& m) {
+  cv::Scalar mean, sd;
+  cv::meanStdDev(m, mean, sd);
+  cv::Mat out = (m - mean[0]) / std::max(sd[0], 1e-9);
+  return out;
+}
+
+// A weighted sum of standardised layers, standardised, as grey levels of mean and sd.
+cv::Mat Grey(const std::vector<std::pair<double, cv::Mat>>& layers, double mean, double sd) {
+  cv::Mat acc(layers.front().second.size(), CV_32F, cv::Scalar(0));
+  for (const auto& [w, m] : layers) acc += w * Standardised(m);
+  cv::Mat out;
+  Standardised(acc).convertTo(out, CV_8U, sd, mean);
+  return out;
+}
+
+cv::Mat WhiteNoise(int size, Rng& rng) {
+  cv::Mat m(size, size, CV_32F);
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c) m.at<float>(r, c) = static_cast<float>(rng.Uniform());
+  return m;
+}
+
+}  // namespace
+
 cv::Mat GroundTexture(int size) {
   if (size < 64 || (size & (size - 1))) {
     throw std::invalid_argument("GroundTexture: size must be a power of two >= 64");
@@ -91,15 +133,7 @@ cv::Mat GroundTexture(int size) {
   cv::Mat acc(size, size, CV_32F, cv::Scalar(0));
   double amplitude = 1.0, total = 0.0;
   for (int grid = 4; grid <= size / 8; grid *= 2) {
-    cv::Mat lattice(grid, grid, CV_32F);
-    for (int r = 0; r < grid; ++r)
-      for (int c = 0; c < grid; ++c) lattice.at<float>(r, c) = static_cast<float>(rng.Uniform());
-    // Periodic lattice, smoothly upsampled: the texture tiles without seams.
-    const int pad = 2, scale = size / grid;
-    cv::Mat padded, up;
-    cv::copyMakeBorder(lattice, padded, pad, pad, pad, pad, cv::BORDER_WRAP);
-    cv::resize(padded, up, cv::Size(), scale, scale, cv::INTER_CUBIC);
-    acc += amplitude * up(cv::Rect(pad * scale, pad * scale, size, size));
+    acc += amplitude * PeriodicNoise(size, grid, rng);
     total += amplitude;
     amplitude *= 0.6;
   }
@@ -109,6 +143,44 @@ cv::Mat GroundTexture(int size) {
   cv::Mat out;
   acc.convertTo(out, CV_8U, 110.0 / (hi - lo), 60.0 - 110.0 * lo / (hi - lo));
   return out;
+}
+
+cv::Mat GroundTexture(const GroundParams& g, int size) {
+  if (size < 64 || (size & (size - 1))) {
+    throw std::invalid_argument("GroundTexture: size must be a power of two >= 64");
+  }
+  Rng rng(0x67726f756e64ull + static_cast<std::uint64_t>(g.type), Stream::kScene);
+  switch (g.type) {
+    case GroundType::kClouds:
+      return GroundTexture(size);
+    case GroundType::kGrass:
+      return Grey({{0.8, WhiteNoise(size, rng)},
+                   {0.5, PeriodicNoise(size, size / 4, rng)},
+                   {0.4, PeriodicNoise(size, size / 32, rng)}},
+                  90.0, 20.0);
+    case GroundType::kConcrete:
+      return Grey({{0.6, WhiteNoise(size, rng)},
+                   {0.3, PeriodicNoise(size, size / 8, rng)},
+                   {0.8, PeriodicNoise(size, 8, rng)}},
+                  150.0, 9.0);
+    case GroundType::kAsphalt: {
+      // Sparse bright stones: 1.5 % of the texels.
+      cv::Mat stones = WhiteNoise(size, rng);
+      cv::threshold(stones, stones, 0.985, 1.0, cv::THRESH_BINARY);
+      return Grey({{1.0, WhiteNoise(size, rng)},
+                   {0.25, PeriodicNoise(size, size / 16, rng)},
+                   {0.5, stones}},
+                  65.0, 13.0);
+    }
+    case GroundType::kImage: {
+      const cv::Mat img = cv::imread(g.image, cv::IMREAD_GRAYSCALE);
+      if (img.empty()) throw std::runtime_error(g.image + ": cannot read the ground image");
+      cv::Mat out;
+      cv::resize(img, out, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+      return out;
+    }
+  }
+  return GroundTexture(size);
 }
 
 cv::Mat PrintableSheet(const estimator::Board& board, double px_per_m) {

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "estimator/board.h"
 
@@ -46,6 +47,25 @@ inline constexpr double kReferenceDotDiameter = 0.003;
 // grey levels in about [60, 170], tileable, fixed seed (deterministic). Low contrast and no
 // sharp square edges so it never forms a marker candidate. size must be a power of two.
 cv::Mat GroundTexture(int size);
+
+// The ground's look (scene section camera_sim.ground). The procedural types are tileable, from
+// fixed seeds, and differ in mean grey, contrast and how much of it is fine grain (texels are
+// ~4 mm on the 2 m tile; "grain" = the share of the standard deviation left after a Gaussian
+// blur of 2 texels):
+//   clouds    GroundTexture: mean ~110, sd ~20, grain ~0.03 (smooth blotches; the default)
+//   grass     mean 90, sd 20, grain ~0.8 (blade-sized speckle over darker and lighter tufts)
+//   concrete  mean 150, sd 9, grain ~0.55 (light, faint speckle and wide stains)
+//   asphalt   mean 65, sd 13, grain ~0.95 (dark aggregate with sparse bright stones)
+//   image     a grey image file (`image`), stretched over the tile
+enum class GroundType { kClouds, kGrass, kConcrete, kAsphalt, kImage };
+struct GroundParams {
+  GroundType type = GroundType::kClouds;
+  std::string image;  // the file for kImage (resolved path)
+  bool operator==(const GroundParams& o) const { return type == o.type && image == o.image; }
+};
+// The ground tile for `g`, size x size CV_8UC1 (size a power of two >= 64). Throws
+// std::runtime_error when the image cannot be read.
+cv::Mat GroundTexture(const GroundParams& g, int size);
 
 // The printable sheet at `px_per_m` (CV_8UC1, white 255, black 0): markers at their place,
 // the reference dot at the origin, the sheet as in board.sheet. Image rows run along -X_G

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -479,6 +480,30 @@ const config::Schema<ClutterParams>& ClutterParamsSchema() {
   return schema;
 }
 
+const config::Schema<GroundParams>& GroundParamsSchema() {
+  using G = GroundParams;
+  static const config::Schema<G> schema = [] {
+    config::Schema<G> s("ground params");
+    s.Choice("type", &G::type,
+             {{"clouds", GroundType::kClouds},
+              {"grass", GroundType::kGrass},
+              {"concrete", GroundType::kConcrete},
+              {"asphalt", GroundType::kAsphalt},
+              {"image", GroundType::kImage}},
+             "the ground's texture (sim/board_texture.h); image: the file `image`");
+    s.OptionalPath("image", &G::image, "a grey image for type image, stretched over 2 m tiles");
+    s.Rule({"image"}, [](const G& g) -> std::string {
+      if (g.type != GroundType::kImage) {
+        return g.image.empty() ? "" : "is only used with type: image";
+      }
+      if (g.image.empty()) return "must name an image file for type: image";
+      return cv::haveImageReader(g.image) ? "" : "is not an image file OpenCV can read";
+    });
+    return s;
+  }();
+  return schema;
+}
+
 const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
   using P = CameraSimParams;
   static const config::Schema<P> schema = [] {
@@ -509,6 +534,7 @@ const config::Schema<CameraSimParams>& CameraSimParamsSchema() {
            "apply the calibration's distortion (false: ideal pinhole)");
     s.Section("lighting", &P::lighting, LightingParamsSchema());
     s.Section("clutter", &P::clutter, ClutterParamsSchema());
+    s.Section("ground", &P::ground, GroundParamsSchema());
     s.Rule({"exposure"}, [](const P& p) {
       return p.exposure <= 1.0 / p.rate
                  ? ""
@@ -542,7 +568,7 @@ CameraSim::CameraSim(const CameraSimParams& params, const CameraModel& camera,
       seed_(seed),
       renderer_(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion) {
   MakeGainMap(camera);
-  PlaceClutter(board, dock);
+  DressScene(board, dock);
 }
 
 void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
@@ -560,10 +586,11 @@ void CameraSim::Reset(const CameraSimParams& params, const CameraModel& camera,
   ae_mean_ = 0.0;
   renderer_.Reset(camera, board, dock, params.lighting, SceneAlbedo{}, params.distortion);
   if (!same_map) MakeGainMap(camera);
-  PlaceClutter(board, dock);
+  DressScene(board, dock);
 }
 
-void CameraSim::PlaceClutter(const estimator::Board& board, const DockParams& dock) {
+void CameraSim::DressScene(const estimator::Board& board, const DockParams& dock) {
+  renderer_.set_ground(p_.ground);
   if (p_.clutter.markers + p_.clutter.squares > 0) {
     renderer_.set_clutter(LayOutClutter(p_.clutter, board, dock, seed_));
   }

@@ -108,12 +108,14 @@ struct CameraSimParams {
   bool distortion = true;               // apply the calibration's distortion (false: ideal pinhole)
   LightingParams lighting;              // `lighting: {ambient, sun, sun_direction}` (renderer.h)
   ClutterParams clutter;                // `clutter:` look-alikes, laid out from the seed
+  GroundParams ground;                  // `ground: {type, image}` (sim/board_texture.h)
 };
 
 // The section and its `lighting:` (camera_sim.cpp); Parse rejects unknown keys and values out
 // of range.
 const config::Schema<LightingParams>& LightingParamsSchema();
 const config::Schema<ClutterParams>& ClutterParamsSchema();
+const config::Schema<GroundParams>& GroundParamsSchema();
 const config::Schema<CameraSimParams>& CameraSimParamsSchema();
 CameraSimParams ParseCameraSimParams(config::Map& m);
 
@@ -158,8 +160,8 @@ class CameraSim {
   // (when `distort`; else `in` is already the image), exposure, noise and quantisation.
   void PostProcess(std::int64_t k, const cv::Mat& in, bool distort, cv::Mat* out);
   void MakeGainMap(const CameraModel& camera);
-  // The look-alikes and occluders of p_.clutter, laid out from seed_.
-  void PlaceClutter(const estimator::Board& board, const DockParams& dock);
+  // The ground of p_.ground, and the look-alikes and occluders of p_.clutter laid out from seed_.
+  void DressScene(const estimator::Board& board, const DockParams& dock);
   // Image mode: flow_ for the n exposure samples (header, step 1).
   // taps >= n samples per tile (sample i at instant min(i, n - 1)), tiles tile_h rows high;
   // with `rolling` each tile row's instants are those of its image row (header, step 0).

@@ -79,8 +79,14 @@ double Pair(const YAML::Node& spec, const std::string& kind, int which, const st
   return x;
 }
 
+// One draw: a number, or for a choice of words the word (and its index as the number).
+struct Drawn {
+  double value = 0.0;
+  std::string word;
+};
+
 // Draws one value from the distribution `spec`; validates it fully even when rng is null.
-double Draw(const YAML::Node& spec, const std::string& file, const std::string& path, Rng* rng) {
+Drawn Draw(const YAML::Node& spec, const std::string& file, const std::string& path, Rng* rng) {
   const std::string key = "randomize." + path;
   if (!spec.IsMap()) {
     throw ConfigError(file, LineOf(spec), key,
@@ -103,22 +109,30 @@ double Draw(const YAML::Node& spec, const std::string& file, const std::string& 
   if (kind == "choice") {
     const YAML::Node c = spec["choice"];
     if (!c.IsSequence() || c.size() == 0 || c.size() > 10000) {
-      throw ConfigError(file, LineOf(c), key, "choice needs a non-empty list of numbers");
+      throw ConfigError(file, LineOf(c), key, "choice needs a non-empty list of numbers or words");
     }
+    // All numbers, or all words (the names of a choice key such as camera_sim.ground.type).
     std::vector<double> values;
+    std::vector<std::string> words;
     for (const auto& e : c) {
       double x = 0;
-      try {
-        x = e.as<double>();
-      } catch (const YAML::Exception&) {
-        throw ConfigError(file, LineOf(e), key, "choice values must be numbers");
+      if (!e.IsScalar()) throw ConfigError(file, LineOf(e), key, "choice values must be scalars");
+      if (YAML::convert<double>::decode(e, x)) {
+        if (!std::isfinite(x))
+          throw ConfigError(file, LineOf(e), key, "choice values must be finite");
+        values.push_back(x);
+      } else {
+        words.push_back(e.as<std::string>());
       }
-      if (!std::isfinite(x))
-        throw ConfigError(file, LineOf(e), key, "choice values must be finite");
-      values.push_back(x);
+      if (!values.empty() && !words.empty()) {
+        throw ConfigError(file, LineOf(e), key, "choice values must be all numbers or all words");
+      }
     }
-    const std::size_t i = rng ? static_cast<std::size_t>(rng->Uniform() * values.size()) : 0;
-    v = values[std::min(i, values.size() - 1)];
+    const std::size_t n = values.size() + words.size();
+    const std::size_t i =
+        std::min(rng ? static_cast<std::size_t>(rng->Uniform() * n) : std::size_t{0}, n - 1);
+    if (!words.empty()) return {static_cast<double>(i), words[i]};
+    v = values[i];
   } else {
     const double a = Pair(spec, kind, 0, file, path);
     const double b = Pair(spec, kind, 1, file, path);
@@ -147,12 +161,13 @@ double Draw(const YAML::Node& spec, const std::string& file, const std::string& 
     if (!(lo <= hi)) throw ConfigError(file, LineOf(spec["clip"]), key, "clip needs lo <= hi");
     v = std::min(std::max(v, lo), hi);
   }
-  return v;
+  return {v, ""};
 }
 
 // Writes v at path inside root, creating a missing final mapping key.
-void Write(YAML::Node root, const std::vector<Segment>& segs, double v, const std::string& file,
-           int line, const std::string& path) {
+void Write(YAML::Node root, const std::vector<Segment>& segs, const Drawn& d,
+           const std::string& file, int line, const std::string& path) {
+  const std::string text = d.word.empty() ? Number17(d.value) : d.word;
   const std::string key = "randomize." + path;
   YAML::Node cur = root;
   for (std::size_t s = 0; s < segs.size(); ++s) {
@@ -172,7 +187,7 @@ void Write(YAML::Node root, const std::vector<Segment>& segs, double v, const st
       next.reset(elem);  // reset, not operator=: assigning a Node writes through into the tree
     } else if (!next.IsDefined() || next.IsNull()) {
       if (last) {
-        cur[seg.key] = Number17(v);
+        cur[seg.key] = text;
         return;
       }
       cur[seg.key] = YAML::Node(YAML::NodeType::Map);
@@ -181,9 +196,9 @@ void Write(YAML::Node root, const std::vector<Segment>& segs, double v, const st
     }
     if (last) {
       if (!next.IsScalar()) {
-        throw ConfigError(file, line, key, "the scene's value at this path is not a number");
+        throw ConfigError(file, line, key, "the scene's value at this path is not a scalar");
       }
-      next = Number17(v);  // writes the scalar into the tree
+      next = text;  // writes the scalar into the tree
       return;
     }
     cur.reset(next);
@@ -216,10 +231,10 @@ SampledValues ApplyRandomization(YAML::Node root, const std::string& file,
     }
     std::optional<Rng> rng;
     if (seed) rng.emplace(Mix64(*seed ^ Fnv1a(path)), Stream::kScene);
-    const double v = Draw(it->second, file, path, rng ? &*rng : nullptr);
+    const Drawn d = Draw(it->second, file, path, rng ? &*rng : nullptr);
     if (seed) {
-      Write(root, *segs, v, file, line, path);
-      out.emplace_back(path, v);
+      Write(root, *segs, d, file, line, path);
+      out.emplace_back(path, d.value);
     }
   }
   return out;
@@ -227,10 +242,26 @@ SampledValues ApplyRandomization(YAML::Node root, const std::string& file,
 
 SampledScene LoadSampledScene(const std::string& path, std::optional<std::uint64_t> seed) {
   YAML::Node root = config::LoadYamlNode(path);
+  // The line of each randomize entry: a drawn value written where the scene had no section
+  // has no line of its own, so its errors point at the entry.
+  std::vector<std::pair<std::string, int>> entry_lines;
+  if (root.IsMap() && root["randomize"] && root["randomize"].IsMap()) {
+    for (const auto& e : root["randomize"]) {
+      entry_lines.emplace_back(e.first.as<std::string>(), LineOf(e.first));
+    }
+  }
   SampledScene out;
   out.sampled = ApplyRandomization(root, path, seed);
   config::Map m(root, path, "");
-  out.scene = ParseScene(m);
+  try {
+    out.scene = ParseScene(m);
+  } catch (const ConfigError& e) {
+    if (e.line() > 0) throw;
+    for (const auto& [entry, line] : entry_lines) {
+      if (entry == e.key()) throw ConfigError(e.file(), line, e.key(), e.rule());
+    }
+    throw;
+  }
   out.root = root;
   return out;
 }

@@ -8,6 +8,8 @@
 //     wind.mean[1]:        {normal: [0.0, 0.5], clip: [-2, 2]}   # mean, sigma >= 0
 //     camera_sim.gain:     {loguniform: [0.5, 2.0]}     # 0 < lo <= hi
 //     camera_sim.drop_probability: {choice: [0.0, 0.1]}
+//     camera_sim.ground.type: {choice: [clouds, grass]}  # words: the drawn word is written,
+//                                                         # its index (0, 1, ...) is recorded
 //     some.count:          {integer: [1, 4]}            # whole numbers lo..hi inclusive
 // A path names a key of the scene (nested mappings with '.', sequence elements with [i]); the
 // drawn value replaces the number written there, or is inserted where the key is absent, and then
@@ -32,7 +34,8 @@
 
 namespace quadland::sim {
 
-using SampledValues = std::vector<std::pair<std::string, double>>;  // path -> drawn value
+// path -> drawn value (for a choice of words, the drawn word's index)
+using SampledValues = std::vector<std::pair<std::string, double>>;
 
 // Removes `randomize` from the scene root (a mapping) and, when seed has a value, writes one draw
 // per entry into the tree. Returns the drawn values in file order. Throws config::ConfigError

@@ -327,6 +327,7 @@ struct Renderer::Gl {
   GLuint glare_tex = 0;
   int fbo_w = 0, fbo_h = 0;  // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
+  std::optional<GroundParams> ground;  // what ground_tex holds
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
   std::map<std::pair<int, int>, GLuint> marker_tex;  // (dictionary, id)
   std::vector<GLuint> drawn_tex;  // per positioned marker of the board, in board order
@@ -354,10 +355,7 @@ Renderer::Renderer(const CameraModel& camera, const estimator::Board& board, con
   glGenFramebuffers(1, &gl_->fbo);
   glGenRenderbuffers(1, &gl_->colour);
 
-  // The ground texture is the same for every scene: made once per context. Its content is
-  // smooth over several texels, so nearest sampling without mipmaps suffices (header).
   glGenTextures(1, &gl_->ground_tex);
-  Upload(gl_->ground_tex, {GroundTexture(kGroundSize)}, GL_NEAREST, GL_NEAREST, true);
 
   glDisable(GL_DEPTH_TEST);  // painter's order (DrawScene) needs no depth buffer
   glDisable(GL_LIGHTING);
@@ -391,6 +389,7 @@ void Renderer::Reset(const CameraModel& camera, const estimator::Board& board,
   occluders_.clear();
   distort_ = want_distort;
   MakeCurrent();
+  set_ground(GroundParams{});
 
   if (!same_geometry) {
     // Distortion remap and margin: how far outside the image the undistorted sources of the
@@ -508,6 +507,17 @@ unsigned Renderer::MarkerTex(int id) {
     it = gl_->marker_tex.emplace(key, t).first;
   }
   return it->second;
+}
+
+void Renderer::set_ground(const GroundParams& g) {
+  // Made again only when it changes (kept across Reset while the same). Sampled nearest without
+  // mipmaps (header); magnified, the grainy grounds bilinear, or their texels would show as
+  // squares below ~1 m.
+  if (gl_->ground == g) return;
+  MakeCurrent();
+  const GLint mag = g.type == GroundType::kClouds ? GL_NEAREST : GL_LINEAR;
+  Upload(gl_->ground_tex, {GroundTexture(g, kGroundSize)}, GL_NEAREST, mag, true);
+  gl_->ground = g;
 }
 
 void Renderer::set_clutter(const std::vector<ClutterItem>& items) {

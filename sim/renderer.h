@@ -1,10 +1,11 @@
 // OSMesa (software OpenGL, llvmpipe, no display, no GPU) render of the docking station as the
 // calibrated camera sees it (issue 3, SPEC §4 "Camera render").
 //
-// Scene, all in G (SPEC §2): a textured ground plane at z = -dock.height (procedural blotches,
-// tiled every 2 m), the dock box (top face at z = 0, centred at dock.centre_x/y, extent
-// size_x x size_y x height), the printed sheet on the dock top (white), the reference dot at the
-// origin and every positioned board marker (textures from the dictionary, sim/board_texture.h).
+// Scene, all in G (SPEC §2): a textured ground plane at z = -dock.height (set_ground:
+// procedural blotches by default, grass, concrete, asphalt or an image; tiled every 2 m), the
+// dock box (top face at z = 0, centred at dock.centre_x/y, extent size_x x size_y x height), the
+// printed sheet on the dock top (white), the reference dot at the origin and every positioned
+// board marker (textures from the dictionary, sim/board_texture.h).
 // Lighting: each face's grey level = albedo * (ambient + sun * max(0, n . l)) (Lambert with an
 // ambient term), n the face normal, l the unit direction towards the sun.
 // The vehicle's shadow (lighting.shadow_depth d > 0 and a caster set): each convex polygon of
@@ -47,8 +48,9 @@
 // GL_LINEAR_MIPMAP_NEAREST (cell edges lie on texel edges at every level, so the edge position
 // is the same at every level; only its blur differs); the ground, smooth at the scale of a few
 // texels, is sampled GL_NEAREST (its texel, ~4 mm, is at or below one pixel's footprint at the
-// heights flown, so this is within ~1 DN of bilinear) and not drawn under the dock, which
-// always hides that part.
+// heights flown, so this is within ~1 DN of bilinear; the grainy grounds alias a little, as a
+// sensor without an optical low-pass would) and not drawn under the dock, which always hides
+// that part.
 //
 // Threading: one OSMesa context per Renderer, created once, reused for every frame and made
 // current on the calling thread when needed; a Renderer is used by one thread at a time.
@@ -215,6 +217,9 @@ class Renderer {
   // The vehicle whose shadow is drawn when lighting.shadow_depth > 0 (none after construction
   // and Reset).
   void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
+  // The ground's texture (GroundParams{}, the procedural clouds, after construction and Reset).
+  // Throws std::runtime_error when an image ground cannot be read.
+  void set_ground(const GroundParams& g);
   // The look-alikes drawn (none after construction and Reset).
   void set_clutter(const std::vector<ClutterItem>& items);
   // The occluders drawn over the sheet (none after construction and Reset).

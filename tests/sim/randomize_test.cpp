@@ -58,17 +58,41 @@ TEST(Randomize, DrawOfOnePathIgnoresTheOthers) {
   std::remove(p2.c_str());
 }
 
+// A choice of words writes the drawn word (the key parses it) and records its index.
+TEST(Randomize, AChoiceOfWordsWritesTheWord) {
+  const std::string p =
+      WriteScene("rand_words",
+                 "randomize:\n"
+                 "  camera_sim.ground.type: {choice: [grass, concrete, asphalt]}\n");
+  const std::vector<GroundType> types = {GroundType::kGrass, GroundType::kConcrete,
+                                         GroundType::kAsphalt};
+  int seen[3] = {0, 0, 0};
+  for (std::uint64_t seed = 1; seed <= 60; ++seed) {
+    const SampledScene s = LoadSampledScene(p, seed);
+    ASSERT_EQ(s.sampled.size(), 1u);
+    const int i = static_cast<int>(s.sampled[0].second);
+    ASSERT_TRUE(i >= 0 && i < 3) << i;
+    ASSERT_TRUE(s.scene.camera_sim.has_value());
+    EXPECT_EQ(s.scene.camera_sim->ground.type, types[i]) << seed;
+    ++seen[i];
+  }
+  for (const int n : seen) EXPECT_GT(n, 5);
+  std::remove(p.c_str());
+}
+
 TEST(Randomize, BadEntriesNameFileLineAndPath) {
   const std::vector<std::string> bad = {
-      "  initial.yaw: {uniform: [1, 0]}\n",          // lo > hi
-      "  initial.yaw: {gaussian: [0, 1]}\n",         // unknown distribution
-      "  initial.yaw: 3\n",                          // not a distribution
-      "  initial.position[7]: {uniform: [0, 1]}\n",  // index out of range
-      "  initial..yaw: {uniform: [0, 1]}\n",         // malformed path
-      "  initial.nonsense: {uniform: [0, 1]}\n",     // unknown key (strict parse)
-      "  initial.yaw: {uniform: [-10, -9]}\n",       // drawn value out of the key's range
-      "  initial.yaw: {normal: [0, -1]}\n",          // negative sigma
-      "  vehicle: {uniform: [0, 1]}\n",              // not randomisable
+      "  initial.yaw: {uniform: [1, 0]}\n",                // lo > hi
+      "  initial.yaw: {gaussian: [0, 1]}\n",               // unknown distribution
+      "  initial.yaw: 3\n",                                // not a distribution
+      "  initial.position[7]: {uniform: [0, 1]}\n",        // index out of range
+      "  initial..yaw: {uniform: [0, 1]}\n",               // malformed path
+      "  initial.nonsense: {uniform: [0, 1]}\n",           // unknown key (strict parse)
+      "  initial.yaw: {uniform: [-10, -9]}\n",             // drawn value out of the key's range
+      "  initial.yaw: {normal: [0, -1]}\n",                // negative sigma
+      "  vehicle: {uniform: [0, 1]}\n",                    // not randomisable
+      "  camera_sim.ground.type: {choice: [grass, 1]}\n",  // numbers and words mixed
+      "  camera_sim.ground.type: {choice: [moss]}\n",      // a word the key does not know
   };
   for (std::size_t i = 0; i < bad.size(); ++i) {
     const std::string p = WriteScene("rand_bad" + std::to_string(i), "randomize:\n" + bad[i]);

@@ -97,6 +97,8 @@ TEST(Scene, ErrorsPointAtTheOffendingLine) {
       {"scene_inf_position.yaml", 5, "initial.position[2]"},
       {"scene_bad_landing_control.yaml", 5, "trial.landing_control"},
       {"scene_bad_precland_radius.yaml", 7, "precland.pld_hacc_rad"},
+      {"scene_ground_image_missing.yaml", 9, "camera_sim.ground.image"},
+      {"scene_ground_not_an_image.yaml", 7, "camera_sim.ground.image"},
       {"vehicle_negative_mass.yaml", 5, "mass"},
       {"vehicle_unknown_autopilot_key.yaml", 31, "autopilot.attitude_pk"},
   };
