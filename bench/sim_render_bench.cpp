@@ -129,7 +129,8 @@ BENCHMARK(BM_FullPipeline)
 
 // The camera effects against the full pipeline without them, moving at 150 mm/s (image blur).
 // Arg: 0 none, 1 rolling shutter (30 ms readout), 2 auto-exposure, 3 the vehicle's shadow, 4 all,
-// 5 glare (its highlight in view), 6 clutter (20 look-alike markers and 20 squares).
+// 5 glare (its highlight in view), 6 clutter (20 look-alike markers and 20 squares, two leaves
+// and a cable over the sheet).
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_filter=Effects --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true      (ratio of medians: effect / none)
 void BM_Effects(benchmark::State& state) {
@@ -146,7 +147,7 @@ void BM_Effects(benchmark::State& state) {
     params.lighting.gloss = 1.0;
     params.lighting.sun_direction_G = Vec3(0.05, 0.02, 1.0);  // the mirror point on the sheet
   }
-  if (effect == 6 || effect == 4) params.clutter = {20, 20, 0.04, 0.2, 1.5};
+  if (effect == 6 || effect == 4) params.clutter = {20, 20, 0.04, 0.2, 1.5, 2, 0.06, 1, 0.008};
   CameraSim sim(params, cam, board, DockParams{}, 1);
   sim.renderer().set_shadow_caster(
       {VehicleSilhouette(vehicle), vehicle.camera_mount().T_B_C().inverse()});

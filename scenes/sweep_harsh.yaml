@@ -2,7 +2,7 @@
 # light at 30-100 %, 10 % dropped frames, 50-100 ms latency, the error budget) with starts up to
 # 4 m high and up to 1 m off, and the camera's harsher effects randomised together: rolling
 # shutter, auto-exposure, the vehicle's shadow from a random sun, glare on the sheet, look-alike
-# markers and squares around the dock.
+# markers and squares around the dock, leaves and a cable over the sheet, and the ground's type.
 # Paths are relative to this file; see scenes/landing.yaml for every key's unit and range.
 
 vehicle: ../assets/vehicles/ux4001.yaml
@@ -79,6 +79,9 @@ randomize:
   camera_sim.lighting.gloss_width: {uniform: [0.02, 0.1]}     # [rad]
   camera_sim.clutter.markers: {integer: [0, 20]}              # [-] ids not on the board
   camera_sim.clutter.squares: {integer: [0, 20]}              # [-]
+  camera_sim.clutter.leaves: {integer: [0, 2]}                # [-] occluders over the sheet
+  camera_sim.clutter.cables: {integer: [0, 1]}                # [-]
+  camera_sim.ground.type: {choice: [clouds, grass, concrete, asphalt]}  # recorded as 0-3
   # Error budget (README "Error budget"); scripts/sensitivity turns these on one at a time.
   trial.calib_focal_error: {normal: [0.0, 0.01], clip: [-0.03, 0.03]}  # [-] 1 % sigma
   trial.calib_cx_error: {normal: [0.0, 2.0], clip: [-6, 6]}            # [px]
