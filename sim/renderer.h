@@ -1,10 +1,11 @@
 // OSMesa (software OpenGL, llvmpipe, no display, no GPU) render of the docking station as the
 // calibrated camera sees it (issue 3, SPEC §4 "Camera render").
 //
-// Scene, all in G (SPEC §2): a textured ground plane at z = -dock.height (procedural blotches,
-// tiled every 2 m), the dock box (top face at z = 0, centred at dock.centre_x/y, extent
-// size_x x size_y x height), the printed sheet on the dock top (white), the reference dot at the
-// origin and every positioned board marker (textures from the dictionary, sim/board_texture.h).
+// Scene, all in G (SPEC §2): a textured ground plane at z = -dock.height (set_ground:
+// procedural blotches by default, grass, concrete, asphalt or an image; tiled every 2 m), the
+// dock box (top face at z = 0, centred at dock.centre_x/y, extent size_x x size_y x height), the
+// printed sheet on the dock top (white), the reference dot at the origin and every positioned
+// board marker (textures from the dictionary, sim/board_texture.h).
 // Lighting: each face's grey level = albedo * (ambient + sun * max(0, n . l)) (Lambert with an
 // ambient term), n the face normal, l the unit direction towards the sun.
 // The vehicle's shadow (lighting.shadow_depth d > 0 and a caster set): each convex polygon of
@@ -21,9 +22,9 @@
 // Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
 // markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
 // the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
-// full scale) as a disk of Gouraud-shaded rings around the mirror point (where a = 0), with the
-// exact lobe at every vertex, clipped to the sheet. Under the vehicle's shadow it is scaled as
-// the diffuse light is.
+// full scale) as one quad around the mirror point (where a = 0), clipped to the sheet, textured
+// with the lobe evaluated exactly at 16 x 16 texel centres (bilinear between). Under the
+// vehicle's shadow it is scaled as the diffuse light is.
 //
 // Clutter (set_clutter): look-alike prints lying flat on the ground and on the dock's top around
 // the sheet, drawn after the surface under them (so the dock hides them and the vehicle's shadow
@@ -47,8 +48,9 @@
 // GL_LINEAR_MIPMAP_NEAREST (cell edges lie on texel edges at every level, so the edge position
 // is the same at every level; only its blur differs); the ground, smooth at the scale of a few
 // texels, is sampled GL_NEAREST (its texel, ~4 mm, is at or below one pixel's footprint at the
-// heights flown, so this is within ~1 DN of bilinear) and not drawn under the dock, which
-// always hides that part.
+// heights flown, so this is within ~1 DN of bilinear; the grainy grounds alias a little, as a
+// sensor without an optical low-pass would) and not drawn under the dock, which always hides
+// that part.
 //
 // Threading: one OSMesa context per Renderer, created once, reused for every frame and made
 // current on the calling thread when needed; a Renderer is used by one thread at a time.
@@ -215,6 +217,9 @@ class Renderer {
   // The vehicle whose shadow is drawn when lighting.shadow_depth > 0 (none after construction
   // and Reset).
   void set_shadow_caster(const ShadowCaster& c) { caster_ = c; }
+  // The ground's texture (GroundParams{}, the procedural clouds, after construction and Reset).
+  // Throws std::runtime_error when an image ground cannot be read.
+  void set_ground(const GroundParams& g);
   // The look-alikes drawn (none after construction and Reset).
   void set_clutter(const std::vector<ClutterItem>& items);
   // The occluders drawn over the sheet (none after construction and Reset).
@@ -231,10 +236,10 @@ class Renderer {
   // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
   std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
                                               const std::vector<std::vector<Vec3>>& polys) const;
-  // Darkens the polygons (on one plane, seen from `depth` [m] above it) by the shadow's factor
-  // for an upward face, each pixel once, except where a `lit` polygon lies; only inside `clip`
-  // (x0, x1, y0, y1 [m]) when given.
-  void DrawShadow(double depth, const std::vector<std::vector<Vec3>>& polys,
+  // Darkens the polygons (on plane 0, the ground, or 1, the dock's top, seen from `depth` [m]
+  // above it) by the shadow's factor for an upward face, each pixel once, except where a `lit`
+  // polygon lies; only inside `clip` (x0, x1, y0, y1 [m]) when given.
+  void DrawShadow(int plane, double depth, const std::vector<std::vector<Vec3>>& polys,
                   const std::vector<std::vector<Vec3>>& lit,
                   const std::optional<std::array<double, 4>>& clip);
   // The glare's highlight (header) on the sheet at height z, seen from cam_G.

@@ -98,6 +98,8 @@ TEST(Scene, ErrorsPointAtTheOffendingLine) {
       {"scene_bad_landing_control.yaml", 5, "trial.landing_control"},
       {"scene_bad_precland_radius.yaml", 7, "precland.pld_hacc_rad"},
       {"scene_removed_precland_nav.yaml", 7, "precland.nav_vel_sigma"},
+      {"scene_ground_image_missing.yaml", 9, "camera_sim.ground.image"},
+      {"scene_ground_not_an_image.yaml", 7, "camera_sim.ground.image"},
       {"vehicle_negative_mass.yaml", 5, "mass"},
       {"vehicle_unknown_autopilot_key.yaml", 31, "autopilot.attitude_pk"},
   };
