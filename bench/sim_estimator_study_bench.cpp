@@ -309,16 +309,6 @@ Vec3 RandomDirection(Rng& rng) {
   return Vec3(r * std::cos(phi), r * std::sin(phi), z);
 }
 
-// The camera pose at `dt` [s] from T_G_C moving at v_G, turning at w_G.
-Pose MovedBy(const Pose& T_G_C, const WorldDraw& d, double dt) {
-  Pose T = T_G_C;
-  T.translation() += d.v_G * dt;
-  if (d.w_G.norm() > 0) {
-    T.linear() = Eigen::AngleAxisd(d.w_G.norm() * dt, d.w_G.normalized()) * T_G_C.linear();
-  }
-  return T;
-}
-
 Vec3 SunDirection(Sun sun, const WorldDraw& d, const Pose& T_G_C, const Board& board) {
   const Vec3 c = T_G_C.translation() - board.sheet.centre_G;  // sheet centre -> camera
   switch (sun) {
@@ -338,7 +328,7 @@ Vec3 SunDirection(Sun sun, const WorldDraw& d, const Pose& T_G_C, const Board& b
 cv::Mat ExposeEffect(sim::CameraSim& camera, const sim::CameraSimParams& p, const Sample& s,
                      const WorldDraw& d, bool moving, std::int64_t k0) {
   const double half = moving ? 0.5 * (p.exposure + p.readout_time) : 0.0;
-  const Pose a = MovedBy(s.T_G_C, d, -half), b = MovedBy(s.T_G_C, d, half);
+  const Pose a = MovedBy(s.T_G_C, d.v_G, d.w_G, -half), b = MovedBy(s.T_G_C, d.v_G, d.w_G, half);
   const int frames = p.auto_exposure_tau > 0 ? 12 : 1;
   cv::Mat img;
   for (int f = 0; f < frames; ++f) camera.Expose(k0 + f, a, b, &img);

@@ -184,20 +184,23 @@ void FlightStack::OnImu(const ImuEvent& e) {
   }
 }
 
-std::optional<Euler> FlightStack::PriorBefore(double t) const {
+const FlightStack::ImuHistory* FlightStack::HistoryBefore(double t) const {
   for (auto it = filtered_.rbegin(); it != filtered_.rend(); ++it) {
-    if (it->t < t - 1e-9) return it->filtered;
+    if (it->t < t - 1e-9) return &*it;
   }
+  return nullptr;
+}
+
+std::optional<Euler> FlightStack::PriorBefore(double t) const {
+  if (const ImuHistory* h = HistoryBefore(t)) return h->filtered;
   if (attitude_) return Euler{attitude_->roll, attitude_->pitch, 0.0};
   return std::nullopt;
 }
 
 std::optional<estimator::FrameMotion> FlightStack::MotionAt(double t) const {
-  if (!fusion_.state().initialized) return std::nullopt;
-  for (auto it = filtered_.rbegin(); it != filtered_.rend(); ++it) {
-    if (it->t < t - 1e-9) return estimator::FrameMotion{it->gyro_B, fusion_.state().v_G};
-  }
-  return std::nullopt;
+  const ImuHistory* h = HistoryBefore(t);
+  if (!fusion_.state().initialized || !h) return std::nullopt;
+  return estimator::FrameMotion{h->gyro_B, fusion_.state().v_G};
 }
 
 double FlightStack::HeadingAt(double t) const {

@@ -202,6 +202,13 @@ class FlightStack {
   // Tracks the frame's apparent delay and corrects e's times by the camera clock's steps;
   // false while a candidate step is being confirmed (the frame is stale).
   bool TrackFrameClock(FrameEvent* e);
+  struct ImuHistory {
+    double t;        // [s] IMU sample time
+    Euler filtered;  // the filtered attitude after it
+    Vec3 gyro_B;     // [rad/s] its gyro
+  };
+  // The latest IMU history entry before t, or null.
+  const ImuHistory* HistoryBefore(double t) const;
   std::optional<Euler> PriorBefore(double t) const;
   // The camera's motion at t for a rolling shutter: the gyro of the last IMU sample before t and
   // the fusion's velocity; nullopt without either.
@@ -222,11 +229,6 @@ class FlightStack {
   std::optional<double> last_imu_t_;                // [s]
   std::optional<Vec3> last_accel_B_;                // [m/s^2] last plausible specific force
   std::int64_t implausible_imu_ = 0;
-  struct ImuHistory {
-    double t;        // [s] IMU sample time
-    Euler filtered;  // the filtered attitude after it
-    Vec3 gyro_B;     // [rad/s] its gyro
-  };
   std::deque<ImuHistory> filtered_;
   estimator::FrameEstimate last_frame_;
   std::optional<Euler> last_prior_;

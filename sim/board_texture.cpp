@@ -86,12 +86,18 @@ cv::Mat ReferenceDotTexture(int size, const PrintAlbedo& albedo) {
 
 namespace {
 
+// size x size uniform values in [0, 1) (CV_32F), drawn row by row.
+cv::Mat WhiteNoise(int size, Rng& rng) {
+  cv::Mat m(size, size, CV_32F);
+  for (int r = 0; r < size; ++r)
+    for (int c = 0; c < size; ++c) m.at<float>(r, c) = static_cast<float>(rng.Uniform());
+  return m;
+}
+
 // Tileable smooth noise: a periodic grid x grid lattice of uniform values, cubic-upsampled to
 // size x size (CV_32F, about [0, 1]).
 cv::Mat PeriodicNoise(int size, int grid, Rng& rng) {
-  cv::Mat lattice(grid, grid, CV_32F);
-  for (int r = 0; r < grid; ++r)
-    for (int c = 0; c < grid; ++c) lattice.at<float>(r, c) = static_cast<float>(rng.Uniform());
+  const cv::Mat lattice = WhiteNoise(grid, rng);
   const int pad = 2, scale = size / grid;
   cv::Mat padded, up;
   cv::copyMakeBorder(lattice, padded, pad, pad, pad, pad, cv::BORDER_WRAP);
@@ -114,13 +120,6 @@ cv::Mat Grey(const std::vector<std::pair<double, cv::Mat>>& layers, double mean,
   cv::Mat out;
   Standardised(acc).convertTo(out, CV_8U, sd, mean);
   return out;
-}
-
-cv::Mat WhiteNoise(int size, Rng& rng) {
-  cv::Mat m(size, size, CV_32F);
-  for (int r = 0; r < size; ++r)
-    for (int c = 0; c < size; ++c) m.at<float>(r, c) = static_cast<float>(rng.Uniform());
-  return m;
 }
 
 }  // namespace

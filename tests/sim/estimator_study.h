@@ -55,6 +55,16 @@ inline Pose CameraPose(const Vec3& p_G_C, const Mat3& R_G_B) {
   return T;
 }
 
+// The camera pose dt [s] from T_G_C, moving at v_G and turning at w_G (both in G).
+inline Pose MovedBy(const Pose& T_G_C, const Vec3& v_G, const Vec3& w_G, double dt) {
+  Pose T = T_G_C;
+  T.translation() += v_G * dt;
+  if (w_G.norm() > 0) {
+    T.linear() = Eigen::AngleAxisd(w_G.norm() * dt, w_G.normalized()) * T_G_C.linear();
+  }
+  return T;
+}
+
 struct Sample {
   double h = 0;  // [m] camera height
   Euler att;     // true body attitude

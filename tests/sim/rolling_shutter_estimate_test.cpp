@@ -14,16 +14,6 @@ using namespace study;
 
 const std::string kCamera = std::string(QL_SOURCE_DIR) + "/assets/cameras/quickcam_messenger.yaml";
 
-// The camera pose dt [s] from T_mid, moving at v_G and turning at w_G (both in G).
-Pose MovedBy(const Pose& T_mid, const Vec3& v_G, const Vec3& w_G, double dt) {
-  Pose T = T_mid;
-  T.translation() += v_G * dt;
-  if (w_G.norm() > 0) {
-    T.linear() = Eigen::AngleAxisd(w_G.norm() * dt, w_G.normalized()) * T_mid.linear();
-  }
-  return T;
-}
-
 estimator::FrameMotion MotionOf(const Pose& T_G_C, const Vec3& v_G, const Vec3& w_G) {
   const Mat3 R_G_B = T_G_C.linear() * DownwardCameraRotation().transpose();
   return {R_G_B.transpose() * w_G, v_G};
