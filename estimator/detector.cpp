@@ -92,6 +92,30 @@ const config::Schema<DetectorConfig>& DetectorConfigSchema() {
 
 DetectorConfig ParseDetectorConfig(config::Map& m) { return DetectorConfigSchema().Parse(m); }
 
+const config::Schema<RecoveryConfig>& RecoveryConfigSchema() {
+  using R = RecoveryConfig;
+  static const config::Schema<R> schema = [] {
+    config::Schema<R> s("recovery config");
+    s.Flag("enabled", &R::enabled, "look again where the pose puts a missed board marker");
+    s.Number("min_side", &R::min_side, "px", "[8, 640]", "smallest predicted side looked for");
+    s.Number("search", &R::search, "px", "[0, 64]", "translation searched around the prediction");
+    s.Number("search_rate", &R::search_rate, "", "[0, 0.5]",
+             "at least this fraction of the marker's predicted side");
+    s.Integer("max_cell_errors", &R::max_cell_errors, "cells", "[0, 20]",
+              "marker cells (border included) that may read wrong");
+    s.Integer("min_rotation_margin", &R::min_rotation_margin, "cells", "[1, 40]",
+              "by how much every other rotation of the code must read worse");
+    s.Number("min_contrast", &R::min_contrast, "grey levels", "[1, 255]",
+             "white cells' mean over the black cells'");
+    s.Integer("max_frames", &R::max_frames, "frames", "[0, 30]",
+              "an earlier frame's pose predicts this many frames on (0: this frame's only)");
+    s.Number("max_prediction_age", &R::max_prediction_age, "s", "[0, 10]",
+             "the flight stack's fused pose predicts this long after the latest detection");
+    return s;
+  }();
+  return schema;
+}
+
 cv::Ptr<cv::aruco::Dictionary> BoardDictionary(const Board& board) {
   return cv::aruco::getPredefinedDictionary(board.dictionary.opencv_id);
 }
@@ -104,6 +128,19 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
       dictionary_(BoardDictionary(board)),
       params_(config.ToOpenCv()) {
   ValidateBoard(board_);
+  const int n = board_.MarkerCells(), bits = dictionary_->markerSize;
+  for (const BoardMarker& m : board_.markers) {
+    std::vector<std::uint8_t> cells;
+    if (m.id >= 0 && m.id < dictionary_->bytesList.rows && n == bits + 2) {
+      const cv::Mat code = cv::aruco::Dictionary::getBitsFromByteList(
+          dictionary_->bytesList.rowRange(m.id, m.id + 1), bits);
+      cells.assign(static_cast<std::size_t>(n * n), 0);
+      for (int r = 0; r < bits; ++r)
+        for (int c = 0; c < bits; ++c)
+          cells[static_cast<std::size_t>((r + 1) * n + c + 1)] = code.at<std::uint8_t>(r, c);
+    }
+    cells_.push_back(std::move(cells));
+  }
   if (dictionary_->maxCorrectionBits == 0) {
     cv::Mat rows;
     for (const BoardMarker& m : board_.markers) {
@@ -117,17 +154,25 @@ MarkerDetector::MarkerDetector(const Board& board, const DetectorConfig& config,
   }
 }
 
+namespace {
+
+// The image in grey (shared pixels when it is grey already). Throws unless 8-bit grey or BGR.
+cv::Mat Grey(const cv::Mat& image) {
+  if (image.type() == CV_8UC1) return image;
+  if (image.type() != CV_8UC3) {
+    throw std::invalid_argument("detector: image must be 8-bit grey or BGR");
+  }
+  cv::Mat grey;
+  cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  return grey;
+}
+
+}  // namespace
+
 Detections MarkerDetector::Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint,
                                   double expected_min_side_px) const {
   if (image.empty()) throw std::invalid_argument("detector: empty image");
-  cv::Mat grey;
-  if (image.type() == CV_8UC1) {
-    grey = image;
-  } else if (image.type() == CV_8UC3) {
-    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  } else {
-    throw std::invalid_argument("detector: image must be 8-bit grey or BGR");
-  }
+  const cv::Mat grey = Grey(image);
   const cv::Rect full(0, 0, grey.cols, grey.rows);
   if (config_.track_roi && roi_hint) {
     cv::Rect roi = *roi_hint & full;
@@ -427,9 +472,32 @@ bool Sample(const cv::Mat& g, double x, double y, double* v) {
   return true;
 }
 
+// The points of a side minus those off the line fitted through them: residuals above 0.5 px and
+// above three times their median are dropped and the line fitted again (at least 4 points
+// left). px_per_unit: pixels per unit of the points' coordinates.
+bool FitWithoutOutliers(std::vector<cv::Point2d>* pts, cv::Vec4d* line, double px_per_unit) {
+  const auto residual = [&](const cv::Point2d& p) {
+    return px_per_unit *
+           std::abs(((*line)[0] * (p.y - (*line)[3]) - (*line)[1] * (p.x - (*line)[2])));
+  };
+  std::vector<double> r;
+  for (const cv::Point2d& p : *pts) r.push_back(residual(p));
+  std::vector<double> sorted = r;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double limit = std::max(0.5, 3.0 * sorted[sorted.size() / 2]);
+  std::vector<cv::Point2d> kept;
+  for (std::size_t i = 0; i < pts->size(); ++i)
+    if (r[i] <= limit) kept.push_back((*pts)[i]);
+  if (kept.size() < 4) return false;
+  if (kept.size() < pts->size()) cv::fitLine(kept, *line, cv::DIST_L2, 0, 1e-6, 1e-6);
+  *pts = std::move(kept);
+  return true;
+}
+
 }  // namespace
 
-void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const {
+bool MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m,
+                                 const EdgeLevels* levels) const {
   // Why: cv::cornerSubPix on the outer corner of a black square converges a fraction of a pixel
   // inside it (the gradients near the rounded, blurred tip are diagonal). That shrinks the
   // marker, biasing Z by 2 b / side and the tilt by the difference between markers. Edges, by
@@ -441,7 +509,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
   for (int k = 0; k < 4; ++k) side += cv::norm(c[(k + 1) % 4] - c[k]);
   side /= 4.0;
   const double cell = side / board_.MarkerCells();
-  if (cell < 1.5) return;  // too small to profile; keep the polygon
+  if (cell < 1.5) return false;  // too small to profile; keep the polygon
   // Search range across the edge: half a cell each way, at most 4 px (the quiet zone outside
   // may be as narrow as a quarter cell at the sheet edge, the first code cell inside may be
   // white, so never further than half a cell).
@@ -472,6 +540,10 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
       const auto [lo_it, hi_it] = std::minmax_element(prof.begin(), prof.end());
       const double lo = *lo_it, hi = *hi_it;
       if (hi - lo < 20.0) continue;  // no edge contrast here
+      if (levels) {
+        const double range = levels->paper - levels->ink;
+        if (lo > levels->ink + 0.3 * range || hi < levels->paper - 0.3 * range) continue;
+      }
       const double mid = 0.5 * (lo + hi);
       // The crossing nearest the initial edge position (j = 0), dark (inside) to bright.
       double best = 1e9;
@@ -485,7 +557,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
       if (std::abs(best) > reach) continue;
       pts.push_back(p0 + nrm * best);
     }
-    if (pts.size() < 4) return;  // keep the polygon corners of this marker
+    if (pts.size() < 4) return false;  // keep the polygon corners of this marker
     std::vector<cv::Point2d> fit = pts;
     if (camera_) {
       // The model's exact Newton inverse (camera_model.h), point by point: cheaper than a
@@ -497,6 +569,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
     }
     cv::Vec4d line;
     cv::fitLine(fit, line, cv::DIST_L2, 0, 1e-6, 1e-6);
+    if (levels && !FitWithoutOutliers(&fit, &line, camera_ ? camera_->fx : 1.0)) return false;
     lines[k] = line;
   }
   // Corner k is where side k-1 (from corner k-1 to k) meets side k.
@@ -505,7 +578,7 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
     const cv::Vec4d& l1 = lines[(k + 3) % 4];
     const cv::Vec4d& l2 = lines[k];
     const double det = l1[0] * (-l2[1]) - l1[1] * (-l2[0]);
-    if (std::abs(det) < 1e-9) return;
+    if (std::abs(det) < 1e-9) return false;
     const double dx = l2[2] - l1[2], dy = l2[3] - l1[3];
     const double t = (dx * (-l2[1]) - dy * (-l2[0])) / det;
     double x = l1[2] + t * l1[0], y = l1[3] + t * l1[1];
@@ -514,11 +587,14 @@ void MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m) const 
       x = px.x();
       y = px.y();
     }
-    if (!std::isfinite(x) || !std::isfinite(y)) return;
-    if (std::hypot(x - c[k].x, y - c[k].y) > std::max(2.0, 0.5 * cell)) return;  // implausible
+    if (!std::isfinite(x) || !std::isfinite(y)) return false;
+    // Farther is implausible; recovered markers, aligned to a pixel already, move less.
+    const double limit = levels ? std::max(1.5, 0.4 * cell) : std::max(2.0, 0.5 * cell);
+    if (std::hypot(x - c[k].x, y - c[k].y) > limit) return false;
     out[k] = cv::Point2f(static_cast<float>(x), static_cast<float>(y));
   }
   m->corners = out;
+  return true;
 }
 
 void HalveImage(const cv::Mat& src, cv::Mat* dst) {
@@ -594,6 +670,192 @@ std::optional<cv::Rect> PredictBoardRoi(const Board& board, const CameraModel& c
   if (x1 <= x0 || y1 <= y0) return std::nullopt;
   return cv::Rect(static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(x1 - x0),
                   static_cast<int>(y1 - y0));
+}
+
+namespace {
+
+// The marker's cell grid through the homography of its four corners (TL, TR, BR, BL).
+struct CellGrid {
+  cv::Matx33d H;  // unit square (u right, v down from the printed top-left) -> pixels
+  int n = 0;      // cells across
+
+  CellGrid(const std::array<cv::Point2f, 4>& corners, int cells) : n(cells) {
+    const std::vector<cv::Point2f> src{{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+    const std::vector<cv::Point2f> dst(corners.begin(), corners.end());
+    H = cv::Matx33d(cv::getPerspectiveTransform(src, dst));
+  }
+  cv::Point2d At(double u, double v) const {
+    const cv::Vec3d p = H * cv::Vec3d(u, v, 1.0);
+    return {p[0] / p[2], p[1] / p[2]};
+  }
+};
+
+// Cell means from a 3 x 3 grid of bilinear samples around each cell's centre (a quarter cell
+// apart); false when a sample falls outside the image.
+bool ReadCells(const cv::Mat& grey, const CellGrid& g, std::vector<double>* out) {
+  out->assign(static_cast<std::size_t>(g.n * g.n), 0.0);
+  for (int r = 0; r < g.n; ++r) {
+    for (int c = 0; c < g.n; ++c) {
+      double sum = 0.0;
+      for (int i = -1; i <= 1; ++i) {
+        for (int j = -1; j <= 1; ++j) {
+          const cv::Point2d p = g.At((c + 0.5 + 0.25 * j) / g.n, (r + 0.5 + 0.25 * i) / g.n);
+          double v = 0.0;
+          if (!Sample(grey, p.x, p.y, &v)) return false;
+          sum += v;
+        }
+      }
+      (*out)[static_cast<std::size_t>(r * g.n + c)] = sum / 9.0;
+    }
+  }
+  return true;
+}
+
+// Cell (r, c) of the code turned by k quarter turns.
+std::uint8_t Turned(const std::vector<std::uint8_t>& cells, int n, int r, int c, int k) {
+  for (int i = 0; i < k; ++i) {
+    const int r0 = r;
+    r = n - 1 - c;
+    c = r0;
+  }
+  return cells[static_cast<std::size_t>(r * n + c)];
+}
+
+struct CellRead {
+  double contrast = 0.0;  // white cells' mean minus black cells' [grey levels]
+  int errors = 0;         // cells on the wrong side of the midpoint, as printed
+  int other = 0;          // the fewest errors of the three other rotations
+};
+
+CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8_t>& cells, int n) {
+  double w = 0.0, b = 0.0;
+  int nw = 0, nb = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (cells[i]) {
+      w += v[i];
+      ++nw;
+    } else {
+      b += v[i];
+      ++nb;
+    }
+  }
+  CellRead out;
+  if (nw == 0 || nb == 0) return out;
+  w /= nw;
+  b /= nb;
+  out.contrast = w - b;
+  const double mid = 0.5 * (w + b);
+  out.other = n * n;
+  for (int k = 0; k < 4; ++k) {
+    int e = 0;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c)
+        e += (v[static_cast<std::size_t>(r * n + c)] > mid) != (Turned(cells, n, r, c, k) != 0);
+    if (k == 0) {
+      out.errors = e;
+    } else {
+      out.other = std::min(out.other, e);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const Detections& found,
+                                                     const Pose& T_G_C, double search,
+                                                     const RecoveryConfig& config) const {
+  std::vector<MarkerDetection> out;
+  if (!camera_ || image.empty()) return out;
+  const cv::Mat grey = Grey(image);
+  const Pose T_C_G = T_G_C.inverse();
+  const int n = board_.MarkerCells();
+  for (std::size_t k = 0; k < board_.markers.size(); ++k) {
+    const BoardMarker& bm = board_.markers[k];
+    if (!bm.p_G || cells_[k].empty()) continue;
+    if (std::any_of(found.markers.begin(), found.markers.end(),
+                    [&](const MarkerDetection& m) { return m.id == bm.id; }))
+      continue;
+    // The prediction: fully in view and big enough to read.
+    MarkerDetection m;
+    m.id = bm.id;
+    m.size = bm.size;
+    m.positioned = true;
+    bool usable = true;
+    int i = 0;
+    for (const Vec3& p_G : bm.CornersG()) {
+      const Vec3 p_C = T_C_G * p_G;
+      const Eigen::Vector2d uv = p_C.z() > 1e-3 ? camera_->Project(p_C) : Eigen::Vector2d(-1, -1);
+      const double pad = 2.0;
+      usable = usable && uv.allFinite() && uv.x() >= pad && uv.y() >= pad &&
+               uv.x() <= grey.cols - 1 - pad && uv.y() <= grey.rows - 1 - pad;
+      m.corners[i++] = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+    }
+    if (!usable) continue;
+    double side = 1e18;
+    for (int j = 0; j < 4; ++j)
+      side = std::min(side, static_cast<double>(cv::norm(m.corners[(j + 1) % 4] - m.corners[j])));
+    if (side < config.min_side) continue;
+    // The shift whose cell centres best match the code: the largest white-over-black
+    // difference per unit of the samples' spread (their correlation with the code).
+    const CellGrid g0(m.corners, n);
+    std::vector<cv::Point2d> centres;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
+    const std::vector<std::uint8_t>& code = cells_[k];
+    // Coarse (a third of a cell apart) then fine (1 px) around the best coarse shift.
+    const int reach_px = static_cast<int>(std::ceil(std::max(search, config.search_rate * side)));
+    const int coarse = std::max(1, static_cast<int>(side / n / 3.0));
+    double best = -1.0;
+    EdgeLevels levels;
+    cv::Point2f shift(0, 0);
+    const auto score_at = [&](int dx, int dy) {
+      double w = 0.0, b = 0.0, sq = 0.0, sum = 0.0;
+      int nw = 0;
+      for (std::size_t j = 0; j < centres.size(); ++j) {
+        double v = 0.0;
+        if (!Sample(grey, centres[j].x + dx, centres[j].y + dy, &v)) return;
+        sum += v;
+        sq += v * v;
+        if (code[j]) {
+          w += v;
+          ++nw;
+        } else {
+          b += v;
+        }
+      }
+      const int nb = static_cast<int>(centres.size()) - nw;
+      if (nw == 0 || nb == 0) return;
+      const double cnt = static_cast<double>(centres.size());
+      const double var = sq / cnt - (sum / cnt) * (sum / cnt);
+      if (var <= 1e-9) return;
+      const double score = (w / nw - b / nb) / std::sqrt(var);
+      if (score > best) {
+        best = score;
+        levels.ink = b / nb;
+        levels.paper = w / nw;
+        shift = cv::Point2f(static_cast<float>(dx), static_cast<float>(dy));
+      }
+    };
+    for (int dy = -reach_px; dy <= reach_px; dy += coarse)
+      for (int dx = -reach_px; dx <= reach_px; dx += coarse) score_at(dx, dy);
+    const int cx = static_cast<int>(shift.x), cy = static_cast<int>(shift.y);
+    for (int dy = cy - coarse + 1; dy < cy + coarse; ++dy)
+      for (int dx = cx - coarse + 1; dx < cx + coarse; ++dx) score_at(dx, dy);
+    if (best <= 0.0) continue;
+    for (cv::Point2f& c : m.corners) c += shift;
+    if (!RefineEdges(grey, &m, &levels)) continue;
+    std::vector<double> v;
+    if (!ReadCells(grey, CellGrid(m.corners, n), &v)) continue;
+    const CellRead read = CompareCells(v, code, n);
+    if (read.contrast < config.min_contrast || read.errors > config.max_cell_errors ||
+        read.other < read.errors + config.min_rotation_margin)
+      continue;
+    out.push_back(m);
+  }
+  std::sort(out.begin(), out.end(),
+            [](const MarkerDetection& a, const MarkerDetection& b) { return a.id < b.id; });
+  return out;
 }
 
 }  // namespace quadland::estimator

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -99,6 +100,23 @@ struct DetectorConfig {
 };
 
 const config::Schema<DetectorConfig>& DetectorConfigSchema();
+
+// Looking again for board markers the detection missed, where a camera pose puts them
+// (MarkerDetector::Recover). A leaf or a cable that touches a marker's border merges with it
+// into one contour, and one over its code cells corrupts the code: ArUco drops both.
+struct RecoveryConfig {
+  bool enabled = false;
+  double min_side = 18.0;       // [px] a missing marker is looked for when predicted this big
+  double search = 8.0;          // [px] translation searched around the prediction, at least
+  double search_rate = 0.0;     // [-] ... this fraction of the marker's predicted side
+  int max_cell_errors = 8;      // [cells] of the marker's cells (7 x 7 for a 5 x 5 code) read wrong
+  int min_rotation_margin = 6;  // [cells] by which each other rotation of the code reads worse
+  double min_contrast = 25.0;   // [grey levels] white cells' mean over black cells'
+  int max_frames = 3;           // [frames] an earlier frame's pose predicts this many frames on
+  // [s] the flight stack's fused pose predicts for this long after the latest detection
+  double max_prediction_age = 1.0;
+};
+const config::Schema<RecoveryConfig>& RecoveryConfigSchema();
 // Rejects unknown keys (config::Map::Finish), a window max below its min or an even window size.
 DetectorConfig ParseDetectorConfig(config::Map& m);
 
@@ -116,9 +134,10 @@ struct Detections {
   // no bits (DICT_ARUCO_ORIGINAL and OpenCV 4.6's AprilTag ones), so it finds exactly the same
   // board markers without scanning every code for each dark blob that passes the border check).
   std::vector<int> unknown_ids;
-  bool used_roi = false;       // the result came from the region of interest
-  cv::Rect searched;           // the region that produced the result [px]
-  double pyramid_scale = 1.0;  // [-] downscale of the search image (1: full resolution)
+  std::vector<int> recovered_ids;  // markers found by MarkerDetector::Recover, not by ArUco
+  bool used_roi = false;           // the result came from the region of interest
+  cv::Rect searched;               // the region that produced the result [px]
+  double pyramid_scale = 1.0;      // [-] downscale of the search image (1: full resolution)
 };
 
 class MarkerDetector {
@@ -136,6 +155,17 @@ class MarkerDetector {
   Detections Detect(const cv::Mat& image, const std::optional<cv::Rect>& roi_hint = {},
                     double expected_min_side_px = 0.0) const;
 
+  // The positioned board markers missing from `found` that the camera pose T_G_C predicts fully
+  // in view and at least config.min_side big, each looked for near its prediction: the shift
+  // within `search` px whose cells best match its code (incl. the quiet zone around it), then
+  // its edges (a robust line fit per side, so an occluded stretch does not pull it). Kept only
+  // when the cells read as its code at most max_cell_errors wrong, every other rotation of the
+  // code at least min_rotation_margin worse, white over black by min_contrast. Needs the
+  // camera model (constructor); without it returns nothing. Ascending id.
+  std::vector<MarkerDetection> Recover(const cv::Mat& image, const Detections& found,
+                                       const Pose& T_G_C, double search,
+                                       const RecoveryConfig& config) const;
+
   const DetectorConfig& config() const { return config_; }
   const Board& board() const { return board_; }
 
@@ -152,7 +182,15 @@ class MarkerDetector {
   // Subpixel refinement of detected corners on the full-resolution image (config.refinement).
   void Refine(const cv::Mat& grey, std::vector<MarkerDetection>* markers) const;
 
-  void RefineEdges(const cv::Mat& grey, MarkerDetection* m) const;
+  // The grey levels of a marker's ink and of the paper around it.
+  struct EdgeLevels {
+    double ink = 0.0, paper = 255.0;
+  };
+  // With levels (Recover): a profile counts only when it runs from near the ink's level to near
+  // the paper's (not across an occluder's edge), and each side's line is fitted again without
+  // its outlying points. False when the corners were kept as they were.
+  bool RefineEdges(const cv::Mat& grey, MarkerDetection* m,
+                   const EdgeLevels* levels = nullptr) const;
 
   Board board_;
   DetectorConfig config_;
@@ -163,6 +201,9 @@ class MarkerDetector {
   cv::Ptr<cv::aruco::Dictionary> board_dictionary_;
   std::vector<int> board_dictionary_ids_;
   cv::Ptr<cv::aruco::DetectorParameters> params_;
+  // Per board marker (board order): its cells, border included, row-major from the printed
+  // top-left, 1 = white; empty for an id outside the dictionary.
+  std::vector<std::vector<std::uint8_t>> cells_;
 };
 
 // The image box of the positioned board markers seen from camera pose T_G_C (camera in G),

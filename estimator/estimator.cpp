@@ -53,6 +53,7 @@ const config::Schema<EstimatorConfig>& EstimatorConfigSchema() {
     s.Section("noise", &E::noise, VisionNoiseModelSchema());
     s.Section("prior_bias", &E::prior_bias, PriorBiasConfigSchema());
     s.Section("attitude_filter", &E::attitude_filter, AttitudeFilterConfigSchema());
+    s.Section("recovery", &E::recovery, RecoveryConfigSchema());
     return s;
   }();
   return schema;
@@ -144,9 +145,40 @@ void FrameEstimator::UpdateBias(const VbpeaResult& vbpea, const Euler& raw_attit
   bias_rate_pitch_ += h * e_pitch;
 }
 
+void FrameEstimator::RecoverMissing(const cv::Mat& image, const VbpeaPrior& prior,
+                                    const std::optional<Pose>& predicted_T_G_C,
+                                    FrameEstimate* e) const {
+  const RecoveryConfig& rc = config_.recovery;
+  // From an earlier frame's pose a second pass follows from the pose the first one gave.
+  for (int pass = 0; pass < 2; ++pass) {
+    std::optional<Pose> from;
+    if (e->vbpea.ok) {
+      from = e->vbpea.T_G_C;
+    } else if (predicted_T_G_C) {
+      from = predicted_T_G_C;
+    } else if (recent_ && frames_since_recent_ < rc.max_frames) {
+      from = recent_;
+    }
+    if (!from || (pass == 1 && !e->vbpea.ok)) return;
+    const bool same_frame = e->vbpea.ok;
+    std::vector<MarkerDetection> more =
+        detector_.Recover(image, e->detections, *from, rc.search, rc);
+    if (more.empty()) return;
+    for (const MarkerDetection& m : more) {
+      e->detections.markers.push_back(m);
+      e->detections.recovered_ids.push_back(m.id);
+    }
+    std::sort(e->detections.markers.begin(), e->detections.markers.end(),
+              [](const MarkerDetection& a, const MarkerDetection& b) { return a.id < b.id; });
+    e->vbpea = EstimatePose(e->detections, board_, camera_, mount_, config_.vbpea, prior);
+    if (same_frame) return;
+  }
+}
+
 FrameEstimate FrameEstimator::Process(const cv::Mat& image,
                                       const std::optional<Euler>& raw_attitude,
-                                      const std::optional<FrameMotion>& motion) {
+                                      const std::optional<FrameMotion>& motion,
+                                      const std::optional<Pose>& predicted_T_G_C) {
   std::optional<Euler> attitude;
   if (raw_attitude) attitude = CorrectedAttitude(*raw_attitude);
   if (image.empty()) throw std::invalid_argument("empty image");
@@ -167,6 +199,13 @@ FrameEstimate FrameEstimator::Process(const cv::Mat& image,
   prior.attitude = attitude;
   if (config_.track_previous_pose) prior.T_G_C_previous = previous_;
   e.vbpea = EstimatePose(e.detections, board_, camera_, mount_, config_.vbpea, prior);
+  if (config_.recovery.enabled) RecoverMissing(image, prior, predicted_T_G_C, &e);
+  if (e.vbpea.ok) {
+    recent_ = e.vbpea.T_G_C;
+    frames_since_recent_ = 0;
+  } else {
+    ++frames_since_recent_;
+  }
   if (e.vbpea.ok && motion && camera_.readout_time > 0.0) {
     e.detections = RollingShutterCorrected(e.detections, camera_, mount_, e.vbpea.T_G_C, *motion);
     e.vbpea = EstimatePose(e.detections, board_, camera_, mount_, config_.vbpea, prior);

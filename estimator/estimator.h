@@ -76,6 +76,7 @@ struct EstimatorConfig {
   VisionNoiseModel noise;
   PriorBiasConfig prior_bias;
   AttitudeFilterConfig attitude_filter;  // used by the flight stack, which feeds the prior
+  RecoveryConfig recovery;               // missed markers looked for where the pose puts them
   bool track_previous_pose = true;       // ROI + ambiguity from the last good pose
 };
 
@@ -127,11 +128,15 @@ class FrameEstimator {
   // attitude: IMU roll/pitch prior [rad] (yaw ignored), or nullopt. It is used as
   // CorrectedAttitude(attitude), and the frame updates the prior-bias estimate.
   // motion: the camera's during the frame; used only with a rolling shutter.
+  // predicted_T_G_C: the camera pose the caller expects (the flight stack's fused pose), where
+  // the recovery looks for missed markers when this frame has no pose of its own.
   FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude,
-                        const std::optional<FrameMotion>& motion = std::nullopt);
+                        const std::optional<FrameMotion>& motion = std::nullopt,
+                        const std::optional<Pose>& predicted_T_G_C = std::nullopt);
   // Forgets the last pose and the prior-bias estimate.
   void Reset() {
     previous_.reset();
+    recent_.reset();
     bias_roll_ = bias_pitch_ = 0.0;
     bias_rate_roll_ = bias_rate_pitch_ = 0.0;
     bias_count_ = 0;
@@ -159,6 +164,8 @@ class FrameEstimator {
   EstimatorConfig config_;
   MarkerDetector detector_;
   std::optional<Pose> previous_;  // T_G_C of the last good frame
+  std::optional<Pose> recent_;    // the same, kept over failed frames for the recovery
+  int frames_since_recent_ = 0;   // [frames] processed since recent_
   double bias_roll_ = 0.0;        // [rad] prior-bias estimate (PriorBiasConfig)
   double bias_pitch_ = 0.0;       // [rad]
   double bias_rate_roll_ = 0.0;   // [rad/frame] its rate on a tilting board
@@ -166,6 +173,10 @@ class FrameEstimator {
   int bias_count_ = 0;            // [-] frames averaged so far, capped at prior_bias.frames
   // One good frame's prior less its vision-only tilt, d_k, into the bias estimate.
   void UpdateBias(const VbpeaResult& vbpea, const Euler& raw_attitude);
+  // Adds the markers MarkerDetector::Recover finds where this frame's pose, or without one the
+  // caller's prediction or a recent frame's, puts them, and solves the pose again with them.
+  void RecoverMissing(const cv::Mat& image, const VbpeaPrior& prior,
+                      const std::optional<Pose>& predicted_T_G_C, FrameEstimate* e) const;
 };
 
 }  // namespace quadland::estimator

@@ -203,6 +203,21 @@ std::optional<estimator::FrameMotion> FlightStack::MotionAt(double t) const {
   return estimator::FrameMotion{h->gyro_B, fusion_.state().v_G};
 }
 
+std::optional<Pose> FlightStack::PredictedCamera(double t) const {
+  const estimator::FusionState& fs = fusion_.state();
+  const ImuHistory* h = HistoryBefore(t);
+  if (!fs.initialized || !h || !last_prior_ ||
+      !(t - t_detection_ <= estimator_.config().recovery.max_prediction_age))
+    return std::nullopt;
+  // Back from the filter's time to the capture: position along the fused velocity, yaw along the
+  // gyro (the body rate about z stands for the yaw rate at the small tilts of a hover).
+  const double dt = fusion_.time() - t;
+  Euler e = estimator_.CorrectedAttitude(*last_prior_);
+  e.yaw = fs.yaw - h->gyro_B.z() * dt;
+  const Pose T_G_B = MakePose(RotationFromEuler(e), fs.p_G_B - fs.v_G * dt);
+  return estimator_.mount().T_G_C(T_G_B);
+}
+
 double FlightStack::HeadingAt(double t) const {
   for (auto it = headings_.rbegin(); it != headings_.rend(); ++it) {
     if (it->first <= t) return it->second;
@@ -269,7 +284,9 @@ const estimator::FrameEstimate& FlightStack::OnFrame(const FrameEvent& raw) {
   if (last_prior_) last_prior_->yaw = 0.0;
   const std::optional<estimator::FrameMotion> motion =
       estimator_.camera().readout_time > 0.0 ? MotionAt(e.t_capture) : std::nullopt;
-  last_frame_ = estimator_.Process(e.image, last_prior_, motion);
+  const std::optional<Pose> predicted =
+      estimator_.config().recovery.enabled ? PredictedCamera(e.t_capture) : std::nullopt;
+  last_frame_ = estimator_.Process(e.image, last_prior_, motion, predicted);
   if (last_frame_.ok()) {
     ++frames_used_;
     t_detection_ = e.t_capture;

@@ -213,6 +213,9 @@ class FlightStack {
   // The camera's motion at t for a rolling shutter: the gyro of the last IMU sample before t and
   // the fusion's velocity; nullopt without either.
   std::optional<estimator::FrameMotion> MotionAt(double t) const;
+  // The camera pose the fused state puts at capture time t (estimator recovery), within
+  // recovery.max_prediction_age of the latest detection.
+  std::optional<Pose> PredictedCamera(double t) const;
   // The autopilot's heading at t (the latest before it in the short history).
   double HeadingAt(double t) const;
 

@@ -51,6 +51,9 @@ flight:                      # the flight code: estimator, fusion, controller, s
   # two-marker default takes for an attitude bias (README "Error budget").
   estimator:
     prior_bias: {min_markers: 3}
+    # A leaf or a cable over the sheet merges with a marker's border or covers its code, and
+    # ArUco drops the marker: look again where the pose puts it (estimator/detector.h).
+    recovery: {enabled: true}
   # Stiffer horizontal loop than the library default (controller/hover.cpp explains): it relies
   # on the fused estimate being IMU-propagated to the present (no latency left).
   controller:
