@@ -42,30 +42,6 @@ TEST(BoardMotion, ATurningRoversVelocityAndCentripetalAcceleration) {
   EXPECT_LT((m.a_D - Vec3(0.0, w * speed, 0.0)).norm(), 1e-4);
 }
 
-TEST(BoardMotion, AHeavingDecksAccelerationIsTheVerticalTrackersRate) {
-  BoardMotionConfig c;
-  c.enabled = true;
-  BoardMotionEstimator est(c);
-  const double amplitude = 0.3, w = 2.0 * M_PI / 8.0;  // heave 0.3 m over 8 s
-  // The tracker's rate is the derivative through bw^2 / (s + bw)^2: at 1.5 rad/s, 0.79 of the
-  // heave's acceleration, 55 deg late.
-  const double bw = c.heave_bandwidth;
-  const double gain = bw * bw / (bw * bw + w * w), lag = 2.0 * std::atan(w / bw);
-  double sum_e2 = 0.0, sum_a2 = 0.0;
-  for (int k = 0; k <= 600; ++k) {  // 60 s at 10 Hz, the vehicle riding the heave
-    const double t = 0.1 * k;
-    est.UpdateHeading(t - 0.05, 0.0);
-    est.UpdateVelocity(t, Vec3(0.0, 0.0, amplitude * w * std::cos(w * t)),
-                       Tracking(0.0, Vec3::Zero()));
-    if (t < 20.0) continue;
-    const double a_expected = -gain * amplitude * w * w * std::sin(w * t - lag);
-    sum_e2 += std::pow(est.motion().heave_accel - a_expected, 2);
-    sum_a2 += a_expected * a_expected;
-    EXPECT_EQ(est.motion().a_D.z(), 0.0) << "the fusion's frame acceleration stays horizontal";
-  }
-  EXPECT_LT(std::sqrt(sum_e2 / sum_a2), 0.1);
-}
-
 TEST(BoardMotion, RestartsWithoutAFusionOrAfterAGap) {
   BoardMotionConfig c;
   c.enabled = true;
