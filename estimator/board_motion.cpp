@@ -16,8 +16,6 @@ const config::Schema<BoardMotionConfig>& BoardMotionConfigSchema() {
              "horizontal velocity low-pass");
     s.Number("heave_bandwidth", &C::heave_bandwidth, "rad/s", "(0, 10]",
              "vertical velocity tracker");
-    s.Flag("heave_feed_forward", &C::heave_feed_forward,
-           "the controller's feed-forward has the heave's acceleration too (not the fusion's)");
     s.Number("turn_bandwidth", &C::turn_bandwidth, "rad/s", "(0, 10]", "heading tracker");
     s.Number("settle_time", &C::settle_time, "s", "[0, 100]",
              "tracking before the estimate is used");
@@ -87,7 +85,6 @@ void BoardMotionEstimator::UpdateVelocity(double t, const Vec3& v_A_B, const Fus
   motion_.v_D = Vec3(v_xy_.x(), v_xy_.y(), v_z_.x);
   motion_.turn_rate = heading_.r;
   motion_.a_D = Vec3::UnitZ().cross(motion_.v_D) * heading_.r;
-  motion_.heave_accel = v_z_.r;
   motion_.valid = t - *t_start_ >= config_.settle_time;
 }
 

@@ -21,9 +21,7 @@
 //   a_D = w_turn z x v_D
 // (the heave's acceleration is left out: from the barometer's climb rate it is ~0.1-0.3 m/s^2 of
 // noise, which fed forward lost the board at close range in trials on a flat rover)
-// which is the controller's feed-forward (with heave_feed_forward plus the heave's acceleration,
-// the vertical tracker's rate `heave_accel`, to the controller only: its noise moves the thrust,
-// not the fusion's prediction). Valid once the velocity has been tracked for
+// which is the controller's feed-forward. Valid once the velocity has been tracked for
 // settle_time with velocity samples at most max_gap apart and a heading at most max_heading_age
 // old (extrapolated at its turn rate: the board may be out of view); a fusion that is not
 // initialised, or a gap, restarts it.
@@ -44,7 +42,6 @@ struct BoardMotionConfig {
   bool enabled = false;                 // estimate and use the board's motion
   double velocity_time_constant = 4.0;  // [s] horizontal velocity low-pass
   double heave_bandwidth = 1.5;         // [rad/s] vertical velocity tracker
-  bool heave_feed_forward = false;      // the controller's feed-forward has heave_accel too
   double turn_bandwidth = 2.0;          // [rad/s] heading tracker
   double settle_time = 3.0;             // [s] tracking before the estimate is used
   double max_gap = 0.5;                 // [s] between velocity samples
@@ -55,11 +52,10 @@ const config::Schema<BoardMotionConfig>& BoardMotionConfigSchema();
 
 struct BoardMotion {
   bool valid = false;
-  double t = 0.0;            // [s] of the last sample
-  Vec3 v_D = Vec3::Zero();   // [m/s] the board's velocity in the world, D axes
-  Vec3 a_D = Vec3::Zero();   // [m/s^2] its acceleration in the world, D axes
-  double heave_accel = 0.0;  // [m/s^2] the heave's acceleration (the vertical tracker's rate)
-  double turn_rate = 0.0;    // [rad/s] the board's yaw rate
+  double t = 0.0;           // [s] of the last sample
+  Vec3 v_D = Vec3::Zero();  // [m/s] the board's velocity in the world, D axes
+  Vec3 a_D = Vec3::Zero();  // [m/s^2] its acceleration in the world, D axes
+  double turn_rate = 0.0;   // [rad/s] the board's yaw rate
 };
 
 class BoardMotionEstimator {

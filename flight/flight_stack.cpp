@@ -338,7 +338,6 @@ const StepRecord& FlightStack::Step(double t) {
     if (bm.valid && Fresh(t, bm.t, config_.board_motion.max_gap)) {
       in.has_board_motion = true;
       in.board_accel_G = bm.a_D;
-      if (config_.board_motion.heave_feed_forward) in.board_accel_G.z() += bm.heave_accel;
     }
     if (velocity_ && Fresh(t, velocity_->t, config_.board_motion.max_gap)) {
       in.has_velocity_A = true;

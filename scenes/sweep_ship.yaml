@@ -102,6 +102,5 @@ flight:                      # the flight code: estimator, fusion, controller, s
     # centred it (-X_D leaves the feet 3 cm): below 0.35 m a descent step needs it within 2 cm.
     landing: {centre_gate_height: 0.35, centre_gate_xy_error: 0.02}   # [m], [m]
   # The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
-  # acceleration fed forward, the cut timed on the heave (README "Moving dock"); the heave's
-  # acceleration (up to 0.3 m/s^2 here) fed forward to the controller too.
-  board_motion: {enabled: true, heave_feed_forward: true}
+  # acceleration fed forward, the cut timed on the heave (README "Moving dock").
+  board_motion: {enabled: true}
