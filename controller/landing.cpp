@@ -58,10 +58,6 @@ const config::Schema<LandingTuning>& LandingTuningSchema() {
     s.Number("step_period", &P::step_period, "s", "[0, 5]", "at most one Z_step per period");
     s.Number("descent_time_constant", &P::descent_time_constant, "s", "(0, 60]",
              "near the surface the step rate is limited to h_gear / this");
-    s.Number("centre_gate_height", &P::centre_gate_height, "m", "[0, 2]",
-             "below this h_gear a descent step also needs the vehicle centred; 0 = off");
-    s.Number("centre_gate_xy_error", &P::centre_gate_xy_error, "m", "(0, 1]",
-             "horizontal error of that centring gate");
     s.Number("z_thresh", &P::z_thresh, "m", "(0, 1]", "Z_thresh of condition (d)");
     s.Number("mean_tau", &P::mean_tau, "s", "(0, 60]", "slow mean of the roll/pitch command");
     s.Number("variability_tau", &P::variability_tau, "s", "(0, 60]", "Eq. 3.10 on |c - mean|");
@@ -608,28 +604,19 @@ void LandingController::StepDescend(double t, double dt, const LandingInputs& in
   const double v_limit = std::max(params_.tuning.final_descent_speed,
                                   last_gear_height_ / params_.tuning.descent_time_constant);
   const double period = std::max(params_.tuning.step_period, params_.tuning.z_step / v_limit);
-  if (cond_.All() && CentredForStep(t, in) && t - last_step_t_ >= period) {
+  if (cond_.All() && t - last_step_t_ >= period) {
     Lower(params_.tuning.z_step);
     last_step_t_ = t;
   }
   cmd_ = hover_.Step(t, dt, Target(z_d_), in.pose);
 }
 
-double LandingController::HorizontalError(double t, const LandingInputs& in) const {
-  const Vec3 p = PositionNow(t, in.pose);
-  return std::hypot(params_.tuning.target_x - p.x(), params_.tuning.target_y - p.y());
-}
-
 bool LandingController::HorizontalGuard(double t, const LandingInputs& in) const {
-  return HorizontalError(t, in) <= params_.tuning.final_max_xy_error &&
+  const Vec3 p = PositionNow(t, in.pose);
+  const double xy_error =
+      std::hypot(params_.tuning.target_x - p.x(), params_.tuning.target_y - p.y());
+  return xy_error <= params_.tuning.final_max_xy_error &&
          VelocityNow(in).head<2>().norm() <= params_.tuning.final_max_xy_speed;
-}
-
-bool LandingController::CentredForStep(double t, const LandingInputs& in) const {
-  const LandingTuning& P = params_.tuning;
-  if (P.centre_gate_height <= 0.0 || last_gear_height_ > P.centre_gate_height) return true;
-  return HorizontalError(t, in) <= P.centre_gate_xy_error &&
-         VelocityNow(in).head<2>().norm() <= P.final_max_xy_speed;
 }
 
 Vec3 LandingController::VelocityNow(const LandingInputs& in) const {

@@ -17,11 +17,7 @@
 //   kDescend : Z_d -= z_step when (a)-(d) + yaw hold, at most once per step_period (Fig. 3.11)
 //              and at most at h_gear / descent_time_constant on average
 //              (the mean descent rate, low-passed over 2 step_period, is fed forward as the
-//              set point's velocity, HoverTarget::v_G_d, so the D term does not brake it);
-//              below centre_gate_height (0 = off) a step also needs the horizontal error
-//              <= centre_gate_xy_error and the horizontal speed <= final_max_xy_speed (a
-//              heaving deck meets a vehicle that arrives off centre before the final descent
-//              has centred it)
+//              set point's velocity, HoverTarget::v_G_d, so the D term does not brake it)
 //   kDescend ──[h_gear <= final_height]──► kFinalDescent   (Z_d := current Z)
 //   kFinalDescent : Z_d ramps down at final_descent_speed while the horizontal error is
 //                   <= final_max_xy_error, the horizontal speed <= final_max_xy_speed and (d)
@@ -188,10 +184,6 @@ struct LandingTuning {
   // h_gear / descent_time_constant (but not below final_descent_speed), so the vehicle arrives
   // at final_height slowly enough to stop.
   double descent_time_constant = 2.0;
-  // [m] below this h_gear a descent step also needs the vehicle centred: horizontal error
-  // <= centre_gate_xy_error [m] and horizontal speed <= final_max_xy_speed; 0 = off.
-  double centre_gate_height = 0.0;
-  double centre_gate_xy_error = 0.02;
   double z_thresh = 0.12;               // [m] Z_thresh
   double mean_tau = 2.0;                // [s] slow mean of the roll/pitch command
   double variability_tau = 0.5;         // [s] Eq. 3.10 on |c - mean|
@@ -437,11 +429,6 @@ class LandingController {
   // Horizontal guard of the final descent: error to the target <= final_max_xy_error and
   // horizontal speed <= final_max_xy_speed (pose usable).
   bool HorizontalGuard(double t, const LandingInputs& in) const;
-  // kDescend's centring gate: true above centre_gate_height (or with it off), else the
-  // horizontal error <= centre_gate_xy_error and speed <= final_max_xy_speed.
-  bool CentredForStep(double t, const LandingInputs& in) const;
-  // Horizontal distance [m] from the CM (brought to t) to the target.
-  double HorizontalError(double t, const LandingInputs& in) const;
   Vec3 VelocityNow(const LandingInputs& in) const;  // the pose's velocity, else the hover's
   bool FootprintOnPad(const Eigen::Vector2d& p_xy, double yaw) const;
   // The cut's predicted contact speed relative to the deck within cut_max_contact_speed (always

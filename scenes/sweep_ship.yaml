@@ -98,9 +98,6 @@ flight:                      # the flight code: estimator, fusion, controller, s
   controller:
     hover:
       xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
-    # The heaving deck meets a vehicle that arrives off centre before the final descent has
-    # centred it (-X_D leaves the feet 3 cm): below 0.35 m a descent step needs it within 2 cm.
-    landing: {centre_gate_height: 0.35, centre_gate_xy_error: 0.02}   # [m], [m]
   # The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
   # acceleration fed forward, the cut timed on the heave (README "Moving dock").
   board_motion: {enabled: true}

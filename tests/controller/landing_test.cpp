@@ -373,43 +373,6 @@ TEST(Landing, DescendEntersFinalDescentAtFinalHeight) {
   EXPECT_NEAR(o.target.p_G_d.z(), gear + 0.149, 0.01) << "Z_d restarts at the vehicle";
 }
 
-// Follows Z_d with the vehicle at (x, 0) for `duration` seconds; returns how far Z_d fell.
-double FollowZd(Driver& d, double x, double duration, const Vec3& v = Vec3::Zero()) {
-  const double z0 = d.out.target.p_G_d.z();
-  const double t_end = d.t + duration;
-  d.v_seen = v;
-  while (d.t < t_end && d.out.state == LandingState::kDescend) {
-    d.Seen(Vec3(x, 0, d.out.target.p_G_d.z()));
-  }
-  d.v_seen = Vec3::Zero();
-  return z0 - d.out.target.p_G_d.z();
-}
-
-TEST(Landing, CentreGateHoldsDescentStepsNearTheSurfaceUntilCentred) {
-  LandingParams lp;
-  lp.tuning.centre_gate_height = 0.35;
-  lp.tuning.centre_gate_xy_error = 0.02;
-  const double gear = lp.vehicle.gear_below_cm();
-  Driver d(lp);
-  ToDescend(d);
-  // Above the gate 3 cm off does not stop the steps.
-  EXPECT_GT(FollowZd(d, 0.03, 1.0), 0.1);
-  // Centred, down to just below the gate.
-  while (d.t < 60 && d.out.target.p_G_d.z() - gear > 0.34) FollowZd(d, 0.0, 0.02);
-  ASSERT_EQ(d.out.state, LandingState::kDescend);
-  // Below it: 3 cm off, or centred but moving at 6 cm/s (> final_max_xy_speed), Z_d holds.
-  EXPECT_EQ(FollowZd(d, 0.03, 2.0), 0.0);
-  EXPECT_EQ(FollowZd(d, 0.0, 2.0, Vec3(0.06, 0, 0)), 0.0);
-  EXPECT_EQ(d.out.state, LandingState::kDescend);
-  // Centred and slow: the steps go on.
-  EXPECT_GT(FollowZd(d, 0.015, 2.0), 0.04);
-  // Off (the default): 3 cm off below that height steps as before.
-  Driver off;
-  ToDescend(off);
-  while (off.t < 60 && off.out.target.p_G_d.z() - gear > 0.34) FollowZd(off, 0.0, 0.02);
-  EXPECT_GT(FollowZd(off, 0.03, 2.0), 0.04);
-}
-
 // ---------------------------------------------------------------------------------------------
 // kFinalDescent and the rotor cut
 
