@@ -130,7 +130,8 @@ BENCHMARK(BM_FullPipeline)
 // The camera effects against the full pipeline without them, moving at 150 mm/s (image blur).
 // Arg: 0 none, 1 rolling shutter (30 ms readout), 2 auto-exposure, 3 the vehicle's shadow, 4 all,
 // 5 glare (its highlight in view), 6 clutter (20 look-alike markers and 20 squares, two leaves
-// and a cable over the sheet).
+// and a cable over the sheet), 7 the shadow under 5's sun (near the zenith: the shadow lies
+// under the camera, all of it on the dock's top and in view, where 3's falls partly aside).
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_filter=Effects --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true      (ratio of medians: effect / none)
 void BM_Effects(benchmark::State& state) {
@@ -142,11 +143,11 @@ void BM_Effects(benchmark::State& state) {
   params.exposure = 0.01;
   if (effect == 1 || effect == 4) params.readout_time = 0.03;
   if (effect == 2 || effect == 4) params.auto_exposure_tau = 0.5;
-  if (effect == 3 || effect == 4) params.lighting.shadow_depth = 0.7;
-  if (effect == 5 || effect == 4) {
-    params.lighting.gloss = 1.0;
+  if (effect == 3 || effect == 4 || effect == 7) params.lighting.shadow_depth = 0.7;
+  if (effect == 5 || effect == 4 || effect == 7) {
     params.lighting.sun_direction_G = Vec3(0.05, 0.02, 1.0);  // the mirror point on the sheet
   }
+  if (effect == 5 || effect == 4) params.lighting.gloss = 1.0;
   if (effect == 6 || effect == 4) params.clutter = {20, 20, 0.04, 0.2, 1.5, 2, 0.06, 1, 0.008};
   CameraSim sim(params, cam, board, DockParams{}, 1);
   sim.renderer().set_shadow_caster(
@@ -164,7 +165,7 @@ void BM_Effects(benchmark::State& state) {
 BENCHMARK(BM_Effects)
     ->MeasureProcessCPUTime()
     ->ArgName("effect")
-    ->DenseRange(0, 6)
+    ->DenseRange(0, 7)
     ->Unit(benchmark::kMillisecond);
 
 void BM_NewRendererFirstFrame(benchmark::State& state) {
