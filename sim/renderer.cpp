@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -31,7 +32,6 @@ constexpr int kGroundSize = 512;       // [texels] ground tile
 constexpr double kGroundTile = 2.0;    // [m] ground tile side
 constexpr double kGroundHalf = 200.0;  // [m] half side of the ground plane
 constexpr int kDotSize = 64;           // [texels] reference dot texture
-constexpr int kShadowTexels = 512;     // [texels] most along a side of the shadow's mask
 constexpr int kGlareTexels = 16;       // [texels] the glare's lobe texture, a side
 constexpr double kNear = 0.005;        // [m]
 constexpr double kFar = 1000.0;        // [m]
@@ -232,6 +232,73 @@ double DistanceToBox(double x, double y, double x0, double x1, double y0, double
   return std::hypot(dx, dy);
 }
 
+// The dock box's side faces whose outer side the camera at cam is on (convex: they never
+// overlap), each with its outward normal.
+struct DockFace {
+  Vec3 n;
+  std::array<Vec3, 4> corners;
+};
+std::vector<DockFace> VisibleDockSides(const DockParams& dock, const Vec3& cam) {
+  const double x0 = dock.centre_x - 0.5 * dock.size_x, x1 = dock.centre_x + 0.5 * dock.size_x;
+  const double y0 = dock.centre_y - 0.5 * dock.size_y, y1 = dock.centre_y + 0.5 * dock.size_y;
+  const double zg = -dock.height;
+  std::vector<DockFace> faces;
+  if (cam.x() > x1) {
+    faces.push_back(
+        {Vec3::UnitX(), {Vec3(x1, y0, zg), Vec3(x1, y1, zg), Vec3(x1, y1, 0), Vec3(x1, y0, 0)}});
+  }
+  if (cam.x() < x0) {
+    faces.push_back(
+        {-Vec3::UnitX(), {Vec3(x0, y0, zg), Vec3(x0, y1, zg), Vec3(x0, y1, 0), Vec3(x0, y0, 0)}});
+  }
+  if (cam.y() > y1) {
+    faces.push_back(
+        {Vec3::UnitY(), {Vec3(x0, y1, zg), Vec3(x1, y1, zg), Vec3(x1, y1, 0), Vec3(x0, y1, 0)}});
+  }
+  if (cam.y() < y0) {
+    faces.push_back(
+        {-Vec3::UnitY(), {Vec3(x0, y0, zg), Vec3(x1, y0, zg), Vec3(x1, y0, 0), Vec3(x0, y0, 0)}});
+  }
+  return faces;
+}
+
+// The part of the convex polygon where n . p >= d (Sutherland-Hodgman against one plane).
+std::vector<Vec3> ClipConvex(const std::vector<Vec3>& poly, const Vec3& n, double d) {
+  std::vector<Vec3> out;
+  for (std::size_t i = 0; i < poly.size(); ++i) {
+    const Vec3& a = poly[i];
+    const Vec3& b = poly[(i + 1) % poly.size()];
+    const double da = n.dot(a) - d, db = n.dot(b) - d;
+    if (da >= 0.0) out.push_back(a);
+    if ((da >= 0.0) != (db >= 0.0)) out.push_back(a + (b - a) * (da / (da - db)));
+  }
+  return out;
+}
+
+// Sets to `value` the pixels of `mask` whose centre (u, v) lies in the convex polygon (x, y
+// in pixels of the mask) by the half-open rule x_left <= u < x_right, y_top <= v < y_bottom,
+// as GL rasterises: polygons sharing an edge share no pixel and leave no gap.
+void FillConvex(const std::vector<Vec3>& poly, std::uint8_t value, cv::Mat* mask) {
+  if (poly.size() < 3) return;
+  double y_lo = 1e300, y_hi = -1e300;
+  for (const Vec3& p : poly) y_lo = std::min(y_lo, p.y()), y_hi = std::max(y_hi, p.y());
+  const int v0 = std::max(0, static_cast<int>(std::ceil(y_lo)));
+  const int v1 = std::min(mask->rows, static_cast<int>(std::ceil(y_hi)));
+  for (int v = v0; v < v1; ++v) {
+    double x_lo = 1e300, x_hi = -1e300;
+    for (std::size_t i = 0; i < poly.size(); ++i) {
+      const Vec3& a = poly[i];
+      const Vec3& b = poly[(i + 1) % poly.size()];
+      if ((v < a.y()) == (v < b.y())) continue;  // the edge does not cross the row's centre line
+      const double x = a.x() + (v - a.y()) * (b.x() - a.x()) / (b.y() - a.y());
+      x_lo = std::min(x_lo, x), x_hi = std::max(x_hi, x);
+    }
+    const int u0 = std::max(0, static_cast<int>(std::ceil(x_lo)));
+    const int u1 = std::min(mask->cols, static_cast<int>(std::ceil(x_hi)));
+    if (u0 < u1) std::memset(mask->ptr<std::uint8_t>(v) + u0, value, u1 - u0);
+  }
+}
+
 }  // namespace
 
 std::vector<Vec3> Occluder::Outline() const {
@@ -320,12 +387,8 @@ struct Renderer::Gl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy;  // OSMesa colour buffer (unused, kDummySize square RGBA)
   GLuint fbo = 0, colour = 0;       // the R8 framebuffer object and its renderbuffer
-  // The shadow's masks, one per plane (a texture the frame already draws from would make
-  // llvmpipe finish the frame so far before the upload), and the glare's lobe; made when first
-  // needed.
-  GLuint shadow_tex[2] = {0, 0};
-  GLuint glare_tex = 0;
-  int fbo_w = 0, fbo_h = 0;  // [px] its size
+  GLuint glare_tex = 0;             // the glare's lobe, made when first needed
+  int fbo_w = 0, fbo_h = 0;         // [px] its size
   GLuint ground_tex = 0, dot_tex = 0;
   std::optional<GroundParams> ground;  // what ground_tex holds
   // Marker textures by id (kept across Reset while the print albedo is unchanged).
@@ -570,9 +633,6 @@ Renderer::~Renderer() {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     glDeleteFramebuffers(1, &gl_->fbo);
     glDeleteRenderbuffers(1, &gl_->colour);
-    for (const GLuint t : gl_->shadow_tex) {
-      if (t) glDeleteTextures(1, &t);
-    }
     if (gl_->glare_tex) glDeleteTextures(1, &gl_->glare_tex);
     glDeleteTextures(1, &gl_->ground_tex);
     if (gl_->dot_tex) glDeleteTextures(1, &gl_->dot_tex);
@@ -598,15 +658,6 @@ void Renderer::DrawScene(const Pose& T_G_C) {
 
   const Vec3 cam = T_G_C.translation();
   const Vec3 sun = lighting_.sun_direction_G.normalized();
-  // The shadow's polygons on the ground (fixed in G: not for a moving dock) and on the dock's
-  // top, when they reach the view.
-  std::vector<std::vector<Vec3>> ground_shadow, top_shadow;
-  if (ShadowOn()) {
-    if (!T_D_G_) ground_shadow = ShadowPolygons(T_G_C, -dock_.height);
-    top_shadow = ShadowPolygons(T_G_C, 0.0);
-    if (!ShadowBox(T_G_C, ground_shadow)) ground_shadow.clear();
-    if (!ShadowBox(T_G_C, top_shadow)) top_shadow.clear();
-  }
   auto shade = [&](const Vec3& n, double albedo) {
     const float g = static_cast<float>(std::clamp(
         albedo * (lighting_.ambient + lighting_.sun * std::max(0.0, n.dot(sun))), 0.0, 1.0));
@@ -662,43 +713,14 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       m_map = T_C_G.matrix();
       glLoadMatrixd(M);
     }
-    if (!ground_shadow.empty()) {
-      // The dock's own sun shadow on the ground (its footprint swept along the sun) keeps the
-      // vehicle's off there.
-      const double dx = -sun.x() / sun.z() * dock_.height, dy = -sun.y() / sun.z() * dock_.height;
-      const double cx[4] = {x0, x1, x1, x0}, cy[4] = {y0, y0, y1, y1};
-      std::vector<std::vector<Vec3>> lit;
-      for (int i = 0; i < 4; ++i) {
-        const int j = (i + 1) % 4;
-        lit.push_back({Vec3(cx[i], cy[i], zg), Vec3(cx[j], cy[j], zg),
-                       Vec3(cx[j] + dx, cy[j] + dy, zg), Vec3(cx[i] + dx, cy[i] + dy, zg)});
-      }
-      for (const double d : {0.0, 1.0}) {
-        lit.push_back({Vec3(x0 + d * dx, y0 + d * dy, zg), Vec3(x1 + d * dx, y0 + d * dy, zg),
-                       Vec3(x1 + d * dx, y1 + d * dy, zg), Vec3(x0 + d * dx, y1 + d * dy, zg)});
-      }
-      DrawShadow(0, cam.z() - zg, ground_shadow, lit, std::nullopt);
-    }
   }
 
   // Dock box: the faces whose outer side the camera is on (convex: they never overlap).
   glDisable(GL_TEXTURE_2D);
   glBegin(GL_QUADS);
-  if (cam.x() > x1) {
-    shade(Vec3::UnitX(), albedo_.dock);
-    glVertex3d(x1, y0, zg), glVertex3d(x1, y1, zg), glVertex3d(x1, y1, 0), glVertex3d(x1, y0, 0);
-  }
-  if (cam.x() < x0) {
-    shade(-Vec3::UnitX(), albedo_.dock);
-    glVertex3d(x0, y0, zg), glVertex3d(x0, y1, zg), glVertex3d(x0, y1, 0), glVertex3d(x0, y0, 0);
-  }
-  if (cam.y() > y1) {
-    shade(Vec3::UnitY(), albedo_.dock);
-    glVertex3d(x0, y1, zg), glVertex3d(x1, y1, zg), glVertex3d(x1, y1, 0), glVertex3d(x0, y1, 0);
-  }
-  if (cam.y() < y0) {
-    shade(-Vec3::UnitY(), albedo_.dock);
-    glVertex3d(x0, y0, zg), glVertex3d(x1, y0, zg), glVertex3d(x1, y0, 0), glVertex3d(x0, y0, 0);
+  for (const DockFace& face : VisibleDockSides(dock_, cam)) {
+    shade(face.n, albedo_.dock);
+    for (const Vec3& p : face.corners) glVertex3d(p.x(), p.y(), p.z());
   }
   glEnd();
   if (cam.z() <= 0.0) return;  // below the dock top: the board is not visible
@@ -768,10 +790,6 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       for (const Vec3& p : o.Outline()) glVertex3d(p.x(), p.y(), p.z());
       glEnd();
     }
-  }
-  if (!top_shadow.empty()) {
-    // On the dock's top face (dock, sheet and markers): clipped to it.
-    DrawShadow(1, cam.z(), top_shadow, {}, std::array<double, 4>{x0, x1, y0, y1});
   }
 }
 
@@ -845,111 +863,109 @@ std::vector<std::vector<Vec3>> Renderer::ShadowPolygons(const Pose& T_G_C, doubl
   return out;
 }
 
-std::optional<std::array<int, 4>> Renderer::ShadowBox(
-    const Pose& T_G_C, const std::vector<std::vector<Vec3>>& polys) const {
-  if (polys.empty()) return std::nullopt;
-  const Pose T_C_G = T_G_C.inverse();
+std::vector<Vec3> Renderer::OnCanvas(const Pose& T_C_G, const std::vector<Vec3>& poly_G) const {
+  std::vector<Vec3> poly_C;
+  for (const Vec3& p_G : poly_G) poly_C.push_back(T_C_G * p_G);
+  poly_C = ClipConvex(poly_C, Vec3::UnitZ(), kNear);
   const double cx = camera_.cx + margin_, cy = camera_.cy + margin_;
-  double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
-  for (const auto& poly : polys) {
-    for (const Vec3& q_G : poly) {
-      const Vec3 p = T_C_G * q_G;
-      // Behind the camera: the polygon may reach anywhere in view.
-      if (!(p.z() > kNear)) return std::array<int, 4>{0, 0, canvas_w_, canvas_h_};
-      const double u = camera_.fx * p.x() / p.z() + camera_.skew * p.y() / p.z() + cx;
-      const double v = camera_.fy * p.y() / p.z() + cy;
-      u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
-    }
+  std::vector<Vec3> px;
+  for (const Vec3& p : poly_C) {
+    px.emplace_back(camera_.fx * p.x() / p.z() + camera_.skew * p.y() / p.z() + cx,
+                    camera_.fy * p.y() / p.z() + cy, 0.0);
   }
-  // Pixel i covers [i - 0.5, i + 0.5); one pixel more on each side.
-  const int x0 = std::max(0, static_cast<int>(std::floor(u0)) - 1);
-  const int y0 = std::max(0, static_cast<int>(std::floor(v0)) - 1);
-  const int x1 = std::min(canvas_w_, static_cast<int>(std::ceil(u1)) + 2);
-  const int y1 = std::min(canvas_h_, static_cast<int>(std::ceil(v1)) + 2);
-  if (x0 >= x1 || y0 >= y1) return std::nullopt;
-  return std::array<int, 4>{x0, y0, x1, y1};
+  // A pixel beyond the canvas on every side: coordinates stay small for the fill.
+  px = ClipConvex(px, Vec3::UnitX(), -1.0);
+  px = ClipConvex(px, -Vec3::UnitX(), -static_cast<double>(canvas_w_));
+  px = ClipConvex(px, Vec3::UnitY(), -1.0);
+  return ClipConvex(px, -Vec3::UnitY(), -static_cast<double>(canvas_h_));
 }
 
-void Renderer::DrawShadow(int plane, double depth, const std::vector<std::vector<Vec3>>& polys,
-                          const std::vector<std::vector<Vec3>>& lit,
-                          const std::optional<std::array<double, 4>>& clip) {
-  // The polygons' box on their plane, clipped.
-  double bx0 = 1e300, bx1 = -1e300, by0 = 1e300, by1 = -1e300;
-  for (const auto& poly : polys) {
-    for (const Vec3& q : poly) {
-      bx0 = std::min(bx0, q.x()), bx1 = std::max(bx1, q.x());
-      by0 = std::min(by0, q.y()), by1 = std::max(by1, q.y());
-    }
-  }
-  if (clip) {
-    bx0 = std::max(bx0, (*clip)[0]), bx1 = std::min(bx1, (*clip)[1]);
-    by0 = std::max(by0, (*clip)[2]), by1 = std::min(by1, (*clip)[3]);
-  }
-  if (!(bx0 < bx1 && by0 < by1)) return;
-  // Texels about a pixel's footprint straight below (a third of it), at most kShadowTexels a side.
-  const double texel = std::max({std::max(bx1 - bx0, by1 - by0) / kShadowTexels,
-                                 1.5 * depth / std::max(camera_.fx, camera_.fy), 1e-4});
-  const int cols = std::max(1, static_cast<int>(std::ceil((bx1 - bx0) / texel)));
-  const int rows = std::max(1, static_cast<int>(std::ceil((by1 - by0) / texel)));
-  const double tx = (bx1 - bx0) / cols, ty = (by1 - by0) / rows;  // [m] the texels' sides
+void Renderer::ShadeShadow(const Pose& T_G_C, cv::Mat* canvas) {
+  if (!ShadowOn()) return;
+  const Vec3 cam = T_G_C.translation();
+  const Vec3 cam_G = T_D_G_ ? Vec3(T_D_G_->inverse() * cam) : cam;
+  const double zg = -dock_.height;
+  const double x0 = dock_.centre_x - 0.5 * dock_.size_x, x1 = dock_.centre_x + 0.5 * dock_.size_x;
+  const double y0 = dock_.centre_y - 0.5 * dock_.size_y, y1 = dock_.centre_y + 0.5 * dock_.size_y;
+  // In painter's order: a polygon in shadow (true) or drawn over the shadow before it (false).
+  std::vector<std::pair<std::vector<Vec3>, bool>> layers;
   const Vec3 sun = lighting_.sun_direction_G.normalized();
-  const double direct = lighting_.sun * sun.z();  // on an upward face (> 0: ShadowPolygons)
-  const double lit_level = lighting_.ambient + direct;
-  const double f = (lit_level - lighting_.shadow_depth * direct) / lit_level;
-  // The mask: f where shadowed, 1 elsewhere; texel (r, c) is centred at (x0 + (c + 0.5) tx,
-  // y0 + (r + 0.5) ty).
-  // One more row and column of 1: what the bilinear sampling reads past the last texel.
-  shadow_mask_.create(rows + 1, cols + 1, CV_8UC1);
-  shadow_mask_.setTo(255);
-  constexpr int kShift = 8;
-  const auto fill = [&](const std::vector<Vec3>& poly, int value) {
-    std::vector<cv::Point> px;
-    for (const Vec3& q : poly) {
-      px.emplace_back(static_cast<int>(std::lround(((q.x() - bx0) / tx - 0.5) * (1 << kShift))),
-                      static_cast<int>(std::lround(((q.y() - by0) / ty - 0.5) * (1 << kShift))));
-    }
-    cv::fillConvexPoly(shadow_mask_, px, cv::Scalar(value), cv::LINE_8, kShift);
-  };
-  for (const auto& poly : polys) fill(poly, static_cast<int>(std::lround(255.0 * f)));
-  for (const auto& poly : lit) fill(poly, 255);
-  GLuint& tex = gl_->shadow_tex[plane];
-  if (!tex) {
-    // Storage made once (a new size every frame costs llvmpipe more than the upload).
-    glGenTextures(1, &tex);
-    Upload(tex, {cv::Mat(kShadowTexels + 1, kShadowTexels + 1, CV_8UC1, cv::Scalar(255))},
-           GL_NEAREST, GL_NEAREST, false);
-  }
-  glBindTexture(GL_TEXTURE_2D, tex);
-  glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cols + 1, rows + 1, GL_LUMINANCE, GL_UNSIGNED_BYTE,
-                  shadow_mask_.data);
-  const double texel_s = 1.0 / (kShadowTexels + 1);  // texture coordinate per texel
-  const double z = polys.front().front().z();
-  glEnable(GL_TEXTURE_2D);
-  glEnable(GL_BLEND);
-  glBlendFunc(GL_ZERO, GL_SRC_COLOR);  // destination * mask
-  glColor3f(1.f, 1.f, 1.f);
-  // Only the blocks of the mask that hold shadow: the silhouette fills a fraction of its box.
-  constexpr int kBlock = 16;  // [texels]
-  glBegin(GL_QUADS);
-  for (int r0 = 0; r0 < rows; r0 += kBlock) {
-    const int r1 = std::min(rows, r0 + kBlock);
-    for (int c0 = 0; c0 < cols; c0 += kBlock) {
-      const int c1 = std::min(cols, c0 + kBlock);
-      bool shadowed = false;
-      for (int r = r0; r < r1 && !shadowed; ++r) {
-        const std::uint8_t* m = shadow_mask_.ptr<std::uint8_t>(r);
-        shadowed = std::any_of(m + c0, m + c1, [](std::uint8_t v) { return v != 255; });
+  if (!T_D_G_ && cam_G.z() > zg) {
+    // On the ground (fixed in G: not for a moving dock), then what lies over it: the dock's own
+    // sun shadow (its footprint swept along the sun), its visible faces and the occluders.
+    for (auto& q : ShadowPolygons(T_G_C, zg)) layers.emplace_back(std::move(q), true);
+    if (!layers.empty()) {
+      const double dx = -sun.x() / sun.z() * dock_.height, dy = -sun.y() / sun.z() * dock_.height;
+      const double cx[4] = {x0, x1, x1, x0}, cy[4] = {y0, y0, y1, y1};
+      for (int i = 0; i < 4; ++i) {
+        const int j = (i + 1) % 4;
+        layers.push_back({{Vec3(cx[i], cy[i], zg), Vec3(cx[j], cy[j], zg),
+                           Vec3(cx[j] + dx, cy[j] + dy, zg), Vec3(cx[i] + dx, cy[i] + dy, zg)},
+                          false});
       }
-      if (!shadowed) continue;
-      const double xa = bx0 + c0 * tx, xb = bx0 + c1 * tx, ya = by0 + r0 * ty, yb = by0 + r1 * ty;
-      glTexCoord2d(c0 * texel_s, r0 * texel_s), glVertex3d(xa, ya, z);
-      glTexCoord2d(c1 * texel_s, r0 * texel_s), glVertex3d(xb, ya, z);
-      glTexCoord2d(c1 * texel_s, r1 * texel_s), glVertex3d(xb, yb, z);
-      glTexCoord2d(c0 * texel_s, r1 * texel_s), glVertex3d(xa, yb, z);
+      for (const double d : {0.0, 1.0}) {
+        layers.push_back({{Vec3(x0 + d * dx, y0 + d * dy, zg), Vec3(x1 + d * dx, y0 + d * dy, zg),
+                           Vec3(x1 + d * dx, y1 + d * dy, zg), Vec3(x0 + d * dx, y1 + d * dy, zg)},
+                          false});
+      }
+      for (const DockFace& face : VisibleDockSides(dock_, cam)) {
+        layers.push_back({{face.corners.begin(), face.corners.end()}, false});
+      }
+      if (cam.z() > 0.0) {
+        layers.push_back(
+            {{Vec3(x0, y0, 0), Vec3(x1, y0, 0), Vec3(x1, y1, 0), Vec3(x0, y1, 0)}, false});
+      }
+      for (const Occluder& o : occluders_) layers.emplace_back(o.Outline(), false);
     }
   }
-  glEnd();
-  glDisable(GL_BLEND);
+  if (cam.z() > 0.0) {
+    // On the dock's top face (dock, sheet, markers, the prints and occluders on it): clipped to it.
+    for (std::vector<Vec3> q : ShadowPolygons(T_G_C, 0.0)) {
+      q = ClipConvex(q, Vec3::UnitX(), x0);
+      q = ClipConvex(q, -Vec3::UnitX(), -x1);
+      q = ClipConvex(q, Vec3::UnitY(), y0);
+      q = ClipConvex(q, -Vec3::UnitY(), -y1);
+      if (q.size() >= 3) layers.emplace_back(std::move(q), true);
+    }
+  }
+  // Into the canvas, and the box (x0, y0)-(x1, y1) [px] of the shadowed ones.
+  const Pose T_C_G = T_G_C.inverse();
+  double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+  for (auto& [poly, shadowed] : layers) {
+    poly = OnCanvas(T_C_G, poly);
+    if (!shadowed) continue;
+    for (const Vec3& p : poly) {
+      u0 = std::min(u0, p.x()), u1 = std::max(u1, p.x());
+      v0 = std::min(v0, p.y()), v1 = std::max(v1, p.y());
+    }
+  }
+  const int bx0 = std::max(0, static_cast<int>(std::floor(u0)) - 1);
+  const int by0 = std::max(0, static_cast<int>(std::floor(v0)) - 1);
+  const int bx1 = std::min(canvas_w_, static_cast<int>(std::ceil(u1)) + 2);
+  const int by1 = std::min(canvas_h_, static_cast<int>(std::ceil(v1)) + 2);
+  if (bx0 >= bx1 || by0 >= by1) return;
+  // A shadowed point keeps (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its level (an
+  // upward face): the mask over the box holds that share in 1/255 (255 where unshadowed).
+  const double direct = lighting_.sun * sun.z();  // > 0 (ShadowPolygons)
+  const double lit_level = lighting_.ambient + direct;
+  const auto shade = static_cast<std::uint8_t>(
+      std::lround(255.0 * (lit_level - lighting_.shadow_depth * direct) / lit_level));
+  shadow_mask_.create(by1 - by0, bx1 - bx0, CV_8UC1);
+  shadow_mask_.setTo(255);
+  const Vec3 origin(bx0, by0, 0.0);
+  for (auto& [poly, shadowed] : layers) {
+    for (Vec3& p : poly) p -= origin;
+    FillConvex(poly, shadowed ? shade : 255, &shadow_mask_);
+  }
+  // value * mask / 255, rounded as GL's unorm blend; exact for 255 (16-bit lanes suffice).
+  for (int v = by0; v < by1; ++v) {
+    std::uint8_t* d = canvas->ptr<std::uint8_t>(v) + bx0;
+    const std::uint8_t* k = shadow_mask_.ptr<std::uint8_t>(v - by0);
+    for (int u = 0; u < bx1 - bx0; ++u) {
+      const auto x = static_cast<std::uint16_t>(d[u] * k[u] + 128);
+      d[u] = static_cast<std::uint8_t>((x + (x >> 8)) >> 8);
+    }
+  }
 }
 
 void Renderer::ReadPixels(cv::Mat* dst) {
@@ -967,6 +983,7 @@ const cv::Mat& Renderer::RenderPinhole(const Pose& T_G_C) {
   MakeCurrent();
   DrawScene(T_G_C);
   ReadPixels(&canvas_);
+  ShadeShadow(T_G_C, &canvas_);
   return canvas_;
 }
 
@@ -1060,6 +1077,7 @@ void Renderer::Render(const Pose& T_G_C, cv::Mat* out) {
   MakeCurrent();
   DrawScene(T_G_C);
   ReadPixels(out);
+  ShadeShadow(T_G_C, out);
 }
 
 cv::Mat Renderer::Render(const Pose& T_G_C) {

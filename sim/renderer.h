@@ -13,12 +13,14 @@
 // onto the dock's top plane (clipped to the top face: dock, sheet and markers) and onto the
 // ground, and there the direct light is cut by d: a shadowed point keeps
 // (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its grey level. Per plane the polygons
-// are filled on the CPU into one mask over their box (texels about a third of a pixel's
-// footprint, at most 512 a side; overlaps darken once), which one bilinear-sampled quad
-// multiplies into the image. On the ground the part the dock blocks (the dock's own sun shadow,
-// not drawn itself) gets none. Skipped when the polygons' image box misses the view. Not
-// modelled: shadows on the dock's sides, the bow of the sheet, and on the ground of a moving
-// dock.
+// are projected into the read-back canvas (clipped to the near plane) and filled on the CPU,
+// at pixel centres as GL rasterises, into one mask over their box, in painter's order with
+// what is drawn over them: on the ground, the dock's own sun shadow (not drawn itself), the
+// dock's visible faces and the occluders stay lit; on the top, clipped to it, everything on it
+// darkens. Overlaps darken once. The masked pixels are scaled as GL's blend would (value * m /
+// 255, rounded): a CPU pass over the box costs a fraction of a blended quad's fill on llvmpipe.
+// Not modelled: shadows on the dock's sides, the bow of the sheet, and on the ground of a
+// moving dock.
 // Glare (lighting.gloss g > 0): glossy paper adds a specular highlight to the sheet (paper,
 // markers and dot alike) of g * sun * exp(-a^2 / (2 w^2)), w = gloss_width, a the angle between
 // the sun direction and the camera ray mirrored in the sheet. Drawn additively (saturating at
@@ -233,15 +235,11 @@ class Renderer {
   // The caster's polygons in G, projected along the sun onto the plane z = z0 (q_G), or empty
   // when the sun or the caster leave no shadow there.
   std::vector<std::vector<Vec3>> ShadowPolygons(const Pose& T_G_C, double z0) const;
-  // Their canvas bounding box (x0, y0, x1, y1) [px], clipped to the canvas; empty: not in view.
-  std::optional<std::array<int, 4>> ShadowBox(const Pose& T_G_C,
-                                              const std::vector<std::vector<Vec3>>& polys) const;
-  // Darkens the polygons (on plane 0, the ground, or 1, the dock's top, seen from `depth` [m]
-  // above it) by the shadow's factor for an upward face, each pixel once, except where a `lit`
-  // polygon lies; only inside `clip` (x0, x1, y0, y1 [m]) when given.
-  void DrawShadow(int plane, double depth, const std::vector<std::vector<Vec3>>& polys,
-                  const std::vector<std::vector<Vec3>>& lit,
-                  const std::optional<std::array<double, 4>>& clip);
+  // A convex polygon in G as canvas pixel coordinates (x, y, 0), clipped to the near plane and
+  // to one pixel beyond the canvas; empty when none of it is in view.
+  std::vector<Vec3> OnCanvas(const Pose& T_C_G, const std::vector<Vec3>& poly_G) const;
+  // Darkens the vehicle's shadow (header) in the read-back canvas of the view from T_G_C.
+  void ShadeShadow(const Pose& T_G_C, cv::Mat* canvas);
   // The glare's highlight (header) on the sheet at height z, seen from cam_G.
   void DrawGlare(const Vec3& cam_G, double z);
   // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`.
@@ -264,7 +262,7 @@ class Renderer {
   int margin_ = 0;
   int canvas_w_ = 0, canvas_h_ = 0;
   cv::Mat canvas_;       // CV_8UC1 canvas (pinhole image)
-  cv::Mat shadow_mask_;  // the shadow's mask on one plane (DrawShadow), reused
+  cv::Mat shadow_mask_;  // the shadow's mask over its canvas box (ShadeShadow), reused
   // Distortion remap, per output pixel (row-major): canvas offset of the top-left source pixel
   // and the bilinear weights (x fraction | y fraction << 8, in 1/256 px).
   std::vector<std::int32_t> src_offset_;
