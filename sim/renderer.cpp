@@ -590,12 +590,37 @@ void Renderer::set_clutter(const std::vector<ClutterItem>& items) {
   for (const ClutterItem& c : clutter_) clutter_tex_.push_back(c.id >= 0 ? MarkerTex(c.id) : 0);
 }
 
-void Renderer::DrawClutter(double z, float light) {
+bool Renderer::OffCanvas(const Pose& T_C_X, const std::array<Vec3, 4>& quad_X) const {
+  const double cx = camera_.cx + margin_, cy = camera_.cy + margin_;
+  bool left = true, right = true, above = true, below = true;
+  for (const Vec3& q : quad_X) {
+    const Vec3 p = T_C_X * q;
+    if (!(p.z() > kNear)) return false;  // reaching behind the camera: may be anywhere
+    const double u = camera_.fx * p.x() / p.z() + camera_.skew * p.y() / p.z() + cx;
+    const double v = camera_.fy * p.y() / p.z() + cy;
+    // A pixel of slack beyond the canvas's edges (u, v = -0.5 and size - 0.5).
+    left = left && u < -1.5, right = right && u > canvas_w_ + 0.5;
+    above = above && v < -1.5, below = below && v > canvas_h_ + 0.5;
+  }
+  return left || right || above || below;
+}
+
+void Renderer::DrawClutter(double z, float light, const Pose& T_C_X) {
   const double cell_quiet = static_cast<double>(kMarginTexels) / kTexelsPerCell;
   for (std::size_t i = 0; i < clutter_.size(); ++i) {
     const ClutterItem& c = clutter_[i];
     if (c.p_G.z() != z) continue;
     const double ca = std::cos(c.yaw), sa = std::sin(c.yaw);
+    // Out of view (most of them, near the dock): not drawn, which changes no pixel.
+    const double outer = clutter_tex_[i] != 0
+                             ? 0.5 * c.side + c.side / board_.MarkerCells() * cell_quiet
+                             : 0.5 * c.side * (1.0 + 2.0 * kClutterQuiet);
+    std::array<Vec3, 4> corners;
+    for (int k = 0; k < 4; ++k) {
+      const double x = (k == 0 || k == 1) ? outer : -outer, y = (k == 0 || k == 3) ? outer : -outer;
+      corners[k] = Vec3(c.p_G.x() + ca * x - sa * y, c.p_G.y() + sa * x + ca * y, z);
+    }
+    if (OffCanvas(T_C_X, corners)) continue;
     // Corners of the square of half side h, in the order of the board's textured squares.
     const auto quad = [&](double h, bool textured) {
       const double corner[4][2] = {{h, h}, {h, -h}, {-h, -h}, {-h, h}};
@@ -708,7 +733,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
       quad(x1, y0, g, y1);
     }
     glEnd();
-    if (!clutter_.empty()) DrawClutter(zg, up_light);
+    if (!clutter_.empty()) DrawClutter(zg, up_light, T_D_G_ ? T_C_G * *T_D_G_ : T_C_G);
     if (T_D_G_) {
       m_map = T_C_G.matrix();
       glLoadMatrixd(M);
@@ -730,7 +755,7 @@ void Renderer::DrawScene(const Pose& T_G_C) {
   shade(up, albedo_.dock);
   glVertex3d(x0, y0, 0), glVertex3d(x1, y0, 0), glVertex3d(x1, y1, 0), glVertex3d(x0, y1, 0);
   glEnd();
-  if (!clutter_.empty()) DrawClutter(0.0, up_light);
+  if (!clutter_.empty()) DrawClutter(0.0, up_light, T_C_G);
   glDisable(GL_TEXTURE_2D);
   glBegin(GL_QUADS);
   // The sheet (white paper).

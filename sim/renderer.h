@@ -242,8 +242,11 @@ class Renderer {
   void ShadeShadow(const Pose& T_G_C, cv::Mat* canvas);
   // The glare's highlight (header) on the sheet at height z, seen from cam_G.
   void DrawGlare(const Vec3& cam_G, double z);
-  // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`.
-  void DrawClutter(double z, float light);
+  // The look-alikes lying on the plane z (the ground or the dock's top), lit by `light`; T_C_X
+  // takes their frame (G, or the deck frame D) to the camera.
+  void DrawClutter(double z, float light, const Pose& T_C_X);
+  // Whether the quad (in a frame X, T_C_X to the camera) lies wholly beyond one canvas edge.
+  bool OffCanvas(const Pose& T_C_X, const std::array<Vec3, 4>& quad_X) const;
   unsigned MarkerTex(int id);  // the texture of marker `id` of the board's dictionary (cached)
   bool ShadowOn() const { return lighting_.shadow_depth > 0.0 && !caster_.polygons_B.empty(); }
 
