@@ -134,6 +134,7 @@ BENCHMARK(BM_FullPipeline)
 // under the camera, all of it on the dock's top and in view, where 3's falls partly aside).
 //   LP_NUM_THREADS=1 build/sim_render_bench --benchmark_filter=Effects --benchmark_repetitions=5
 //     --benchmark_report_aggregates_only=true      (ratio of medians: effect / none)
+// On a shared machine add --benchmark_enable_random_interleaving=true (load changes hit all).
 void BM_Effects(benchmark::State& state) {
   const estimator::Board board = estimator::LoadBoard(kBoard);
   const CameraModel cam = LoadCameraModel(kCamera);
