@@ -275,6 +275,9 @@ std::vector<Vec3> ClipConvex(const std::vector<Vec3>& poly, const Vec3& n, doubl
   return out;
 }
 
+// x clamped to [0, n] and then an int (a point near the horizon projects beyond any int).
+int PixelIndex(double x, int n) { return static_cast<int>(std::clamp(x, 0.0, 1.0 * n)); }
+
 // Sets to `value` the pixels of `mask` whose centre (u, v) lies in the convex polygon (x, y
 // in pixels of the mask) by the half-open rule x_left <= u < x_right, y_top <= v < y_bottom,
 // as GL rasterises: polygons sharing an edge share no pixel and leave no gap.
@@ -282,8 +285,8 @@ void FillConvex(const std::vector<Vec3>& poly, std::uint8_t value, cv::Mat* mask
   if (poly.size() < 3) return;
   double y_lo = 1e300, y_hi = -1e300;
   for (const Vec3& p : poly) y_lo = std::min(y_lo, p.y()), y_hi = std::max(y_hi, p.y());
-  const int v0 = std::max(0, static_cast<int>(std::ceil(y_lo)));
-  const int v1 = std::min(mask->rows, static_cast<int>(std::ceil(y_hi)));
+  const int v0 = PixelIndex(std::ceil(y_lo), mask->rows);
+  const int v1 = PixelIndex(std::ceil(y_hi), mask->rows);
   for (int v = v0; v < v1; ++v) {
     double x_lo = 1e300, x_hi = -1e300;
     for (std::size_t i = 0; i < poly.size(); ++i) {
@@ -293,8 +296,8 @@ void FillConvex(const std::vector<Vec3>& poly, std::uint8_t value, cv::Mat* mask
       const double x = a.x() + (v - a.y()) * (b.x() - a.x()) / (b.y() - a.y());
       x_lo = std::min(x_lo, x), x_hi = std::max(x_hi, x);
     }
-    const int u0 = std::max(0, static_cast<int>(std::ceil(x_lo)));
-    const int u1 = std::min(mask->cols, static_cast<int>(std::ceil(x_hi)));
+    const int u0 = PixelIndex(std::ceil(x_lo), mask->cols);
+    const int u1 = PixelIndex(std::ceil(x_hi), mask->cols);
     if (u0 < u1) std::memset(mask->ptr<std::uint8_t>(v) + u0, value, u1 - u0);
   }
 }
@@ -964,10 +967,11 @@ void Renderer::ShadeShadow(const Pose& T_G_C, cv::Mat* canvas) {
       v0 = std::min(v0, p.y()), v1 = std::max(v1, p.y());
     }
   }
-  const int bx0 = std::max(0, static_cast<int>(std::floor(u0)) - 1);
-  const int by0 = std::max(0, static_cast<int>(std::floor(v0)) - 1);
-  const int bx1 = std::min(canvas_w_, static_cast<int>(std::ceil(u1)) + 2);
-  const int by1 = std::min(canvas_h_, static_cast<int>(std::ceil(v1)) + 2);
+  if (!(u0 <= u1 && v0 <= v1)) return;  // nothing shadowed
+  const int bx0 = std::max(0, PixelIndex(std::floor(u0), canvas_w_) - 1);
+  const int by0 = std::max(0, PixelIndex(std::floor(v0), canvas_h_) - 1);
+  const int bx1 = std::min(canvas_w_, PixelIndex(std::ceil(u1), canvas_w_) + 2);
+  const int by1 = std::min(canvas_h_, PixelIndex(std::ceil(v1), canvas_h_) + 2);
   if (bx0 >= bx1 || by0 >= by1) return;
   // A shadowed point keeps (ambient + (1 - d) sun n.l) / (ambient + sun n.l) of its level (an
   // upward face): the mask over the box holds that share in 1/255 (255 where unshadowed).
