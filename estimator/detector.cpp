@@ -727,7 +727,9 @@ struct CellRead {
   int other = 0;          // the fewest errors of the three other rotations
 };
 
-CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8_t>& cells, int n) {
+// The mean of the values where the code is white and where it is black; false without both.
+bool CodeMeans(const std::vector<double>& v, const std::vector<std::uint8_t>& cells, double* white,
+               double* black) {
   double w = 0.0, b = 0.0;
   int nw = 0, nb = 0;
   for (std::size_t i = 0; i < v.size(); ++i) {
@@ -739,10 +741,16 @@ CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8
       ++nb;
     }
   }
+  if (nw == 0 || nb == 0) return false;
+  *white = w / nw;
+  *black = b / nb;
+  return true;
+}
+
+CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8_t>& cells, int n) {
   CellRead out;
-  if (nw == 0 || nb == 0) return out;
-  w /= nw;
-  b /= nb;
+  double w = 0.0, b = 0.0;
+  if (!CodeMeans(v, cells, &w, &b)) return out;
   out.contrast = w - b;
   const double mid = 0.5 * (w + b);
   out.other = n * n;
@@ -763,7 +771,7 @@ CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8
 }  // namespace
 
 std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const Detections& found,
-                                                     const Pose& T_G_C, double search,
+                                                     const Pose& T_G_C,
                                                      const RecoveryConfig& config) const {
   std::vector<MarkerDetection> out;
   if (!camera_ || image.empty()) return out;
@@ -804,36 +812,30 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
       for (int c = 0; c < n; ++c) centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
     const std::vector<std::uint8_t>& code = cells_[k];
     // Coarse (a third of a cell apart) then fine (1 px) around the best coarse shift.
-    const int reach_px = static_cast<int>(std::ceil(std::max(search, config.search_rate * side)));
+    const int reach_px =
+        static_cast<int>(std::ceil(std::max(config.search, config.search_rate * side)));
     const int coarse = std::max(1, static_cast<int>(side / n / 3.0));
     double best = -1.0;
     EdgeLevels levels;
     cv::Point2f shift(0, 0);
+    std::vector<double> v(centres.size());
     const auto score_at = [&](int dx, int dy) {
-      double w = 0.0, b = 0.0, sq = 0.0, sum = 0.0;
-      int nw = 0;
+      double sq = 0.0, sum = 0.0;
       for (std::size_t j = 0; j < centres.size(); ++j) {
-        double v = 0.0;
-        if (!Sample(grey, centres[j].x + dx, centres[j].y + dy, &v)) return;
-        sum += v;
-        sq += v * v;
-        if (code[j]) {
-          w += v;
-          ++nw;
-        } else {
-          b += v;
-        }
+        if (!Sample(grey, centres[j].x + dx, centres[j].y + dy, &v[j])) return;
+        sum += v[j];
+        sq += v[j] * v[j];
       }
-      const int nb = static_cast<int>(centres.size()) - nw;
-      if (nw == 0 || nb == 0) return;
+      double w = 0.0, b = 0.0;
+      if (!CodeMeans(v, code, &w, &b)) return;
       const double cnt = static_cast<double>(centres.size());
       const double var = sq / cnt - (sum / cnt) * (sum / cnt);
       if (var <= 1e-9) return;
-      const double score = (w / nw - b / nb) / std::sqrt(var);
+      const double score = (w - b) / std::sqrt(var);
       if (score > best) {
         best = score;
-        levels.ink = b / nb;
-        levels.paper = w / nw;
+        levels.ink = b;
+        levels.paper = w;
         shift = cv::Point2f(static_cast<float>(dx), static_cast<float>(dy));
       }
     };
@@ -845,7 +847,6 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
     if (best <= 0.0) continue;
     for (cv::Point2f& c : m.corners) c += shift;
     if (!RefineEdges(grey, &m, &levels)) continue;
-    std::vector<double> v;
     if (!ReadCells(grey, CellGrid(m.corners, n), &v)) continue;
     const CellRead read = CompareCells(v, code, n);
     if (read.contrast < config.min_contrast || read.errors > config.max_cell_errors ||

@@ -134,10 +134,9 @@ struct Detections {
   // no bits (DICT_ARUCO_ORIGINAL and OpenCV 4.6's AprilTag ones), so it finds exactly the same
   // board markers without scanning every code for each dark blob that passes the border check).
   std::vector<int> unknown_ids;
-  std::vector<int> recovered_ids;  // markers found by MarkerDetector::Recover, not by ArUco
-  bool used_roi = false;           // the result came from the region of interest
-  cv::Rect searched;               // the region that produced the result [px]
-  double pyramid_scale = 1.0;      // [-] downscale of the search image (1: full resolution)
+  bool used_roi = false;       // the result came from the region of interest
+  cv::Rect searched;           // the region that produced the result [px]
+  double pyramid_scale = 1.0;  // [-] downscale of the search image (1: full resolution)
 };
 
 class MarkerDetector {
@@ -157,14 +156,13 @@ class MarkerDetector {
 
   // The positioned board markers missing from `found` that the camera pose T_G_C predicts fully
   // in view and at least config.min_side big, each looked for near its prediction: the shift
-  // within `search` px whose cells best match its code (incl. the quiet zone around it), then
+  // within config.search px whose cells best match its code (incl. the quiet zone around it), then
   // its edges (a robust line fit per side, so an occluded stretch does not pull it). Kept only
   // when the cells read as its code at most max_cell_errors wrong, every other rotation of the
   // code at least min_rotation_margin worse, white over black by min_contrast. Needs the
   // camera model (constructor); without it returns nothing. Ascending id.
   std::vector<MarkerDetection> Recover(const cv::Mat& image, const Detections& found,
-                                       const Pose& T_G_C, double search,
-                                       const RecoveryConfig& config) const;
+                                       const Pose& T_G_C, const RecoveryConfig& config) const;
 
   const DetectorConfig& config() const { return config_; }
   const Board& board() const { return board_; }

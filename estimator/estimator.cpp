@@ -149,30 +149,25 @@ void FrameEstimator::RecoverMissing(const cv::Mat& image, const VbpeaPrior& prio
                                     const std::optional<Pose>& predicted_T_G_C,
                                     FrameEstimate* e) const {
   const RecoveryConfig& rc = config_.recovery;
-  // From an earlier frame's pose a second pass follows from the pose the first one gave.
-  for (int pass = 0; pass < 2; ++pass) {
-    std::optional<Pose> from;
-    if (e->vbpea.ok) {
-      from = e->vbpea.T_G_C;
-    } else if (predicted_T_G_C) {
-      from = predicted_T_G_C;
-    } else if (recent_ && frames_since_recent_ < rc.max_frames) {
-      from = recent_;
-    }
-    if (!from || (pass == 1 && !e->vbpea.ok)) return;
-    const bool same_frame = e->vbpea.ok;
-    std::vector<MarkerDetection> more =
-        detector_.Recover(image, e->detections, *from, rc.search, rc);
-    if (more.empty()) return;
-    for (const MarkerDetection& m : more) {
-      e->detections.markers.push_back(m);
-      e->detections.recovered_ids.push_back(m.id);
-    }
+  // Adds what Recover finds from `from` and solves again; false when it found nothing.
+  const auto add = [&](const Pose& from) {
+    const std::vector<MarkerDetection> more = detector_.Recover(image, e->detections, from, rc);
+    if (more.empty()) return false;
+    e->detections.markers.insert(e->detections.markers.end(), more.begin(), more.end());
     std::sort(e->detections.markers.begin(), e->detections.markers.end(),
               [](const MarkerDetection& a, const MarkerDetection& b) { return a.id < b.id; });
     e->vbpea = EstimatePose(e->detections, board_, camera_, mount_, config_.vbpea, prior);
-    if (same_frame) return;
+    return true;
+  };
+  if (e->vbpea.ok) {
+    add(e->vbpea.T_G_C);
+    return;
   }
+  const std::optional<Pose> from =
+      predicted_T_G_C ? predicted_T_G_C
+                      : (frames_since_recent_ < rc.max_frames ? recent_ : std::nullopt);
+  // From an earlier pose, a second pass follows from the pose the first one gave.
+  if (from && add(*from) && e->vbpea.ok) add(e->vbpea.T_G_C);
 }
 
 FrameEstimate FrameEstimator::Process(const cv::Mat& image,

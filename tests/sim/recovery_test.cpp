@@ -66,7 +66,7 @@ TEST(Recovery, FindsOccludedMarkersWhereThePoseSaysAndNowhereElse) {
     // A prediction a few pixels off: the camera 1 % of its height aside.
     Pose T_pred = T_G_C;
     T_pred.translation() += Vec3(0.01 * h, -0.005 * h, 0.0);
-    const auto found = detector.Recover(covered_img, seen, T_pred, rc.search, rc);
+    const auto found = detector.Recover(covered_img, seen, T_pred, rc);
     for (const estimator::MarkerDetection& m : found) {
       const estimator::MarkerDetection* t = FindId(truth, m.id);
       if (t == nullptr) continue;  // ArUco misses it even without occluders
@@ -84,8 +84,7 @@ TEST(Recovery, FindsOccludedMarkersWhereThePoseSaysAndNowhereElse) {
     // Nothing where the pose puts no board.
     Pose T_off = T_G_C;
     T_off.translation() += Vec3(0.3, -0.3, 0.0);
-    false_finds +=
-        static_cast<int>(detector.Recover(covered_img, seen, T_off, rc.search, rc).size());
+    false_finds += static_cast<int>(detector.Recover(covered_img, seen, T_off, rc).size());
   }
   std::printf(
       "ArUco missed %d board markers under the occluders, recovered %d (corner error mean "
