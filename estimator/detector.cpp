@@ -111,6 +111,8 @@ const config::Schema<RecoveryConfig>& RecoveryConfigSchema() {
               "an earlier frame's pose predicts this many frames on (0: this frame's only)");
     s.Number("max_prediction_age", &R::max_prediction_age, "s", "[0, 10]",
              "the flight stack's fused pose predicts this long after the latest detection");
+    s.Integer("close_max", &R::close_max, "px", "[0, 15]",
+              "no pose, no marker: search again closed with kernels 3, 5, ... up to this");
     return s;
   }();
   return schema;
@@ -542,7 +544,7 @@ bool MarkerDetector::RefineEdges(const cv::Mat& grey, MarkerDetection* m,
       if (hi - lo < 20.0) continue;  // no edge contrast here
       if (levels) {
         const double range = levels->paper - levels->ink;
-        if (lo > levels->ink + 0.3 * range || hi < levels->paper - 0.3 * range) continue;
+        if (lo > levels->ink + 0.3 * range || hi < levels->ink + 0.5 * range) continue;
       }
       const double mid = 0.5 * (lo + hi);
       // The crossing nearest the initial edge position (j = 0), dark (inside) to bright.
@@ -770,6 +772,37 @@ CellRead CompareCells(const std::vector<double>& v, const std::vector<std::uint8
 
 }  // namespace
 
+Detections MarkerDetector::DetectClosed(const cv::Mat& image, int max_kernel) const {
+  if (image.empty()) throw std::invalid_argument("detector: empty image");
+  const cv::Mat grey = Grey(image);
+  cv::Mat closed;
+  for (int k = 3; k <= max_kernel; k += 2) {
+    cv::morphologyEx(grey, closed, cv::MORPH_CLOSE,
+                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    Detections d = Detect(closed);
+    if (std::none_of(d.markers.begin(), d.markers.end(),
+                     [](const MarkerDetection& m) { return m.positioned; }))
+      continue;
+    // The edges measured again on the frame itself, robustly (the cable's stretch an outlier):
+    // the closing clips a square's corners and leaves a wedge where the cable met the border.
+    for (MarkerDetection& m : d.markers) {
+      const std::size_t k = static_cast<std::size_t>(
+          std::find_if(board_.markers.begin(), board_.markers.end(),
+                       [&](const BoardMarker& b) { return b.id == m.id; }) -
+          board_.markers.begin());
+      std::vector<double> v;
+      EdgeLevels levels;
+      if (k >= cells_.size() || cells_[k].empty() ||
+          !ReadCells(grey, CellGrid(m.corners, board_.MarkerCells()), &v) ||
+          !CodeMeans(v, cells_[k], &levels.paper, &levels.ink))
+        continue;
+      RefineEdges(grey, &m, &levels);
+    }
+    return d;
+  }
+  return {};
+}
+
 std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const Detections& found,
                                                      const Pose& T_G_C,
                                                      const RecoveryConfig& config) const {
@@ -804,31 +837,45 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
     for (int j = 0; j < 4; ++j)
       side = std::min(side, static_cast<double>(cv::norm(m.corners[(j + 1) % 4] - m.corners[j])));
     if (side < config.min_side) continue;
-    // The shift whose cell centres best match the code: the largest white-over-black
-    // difference per unit of the samples' spread (their correlation with the code).
+    // The shift whose samples best match the code: the largest white-over-black difference per
+    // unit of the samples' spread (their correlation with the code). Coarse: the cell centres,
+    // a third of a cell apart, which tolerates the prediction's scale and rotation. Fine: 1 px
+    // apart, three by three samples per cell (a third of a cell from its centre), which peaks
+    // only where the cells line up, so the edges start within the reach of their search.
     const CellGrid g0(m.corners, n);
-    std::vector<cv::Point2d> centres;
-    for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
     const std::vector<std::uint8_t>& code = cells_[k];
-    // Coarse (a third of a cell apart) then fine (1 px) around the best coarse shift.
+    std::vector<cv::Point2d> centres, spread;
+    std::vector<std::uint8_t> spread_code;
+    for (int r = 0; r < n; ++r) {
+      for (int c = 0; c < n; ++c) {
+        centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
+        for (int i = -1; i <= 1; ++i) {
+          for (int j = -1; j <= 1; ++j) {
+            spread.push_back(g0.At((c + 0.5 + j / 3.0) / n, (r + 0.5 + i / 3.0) / n));
+            spread_code.push_back(code[static_cast<std::size_t>(r * n + c)]);
+          }
+        }
+      }
+    }
     const int reach_px =
         static_cast<int>(std::ceil(std::max(config.search, config.search_rate * side)));
     const int coarse = std::max(1, static_cast<int>(side / n / 3.0));
     double best = -1.0;
     EdgeLevels levels;
     cv::Point2f shift(0, 0);
-    std::vector<double> v(centres.size());
-    const auto score_at = [&](int dx, int dy) {
+    std::vector<double> v;
+    const auto score_at = [&](const std::vector<cv::Point2d>& pts,
+                              const std::vector<std::uint8_t>& bits, int dx, int dy) {
+      v.resize(pts.size());
       double sq = 0.0, sum = 0.0;
-      for (std::size_t j = 0; j < centres.size(); ++j) {
-        if (!Sample(grey, centres[j].x + dx, centres[j].y + dy, &v[j])) return;
+      for (std::size_t j = 0; j < pts.size(); ++j) {
+        if (!Sample(grey, pts[j].x + dx, pts[j].y + dy, &v[j])) return;
         sum += v[j];
         sq += v[j] * v[j];
       }
       double w = 0.0, b = 0.0;
-      if (!CodeMeans(v, code, &w, &b)) return;
-      const double cnt = static_cast<double>(centres.size());
+      if (!CodeMeans(v, bits, &w, &b)) return;
+      const double cnt = static_cast<double>(pts.size());
       const double var = sq / cnt - (sum / cnt) * (sum / cnt);
       if (var <= 1e-9) return;
       const double score = (w - b) / std::sqrt(var);
@@ -840,10 +887,12 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
       }
     };
     for (int dy = -reach_px; dy <= reach_px; dy += coarse)
-      for (int dx = -reach_px; dx <= reach_px; dx += coarse) score_at(dx, dy);
+      for (int dx = -reach_px; dx <= reach_px; dx += coarse) score_at(centres, code, dx, dy);
+    if (best <= 0.0) continue;
     const int cx = static_cast<int>(shift.x), cy = static_cast<int>(shift.y);
+    best = -1.0;
     for (int dy = cy - coarse + 1; dy < cy + coarse; ++dy)
-      for (int dx = cx - coarse + 1; dx < cx + coarse; ++dx) score_at(dx, dy);
+      for (int dx = cx - coarse + 1; dx < cx + coarse; ++dx) score_at(spread, spread_code, dx, dy);
     if (best <= 0.0) continue;
     for (cv::Point2f& c : m.corners) c += shift;
     if (!RefineEdges(grey, &m, &levels)) continue;

@@ -108,13 +108,18 @@ struct RecoveryConfig {
   bool enabled = false;
   double min_side = 18.0;       // [px] a missing marker is looked for when predicted this big
   double search = 8.0;          // [px] translation searched around the prediction, at least
-  double search_rate = 0.0;     // [-] ... this fraction of the marker's predicted side
+  double search_rate = 0.5;     // [-] ... this fraction of the marker's predicted side
   int max_cell_errors = 8;      // [cells] of the marker's cells (7 x 7 for a 5 x 5 code) read wrong
   int min_rotation_margin = 6;  // [cells] by which each other rotation of the code reads worse
   double min_contrast = 25.0;   // [grey levels] white cells' mean over black cells'
   int max_frames = 3;           // [frames] an earlier frame's pose predicts this many frames on
   // [s] the flight stack's fused pose predicts for this long after the latest detection
   double max_prediction_age = 1.0;
+  // [px] With no pose to predict from and no board marker found, the frame is searched again
+  // after a grey closing (square kernels 3, 5, ... up to this side; 0: never), which fills dark
+  // strokes narrower than the kernel: a cable across a marker's border or code, while the
+  // marker's cells, wider, stay (MarkerDetector::DetectClosed).
+  int close_max = 5;
 };
 const config::Schema<RecoveryConfig>& RecoveryConfigSchema();
 // Rejects unknown keys (config::Map::Finish), a window max below its min or an even window size.
@@ -164,6 +169,11 @@ class MarkerDetector {
   std::vector<MarkerDetection> Recover(const cv::Mat& image, const Detections& found,
                                        const Pose& T_G_C, const RecoveryConfig& config) const;
 
+  // The whole frame searched after a grey closing with a square kernel of side 3, then 5, ...
+  // up to max_kernel, until one finds a positioned board marker; corners are refined on the
+  // closed image (the stroke gone from the edges). Empty when none does.
+  Detections DetectClosed(const cv::Mat& image, int max_kernel) const;
+
   const DetectorConfig& config() const { return config_; }
   const Board& board() const { return board_; }
 
@@ -184,9 +194,10 @@ class MarkerDetector {
   struct EdgeLevels {
     double ink = 0.0, paper = 255.0;
   };
-  // With levels (Recover): a profile counts only when it runs from near the ink's level to near
-  // the paper's (not across an occluder's edge), and each side's line is fitted again without
-  // its outlying points. False when the corners were kept as they were.
+  // With levels (Recover): a profile counts only when it runs from near the ink's level to at
+  // least halfway to the paper's (the vehicle's shadow darkens the paper; a leaf's or a cable's
+  // edge stays darker), and each side's line is fitted again without its outlying points. False
+  // when the corners were kept as they were.
   bool RefineEdges(const cv::Mat& grey, MarkerDetection* m,
                    const EdgeLevels* levels = nullptr) const;
 

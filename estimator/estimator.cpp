@@ -168,6 +168,15 @@ void FrameEstimator::RecoverMissing(const cv::Mat& image, const VbpeaPrior& prio
                       : (frames_since_recent_ < rc.max_frames ? recent_ : std::nullopt);
   // From an earlier pose, a second pass follows from the pose the first one gave.
   if (from && add(*from) && e->vbpea.ok) add(e->vbpea.T_G_C);
+  if (e->vbpea.ok || rc.close_max < 3) return;
+  // Still no pose: a cable over the markers, closed away, may leave them to ArUco.
+  Detections closed = detector_.DetectClosed(image, rc.close_max);
+  if (closed.markers.empty()) return;
+  const VbpeaResult vbpea = EstimatePose(closed, board_, camera_, mount_, config_.vbpea, prior);
+  if (!vbpea.ok) return;
+  e->detections = std::move(closed);
+  e->vbpea = vbpea;
+  add(e->vbpea.T_G_C);
 }
 
 FrameEstimate FrameEstimator::Process(const cv::Mat& image,
