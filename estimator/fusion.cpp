@@ -17,6 +17,8 @@ const config::Schema<FusionConfig>& FusionConfigSchema() {
     s.Number("gravity", &C::gravity, "m/s^2", "(0, 20]", "gravity of the process model");
     s.Number("accel_noise_density", &C::accel_noise_density, "m/s^2/sqrt(Hz)", "[0, 10]",
              "accelerometer white noise (RotorS default)");
+    s.Number("heave_accel_noise_density", &C::heave_accel_noise_density, "m/s^2/sqrt(Hz)",
+             "[0, 10]", "the board's vertical acceleration left out of the model (heave)");
     s.Number("tilt_sigma", &C::tilt_sigma, "rad", "[0, 0.5]", "error of the roll/pitch input");
     s.Number("tilt_correlation_time", &C::tilt_correlation_time, "s", "(0, 100]",
              "time over which that error changes");
@@ -122,7 +124,8 @@ void PoseFusion::Propagate(VecN* xp, MatN* Pp, double dt, const ImuSample& imu) 
   const double s_tilt = config_.gravity * config_.tilt_sigma;
   const double q_acc_h = config_.accel_noise_density * config_.accel_noise_density +
                          2.0 * s_tilt * s_tilt * config_.tilt_correlation_time;
-  const double q_acc_v = config_.accel_noise_density * config_.accel_noise_density;
+  const double q_acc_v = config_.accel_noise_density * config_.accel_noise_density +
+                         config_.heave_accel_noise_density * config_.heave_accel_noise_density;
   MatN Q = MatN::Zero();
   const Vec3 qv(q_acc_h * dt, q_acc_h * dt, q_acc_v * dt);
   for (int i = 0; i < 3; ++i) {

@@ -74,12 +74,16 @@
 namespace quadland::estimator {
 
 struct FusionConfig {
-  double gravity = 9.81;                 // [m/s^2]
-  double accel_noise_density = 4e-3;     // [m/s^2/sqrt(Hz)] (RotorS default)
-  double tilt_sigma = 0.005;             // [rad] error of the roll/pitch input
-  double tilt_correlation_time = 1.0;    // [s] time over which that error changes
-  double gyro_noise_density = 3.39e-4;   // [rad/s/sqrt(Hz)] (RotorS default)
-  double accel_bias_random_walk = 6e-3;  // [m/s^3/sqrt(Hz)] (RotorS default)
+  double gravity = 9.81;              // [m/s^2]
+  double accel_noise_density = 4e-3;  // [m/s^2/sqrt(Hz)] (RotorS default)
+  // The board's own vertical acceleration, which the process model leaves out (a ship's heave:
+  // 0.3 m over 6 s is 0.33 m/s^2), as white noise on the vertical velocity relative to the board;
+  // 0 for a board that does not heave.
+  double heave_accel_noise_density = 0.0;  // [m/s^2/sqrt(Hz)]
+  double tilt_sigma = 0.005;               // [rad] error of the roll/pitch input
+  double tilt_correlation_time = 1.0;      // [s] time over which that error changes
+  double gyro_noise_density = 3.39e-4;     // [rad/s/sqrt(Hz)] (RotorS default)
+  double accel_bias_random_walk = 6e-3;    // [m/s^3/sqrt(Hz)] (RotorS default)
   // Gyro z bias random walk; 2.5x the RotorS ADIS16448 figure (3.88e-5) to absorb the
   // unmodelled x/y gyro biases that reach yaw through roll/pitch.
   double gyro_bias_random_walk = 1e-4;     // [rad/s^2/sqrt(Hz)]
