@@ -101,3 +101,7 @@ flight:                      # the flight code: estimator, fusion, controller, s
   # The board's own motion from the autopilot's GNSS-aided velocity (estimator/board_motion.h): its
   # acceleration fed forward, the cut timed on the heave (README "Moving dock").
   board_motion: {enabled: true}
+  # The heave's acceleration (up to 0.33 m/s^2) is not in the fusion's model: as process noise
+  # the vertical estimate keeps following vision, where without it a 5-9 cm lag near the deck
+  # failed the 3-dof position gate and the horizontal updates went with it.
+  fusion: {heave_accel_noise_density: 0.1}   # [m/s^2/sqrt(Hz)]
