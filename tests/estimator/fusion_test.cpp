@@ -393,6 +393,75 @@ TEST(Fusion, TiltedBoardRemovesGravityAlongTheWorldsVertical) {
   EXPECT_LT(world, 0.001);
 }
 
+// A vehicle hovering still in the world over a board heaving 0.25 m over 6 s (0.27 m/s^2 at the
+// peaks): relative to the board it moves by the heave, which the IMU does not see. Vision at
+// 15 fps, 60 ms late, the test's noise model. Returns the vertical error RMS after 3 s and counts
+// the position updates rejected by the gate.
+struct HeaveRun {
+  double z_rms = 0.0;   // [m]
+  double xy_rms = 0.0;  // [m]
+  int rejected = 0;     // rejected or reset by the position gate
+};
+
+HeaveRun HoverOverHeavingBoard(double heave_accel_noise_density) {
+  FusionConfig cfg;
+  cfg.heave_accel_noise_density = heave_accel_noise_density;
+  PoseFusion f(cfg);
+  Rng cam_rng(3, Stream::kCamera);
+  const double dt = 0.005, frame = 1.0 / 15.0, latency = 0.06;
+  const double amplitude = 0.25, omega = 2.0 * M_PI / 6.0;
+  const Vec3 p_G_B(0.05, -0.02, 1.0);
+  const auto p_D_B = [&](double t) {
+    return Vec3(p_G_B.x(), p_G_B.y(), p_G_B.z() - amplitude * std::sin(omega * t));
+  };
+  std::vector<VisionMeasurement> pending;
+  double next_frame = 0.0, sum_z2 = 0.0, sum_xy2 = 0.0;
+  int n = 0;
+  HeaveRun r;
+  for (int k = 0; k < 4000; ++k) {
+    const double t = k * dt;
+    if (t + 1e-9 >= next_frame) {
+      next_frame += frame;
+      const double s = 0.001 + 0.004 * p_D_B(t).z();
+      VisionMeasurement z;
+      z.t_capture = t;
+      z.p_G_B = p_D_B(t) + Vec3(cam_rng.Normal(0, s), cam_rng.Normal(0, s), cam_rng.Normal(0, s));
+      z.covariance = Eigen::Vector4d(s * s, s * s, s * s, 1e-4).asDiagonal();
+      pending.push_back(z);
+    }
+    while (!pending.empty() && pending.front().t_capture + latency <= t + 1e-9) {
+      const UpdateStatus st = f.UpdateVision(pending.front());
+      if (st == UpdateStatus::kRejected || st == UpdateStatus::kReset) ++r.rejected;
+      pending.erase(pending.begin());
+    }
+    ImuSample imu;
+    imu.accel_B = Vec3(0, 0, kG);
+    f.Predict(t, dt, imu);
+    if (t + dt < 3.0 || !f.state().initialized) continue;
+    const Vec3 err = f.state().p_G_B - p_D_B(t + dt);
+    sum_z2 += err.z() * err.z();
+    sum_xy2 += err.head<2>().squaredNorm();
+    ++n;
+  }
+  r.z_rms = std::sqrt(sum_z2 / std::max(1, n));
+  r.xy_rms = std::sqrt(sum_xy2 / std::max(1, n));
+  return r;
+}
+
+TEST(Fusion, HeaveProcessNoiseKeepsFollowingVision) {
+  const HeaveRun off = HoverOverHeavingBoard(0.0), on = HoverOverHeavingBoard(0.1);
+  std::printf(
+      "heaving board: z RMS %.1f mm, xy %.1f mm, %d updates rejected (no heave noise); "
+      "%.1f mm, %.1f mm, %d (0.1 m/s^2/sqrt(Hz))\n",
+      off.z_rms * 1e3, off.xy_rms * 1e3, off.rejected, on.z_rms * 1e3, on.xy_rms * 1e3,
+      on.rejected);
+  EXPECT_GT(off.rejected, 10);  // the lagging vertical estimate fails the position gate
+  EXPECT_EQ(on.rejected, 0);
+  EXPECT_LT(on.z_rms, 0.01);
+  EXPECT_LT(on.z_rms, 0.25 * off.z_rms);
+  EXPECT_LT(on.xy_rms, off.xy_rms);
+}
+
 TEST(Fusion, RejectsInvalidAndTooOldMeasurements) {
   PoseFusion f;
   ImuSample hover;
