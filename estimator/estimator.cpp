@@ -163,9 +163,10 @@ void FrameEstimator::RecoverMissing(const cv::Mat& image, const VbpeaPrior& prio
     add(e->vbpea.T_G_C);
     return;
   }
+  // A vision pose a frame or three old before the fused one: in a gust the fusion's dead
+  // reckoning drifts by centimetres within a few frames (40 px at 0.3 m), the vehicle less.
   const std::optional<Pose> from =
-      predicted_T_G_C ? predicted_T_G_C
-                      : (frames_since_recent_ < rc.max_frames ? recent_ : std::nullopt);
+      frames_since_recent_ < rc.max_frames && recent_ ? recent_ : predicted_T_G_C;
   // From an earlier pose, a second pass follows from the pose the first one gave.
   if (from && add(*from) && e->vbpea.ok) add(e->vbpea.T_G_C);
   if (e->vbpea.ok || rc.close_max < 3) return;
