@@ -786,10 +786,7 @@ Detections MarkerDetector::DetectClosed(const cv::Mat& image, int max_kernel) co
     // The edges measured again on the frame itself, robustly (the cable's stretch an outlier):
     // the closing clips a square's corners and leaves a wedge where the cable met the border.
     for (MarkerDetection& m : d.markers) {
-      const std::size_t k = static_cast<std::size_t>(
-          std::find_if(board_.markers.begin(), board_.markers.end(),
-                       [&](const BoardMarker& b) { return b.id == m.id; }) -
-          board_.markers.begin());
+      const std::size_t k = static_cast<std::size_t>(board_.Find(m.id) - board_.markers.data());
       std::vector<double> v;
       EdgeLevels levels;
       if (k >= cells_.size() || cells_[k].empty() ||
@@ -844,19 +841,9 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
     // only where the cells line up, so the edges start within the reach of their search.
     const CellGrid g0(m.corners, n);
     const std::vector<std::uint8_t>& code = cells_[k];
-    std::vector<cv::Point2d> centres, spread;
-    std::vector<std::uint8_t> spread_code;
-    for (int r = 0; r < n; ++r) {
-      for (int c = 0; c < n; ++c) {
-        centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
-        for (int i = -1; i <= 1; ++i) {
-          for (int j = -1; j <= 1; ++j) {
-            spread.push_back(g0.At((c + 0.5 + j / 3.0) / n, (r + 0.5 + i / 3.0) / n));
-            spread_code.push_back(code[static_cast<std::size_t>(r * n + c)]);
-          }
-        }
-      }
-    }
+    std::vector<cv::Point2d> centres;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) centres.push_back(g0.At((c + 0.5) / n, (r + 0.5) / n));
     const int reach_px =
         static_cast<int>(std::ceil(std::max(config.search, config.search_rate * side)));
     const int coarse = std::max(1, static_cast<int>(side / n / 3.0));
@@ -889,6 +876,18 @@ std::vector<MarkerDetection> MarkerDetector::Recover(const cv::Mat& image, const
     for (int dy = -reach_px; dy <= reach_px; dy += coarse)
       for (int dx = -reach_px; dx <= reach_px; dx += coarse) score_at(centres, code, dx, dy);
     if (best <= 0.0) continue;
+    std::vector<cv::Point2d> spread;
+    std::vector<std::uint8_t> spread_code;
+    for (int r = 0; r < n; ++r) {
+      for (int c = 0; c < n; ++c) {
+        for (int i = -1; i <= 1; ++i) {
+          for (int j = -1; j <= 1; ++j) {
+            spread.push_back(g0.At((c + 0.5 + j / 3.0) / n, (r + 0.5 + i / 3.0) / n));
+            spread_code.push_back(code[static_cast<std::size_t>(r * n + c)]);
+          }
+        }
+      }
+    }
     const int cx = static_cast<int>(shift.x), cy = static_cast<int>(shift.y);
     best = -1.0;
     for (int dy = cy - coarse + 1; dy < cy + coarse; ++dy)

@@ -161,8 +161,8 @@ class MarkerDetector {
 
   // The positioned board markers missing from `found` that the camera pose T_G_C predicts fully
   // in view and at least config.min_side big, each looked for near its prediction: the shift
-  // within config.search px whose cells best match its code (incl. the quiet zone around it), then
-  // its edges (a robust line fit per side, so an occluded stretch does not pull it). Kept only
+  // within config.search px (or config.search_rate of its side) whose cells best match its code,
+  // then its edges (a robust line fit per side, so an occluded stretch does not pull it). Kept only
   // when the cells read as its code at most max_cell_errors wrong, every other rotation of the
   // code at least min_rotation_margin worse, white over black by min_contrast. Needs the
   // camera model (constructor); without it returns nothing. Ascending id.
@@ -170,8 +170,8 @@ class MarkerDetector {
                                        const Pose& T_G_C, const RecoveryConfig& config) const;
 
   // The whole frame searched after a grey closing with a square kernel of side 3, then 5, ...
-  // up to max_kernel, until one finds a positioned board marker; corners are refined on the
-  // closed image (the stroke gone from the edges). Empty when none does.
+  // up to max_kernel, until one finds a positioned board marker; the corners are then measured
+  // again on the frame itself, as Recover measures them. Empty when none does.
   Detections DetectClosed(const cv::Mat& image, int max_kernel) const;
 
   const DetectorConfig& config() const { return config_; }

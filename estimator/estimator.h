@@ -129,7 +129,8 @@ class FrameEstimator {
   // CorrectedAttitude(attitude), and the frame updates the prior-bias estimate.
   // motion: the camera's during the frame; used only with a rolling shutter.
   // predicted_T_G_C: the camera pose the caller expects (the flight stack's fused pose), where
-  // the recovery looks for missed markers when this frame has no pose of its own.
+  // the recovery looks for missed markers when this frame has no pose of its own and no vision
+  // pose of the last recovery.max_frames frames is at hand.
   FrameEstimate Process(const cv::Mat& image, const std::optional<Euler>& attitude,
                         const std::optional<FrameMotion>& motion = std::nullopt,
                         const std::optional<Pose>& predicted_T_G_C = std::nullopt);
