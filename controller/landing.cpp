@@ -133,7 +133,11 @@ const config::Schema<LandingTuning>& LandingTuningSchema() {
     s.Number("max_blind_climb_disagreement", &P::max_blind_climb_disagreement, "m/s", "(0, 10]",
              "blind: a propagated climb rate this far from the baro's is not trusted");
     s.Number("blind_velocity_hold_gain", &P::blind_velocity_hold_gain, "1/s", "[0, 5]",
-             "blind with the GNSS velocity: holds the blind start's velocity; 0 = off");
+             "blind with the GNSS velocity over a moving board: holds the blind start's "
+             "velocity; 0 = off");
+    s.Number("blind_position_hold_gain", &P::blind_position_hold_gain, "1/s^2", "[0, 5]",
+             "blind with the GNSS position over a still board: back over the last-seen "
+             "target; 0 = off");
     const char* vehicle =
         "moved to the vehicle geometry: the vehicle asset in a scene, section "
         "`vehicle` of a flight file";
@@ -297,11 +301,22 @@ void LandingController::HoldBlindHeading(const LandingInputs& in, Trpy* cmd) {
   const double ax = cmd->pitch, ay = -cmd->roll;
   cmd->pitch = std::cos(d) * ax + std::sin(d) * ay;
   cmd->roll = -(-std::sin(d) * ax + std::cos(d) * ay);
-  const double gain = params_.tuning.blind_velocity_hold_gain;
-  if (!in.has_velocity_A || !in.v_A_B.allFinite() || !(gain > 0.0)) return;
-  if (!blind_v0_A_) blind_v0_A_ = in.v_A_B;
-  // The acceleration back to that velocity, from A into the heading frame: R_H_A = Rz(-yaw).
-  const Eigen::Vector2d a_A = gain * (*blind_v0_A_ - in.v_A_B);
+  if (!in.has_navigation_A || !in.v_A_B.allFinite()) return;
+  Eigen::Vector2d a_A;
+  if (in.board_still_A) {
+    // Back over the still board's target, and at rest there (critically damped).
+    const double k_p = params_.tuning.blind_position_hold_gain;
+    if (!(k_p > 0.0) || !in.p_A_B.allFinite()) return;
+    if (!blind_p0_A_) blind_p0_A_ = in.p_A_B;
+    const Eigen::Vector2d p_d = seen_target_A_ ? *seen_target_A_ : *blind_p0_A_;
+    a_A = k_p * (p_d - in.p_A_B) - 2.0 * std::sqrt(k_p) * in.v_A_B;
+  } else {
+    const double gain = params_.tuning.blind_velocity_hold_gain;
+    if (!(gain > 0.0)) return;
+    if (!blind_v0_A_) blind_v0_A_ = in.v_A_B;
+    a_A = gain * (*blind_v0_A_ - in.v_A_B);  // the velocity of the blind start
+  }
+  // The acceleration, from A into the heading frame: R_H_A = Rz(-yaw).
   const double c = std::cos(in.attitude_yaw), s = std::sin(in.attitude_yaw);
   const double a_x = c * a_A.x() + s * a_A.y(), a_y = -s * a_A.x() + c * a_A.y();
   const double g = hover_params_.gravity, tilt = hover_params_.max_tilt;
@@ -422,6 +437,11 @@ void LandingController::UpdatePerception(double t, double dt, const LandingInput
     if (visible) {
       seen_p_G_ = p;
       have_seen_p_ = true;
+      if (in.has_navigation_A && in.has_attitude && in.p_A_B.allFinite()) {
+        // The target's offset from the vehicle, turned from G into A by the heading difference.
+        const Eigen::Vector2d d_G(params_.tuning.target_x - p.x(), params_.tuning.target_y - p.y());
+        seen_target_A_ = in.p_A_B + Eigen::Rotation2Dd(in.attitude_yaw - in.pose.yaw) * d_G;
+      }
     }
   }
 }
@@ -901,6 +921,7 @@ LandingOutputs LandingController::Step(double t, double dt, const LandingInputs&
     blind_alt_ref_ = std::numeric_limits<double>::quiet_NaN();
     blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();
     blind_v0_A_.reset();
+    blind_p0_A_.reset();
   }
 
   LandingOutputs out;

@@ -133,9 +133,15 @@
 // fusion a bias and the blind vehicle climbed at 1.2 m/s believing it descended); the baro's
 // error does not grow. Open loop only when neither is there. The horizontal channel stays open
 // loop (trim and brake): its propagated velocity drifts with g times the attitude error. With the
-// autopilot's GNSS-aided velocity (LandingInputs::has_velocity_A, measured, not propagated) it
+// autopilot's GNSS-aided velocity (LandingInputs::has_navigation_A, measured, not propagated) it
 // also holds the horizontal velocity of the blind start (blind_velocity_hold_gain): over a
 // moving dock the trim's drift and the dock running on carried the blind vehicle out of view.
+// Over a still board (LandingInputs::board_still_A) it flies back over the landing target where
+// the board was last seen, by the GNSS position (blind_position_hold_gain; before the first
+// sight, it holds where blind flight began): in gusts the trim alone carried a vehicle that lost
+// the board at 0.3 m off the dock, and the climb-search never saw it again. The GNSS position's
+// absolute error (~1 m) cancels; what is left is its drift since the last sight (about
+// vel_sigma per second).
 //
 // Pure: Step(t, dt, inputs) has no clock, no files, no allocation; same inputs => same outputs.
 #pragma once
@@ -263,11 +269,16 @@ struct LandingTuning {
   // [m/s] blind flight's propagated climb rate this far from the baro's is not trusted (10 sigma
   // of the autopilot's climb noise).
   double max_blind_climb_disagreement = 0.5;
-  // [1/s] blind flight with the autopilot's GNSS-aided velocity (LandingInputs::has_velocity_A):
-  // tilt [rad] = gain / g times the change of the horizontal velocity since the blind start, so
-  // the vehicle keeps flying as it did (along with a moving dock) instead of drifting on the
-  // trim; 0 = off.
+  // [1/s] blind flight over a moving board with the autopilot's GNSS-aided velocity
+  // (LandingInputs::has_navigation_A): tilt [rad] = gain / g times the change of the horizontal
+  // velocity since the blind start, so the vehicle keeps flying as it did (along with a moving
+  // dock) instead of drifting on the trim; 0 = off.
   double blind_velocity_hold_gain = 1.0;
+  // [1/s^2] blind flight over a still board (LandingInputs::board_still_A): acceleration [m/s^2]
+  // per metre from the landing target where it was last seen, by the GNSS position in A (else
+  // from where blind flight began), critically damped (2 sqrt(gain) [1/s] on the velocity);
+  // 0 = off. 1: a 0.1 m/s^2 gust holds it 0.1 m off.
+  double blind_position_hold_gain = 1.0;
 };
 
 // The vehicle as the controller sees it: the camera mount T_B_C (the one the renderer and the
@@ -332,7 +343,7 @@ struct LandingInputs {
   Eigen::Vector2d ref_pixel = Eigen::Vector2d::Zero();
   // Land detector (contact with the surface), when available.
   bool touchdown_detected = false;
-  // The board's own motion, when estimated (a moving dock; flight/flight_stack.h OnVelocity):
+  // The board's own motion, when estimated (a moving dock; flight/flight_stack.h OnNavigation):
   // the moving-dock rules apply, and its acceleration [m/s^2, G's axes] is fed forward.
   bool has_board_motion = false;
   Vec3 board_accel_G = Vec3::Zero();
@@ -341,10 +352,15 @@ struct LandingInputs {
   bool has_altitude = false;
   double altitude = 0.0;
   double climb_rate = 0.0;
-  // The autopilot's GNSS-aided horizontal velocity [m/s] in its local frame A (X north, Y west;
-  // attitude_yaw is the heading in A), when fresh (flight/flight_stack.h OnVelocity).
-  bool has_velocity_A = false;
+  // The autopilot's GNSS-aided horizontal position [m] and velocity [m/s] in its local frame A
+  // (X north, Y west; attitude_yaw is the heading in A), when fresh (flight/flight_stack.h
+  // OnNavigation).
+  bool has_navigation_A = false;
+  Eigen::Vector2d p_A_B = Eigen::Vector2d::Zero();
   Eigen::Vector2d v_A_B = Eigen::Vector2d::Zero();
+  // The board stands still in A: blind flight flies back over the landing target where it was
+  // last seen, rather than holding the velocity of the blind start.
+  bool board_still_A = false;
   // The attitude the autopilot holds [rad] (roll, pitch) and its heading [rad] (its own
   // reference): the blind trim at the start, and the heading blind flight keeps its tilt in.
   bool has_attitude = false;
@@ -499,7 +515,10 @@ class LandingController {
   bool blind_baro_ = false;  // this phase's propagated velocity disagreed with the baro
   double blind_yaw0_ = std::numeric_limits<double>::quiet_NaN();  // [rad] heading, blind start
   std::optional<Eigen::Vector2d> blind_v0_A_;  // [m/s] GNSS velocity in A, blind start
-  bool blind_step_ = false;                    // this step's command was a blind one
+  std::optional<Eigen::Vector2d> blind_p0_A_;  // [m] GNSS position in A, blind start
+  // [m] the landing target in A by the GNSS position at the last step with the board visible
+  std::optional<Eigen::Vector2d> seen_target_A_;
+  bool blind_step_ = false;  // this step's command was a blind one
 
   // Perception filters.
   Eigen::Vector2d cmd_mean_ = Eigen::Vector2d::Zero();

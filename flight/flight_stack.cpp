@@ -40,6 +40,9 @@ void AddSceneStackFields(config::Schema<StackParams>& s) {
            "a frame delay further than this from the established one may be a clock step");
   s.Integer("clock_step_frames", &S::clock_step_frames, "", "[1, 100]",
             "frames in a row that agree on a new delay: a camera clock step");
+  s.Flag("blind_gnss", &S::blind_gnss,
+         "blind flight over a static board holds over where it last saw the board on the "
+         "autopilot's GNSS-aided position and velocity");
 }
 
 const config::Schema<StackParams>& SceneStackParamsSchema() {
@@ -311,10 +314,11 @@ void FlightStack::OnAltitude(const AltitudeEvent& e) {
   if (std::isfinite(e.t) && std::isfinite(e.alt) && std::isfinite(e.climb)) altitude_ = e;
 }
 
-void FlightStack::OnVelocity(const VelocityEvent& e) {
-  if (!config_.board_motion.enabled) return;
-  if (std::isfinite(e.t) && e.v_A_B.allFinite()) velocity_ = e;
-  board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
+void FlightStack::OnNavigation(const NavigationEvent& e) {
+  const bool moving = config_.board_motion.enabled;
+  if (!moving && !config_.stack.blind_gnss) return;
+  if (std::isfinite(e.t) && e.p_A_B.allFinite() && e.v_A_B.allFinite()) navigation_ = e;
+  if (moving) board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
 }
 
 const StepRecord& FlightStack::Step(double t) {
@@ -356,9 +360,11 @@ const StepRecord& FlightStack::Step(double t) {
       in.has_board_motion = true;
       in.board_accel_G = bm.a_D;
     }
-    if (velocity_ && Fresh(t, velocity_->t, config_.board_motion.max_gap)) {
-      in.has_velocity_A = true;
-      in.v_A_B = velocity_->v_A_B.head<2>();
+    if (navigation_ && Fresh(t, navigation_->t, config_.board_motion.max_gap)) {
+      in.has_navigation_A = true;
+      in.p_A_B = navigation_->p_A_B.head<2>();
+      in.v_A_B = navigation_->v_A_B.head<2>();
+      in.board_still_A = !config_.board_motion.enabled;
     }
     if (altitude_fresh) {
       in.has_altitude = true;

@@ -16,9 +16,11 @@
 //               (time and reference-point pixel) for the controller.
 //   OnAltitude  the autopilot's altitude and climb rate (its barometer): the vertical reference of
 //               flight without the board.
-//   OnVelocity  the autopilot's GNSS-aided velocity (LOCAL_POSITION_NED, in its local frame turned
-//               to X north, Z up): with board_motion.enabled, the board's own motion
-//               (estimator/board_motion.h), fed forward to the controller; ignored otherwise.
+//   OnNavigation the autopilot's GNSS-aided position and velocity (LOCAL_POSITION_NED, in its
+//               local frame turned to X north, Z up): with board_motion.enabled, the board's own
+//               motion (estimator/board_motion.h), fed forward to the controller, and the blind
+//               flight's velocity hold; with blind_gnss alone, blind flight holds the vehicle
+//               where it last saw the board; ignored otherwise.
 //   OnLanded    the land detector (the gear's contact switch in the simulator, the autopilot's
 //               landed state on the vehicle).
 // Step(t) runs the landing controller when StepDue(t) (control_rate, scheduled by the stack) and
@@ -82,6 +84,11 @@ struct StackParams {
   // camera clock, and later capture times are corrected by it.
   double clock_step_tolerance = 0.02;  // [s]
   int clock_step_frames = 5;
+  // Blind flight over a board that does not move (board_motion off) holds the vehicle over the
+  // point where it last saw the board (else where blind flight began) on the autopilot's
+  // GNSS-aided position and velocity (OnNavigation), instead of drifting with the wind on the
+  // learnt trim. With board_motion on the velocity is always used.
+  bool blind_gnss = false;
 };
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
@@ -128,9 +135,11 @@ struct AltitudeEvent {
   double climb = 0.0;  // [m/s] up
 };
 
-// The autopilot's velocity estimate (GNSS-aided) in its local frame A: X north, Y west, Z up.
-struct VelocityEvent {
+// The autopilot's GNSS-aided estimate in its local frame A (X north, Y west, Z up; the position
+// on its local datum).
+struct NavigationEvent {
   double t = 0.0;             // [s]
+  Vec3 p_A_B = Vec3::Zero();  // [m]
   Vec3 v_A_B = Vec3::Zero();  // [m/s]
 };
 
@@ -174,7 +183,7 @@ class FlightStack {
   const estimator::FrameEstimate& OnFrame(const FrameEvent& e);
   void OnLanded(double t, bool landed);
   void OnAltitude(const AltitudeEvent& e);
-  void OnVelocity(const VelocityEvent& e);
+  void OnNavigation(const NavigationEvent& e);
 
   bool StepDue(double t) const { return t + 1e-12 >= next_step_; }
   double NextStepTime() const { return next_step_; }
@@ -249,7 +258,7 @@ class FlightStack {
   int clock_steps_ = 0;
   bool landed_ = false;
   std::optional<AltitudeEvent> altitude_;
-  std::optional<VelocityEvent> velocity_;  // the latest, kept with board_motion enabled
+  std::optional<NavigationEvent> navigation_;  // the latest (board_motion or blind_gnss)
   double next_step_ = 0.0;
   std::optional<double> last_step_t_;
   int resets_ = 0;

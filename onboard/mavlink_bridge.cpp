@@ -135,7 +135,7 @@ void MavlinkBridge::OnLocalPositionNed(double t, const mavlink::LocalPositionNed
   ++stats_.local_position_messages;
   positions_.push_back({t, p, v});
   TrimHistory(&positions_, t);
-  stack_->OnVelocity({t, FrdToFlu(v)});  // NED -> X north, Y west, Z up
+  stack_->OnNavigation({t, FrdToFlu(p), FrdToFlu(v)});  // NED -> X north, Y west, Z up
 }
 
 const estimator::FrameEstimate& MavlinkBridge::OnFrame(const flight::FrameEvent& frame) {

@@ -15,7 +15,7 @@
 //                       GCS_MAVLINK both send it; see the README).
 //   COMMAND_ACK         for the disarm command.
 //   LOCAL_POSITION_NED  the autopilot's local position (output landing-target, frame local NED)
-//                       and its velocity, turned to X north, Z up: the stack's OnVelocity.
+//                       and its velocity, turned to X north, Z up: the stack's OnNavigation.
 // Only the autopilot we command (target_system) is listened to.
 // Output kAttitude (the default), per Tick(t): HEARTBEAT every heartbeat_period; when the stack's
 // step is due, its command as SET_ATTITUDE_TARGET (type_mask: attitude, body yaw rate and thrust

@@ -59,6 +59,10 @@ flight:                      # the flight code: estimator, fusion, controller, s
   controller:
     hover:
       xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+  # Blind flight (the board lost under a cable or the shadow, or not yet found) holds over where
+  # the board was last seen on the autopilot's GNSS-aided position, instead of drifting with the
+  # gusts on the learnt trim (controller/landing.h "Blind flight").
+  stack: {blind_gnss: true}
 
 randomize:
   initial.position[0]: {uniform: [-0.7, 0.7]}     # [m] up to 1 m off

@@ -129,8 +129,9 @@ TrialRun RunTrial(const SampledScene& sampled, std::uint64_t seed, const TrialOp
       link.SendAltitude(*s, t);
       if (precland) precland->OnAltitude(*s);
     }
-    // The navigation stream the board-motion estimate needs (the precision landing sends its own).
-    if (flight_config.board_motion.enabled && !precland) {
+    // The navigation stream the board-motion estimate and the blind velocity hold need (the
+    // precision landing sends its own).
+    if ((flight_config.board_motion.enabled || flight_config.stack.blind_gnss) && !precland) {
       if (const auto s = world.SampleGnss(t)) link.SendNavigation(*s, t);
     }
     timing.fusion += Since(t0);

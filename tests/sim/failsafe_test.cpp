@@ -25,6 +25,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -534,6 +535,36 @@ TEST(FailsafeClosedLoop, NoVisionFromTheStartClimbsAndStaysWithinTheExcursionBou
   EXPECT_NEAR(*land, kDefaults.acquire_timeout, 0.05);
   EXPECT_LT(*c.run.result.time_to_land_s - *land, 2.6 / kDefaults.blind_land_speed + 2.0)
       << c.Describe();
+}
+
+// Blind flight over a still board on the autopilot's GNSS (flight.stack.blind_gnss): the board
+// hidden for good mid-descent in a 2 m/s wind with gusts, no retries, last resort land. The hold
+// flies back over the target where the board was last seen, by the GNSS position, and the blind
+// landing comes down on the dock; on the learnt trim alone it drifts off with the gusts.
+TEST(FailsafeClosedLoop, BoardLostInWindBlindGnssLandsBackOnTheDock) {
+  const Nominal& n = NominalTimes();
+  const auto run = [&](const char* name, bool gnss) {
+    return RunCase(name,
+                   "faults:\n  board_hidden: [[" + Num(n.t_mid) + ", 100.0]]\n" +
+                       "wind: {mean: [2.0, 1.0, 0.0], w20: 3.0}\n" +
+                       "flight:\n  stack: {blind_gnss: " + (gnss ? "true" : "false") +
+                       "}\n  controller:\n    landing: {max_retries: 0, last_resort: land}\n");
+  };
+  const Case with = run("lost_gnss", true), without = run("lost_trim", false);
+  ExpectSafe(with);
+  ExpectLandedIntact(with);
+  for (const Case* c : {&with, &without}) {
+    EXPECT_EQ(Join(c->States()),
+              "acquire -> align -> descend -> hold_lost -> land_in_place -> motors_off")
+        << c->Describe();
+    ASSERT_TRUE(c->run.result.touchdown_error_m) << c->Describe();
+  }
+  const double e_gnss = *with.run.result.touchdown_error_m;
+  const double e_trim = *without.run.result.touchdown_error_m;
+  EXPECT_LT(e_gnss, 0.15) << with.Describe();  // on the 0.5 m dock, feet and all
+  EXPECT_GT(e_trim, 3.0 * e_gnss) << without.Describe();
+  std::printf("blind landing %.3f m from the target on GNSS, %.3f m on the trim alone\n", e_gnss,
+              e_trim);
 }
 
 // The windy-sweep trial that flew away (started 1.05 m high and 0.5 m off, the board out of
