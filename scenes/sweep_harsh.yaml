@@ -59,6 +59,10 @@ flight:                      # the flight code: estimator, fusion, controller, s
   controller:
     hover:
       xy: {kp: 0.32, ki: 0.30, kd: 0.36}   # [rad/m], [rad/(m s)], [rad s/m]
+    # With the GNSS hold below the blind flight does not drift, so it may search longer and
+    # higher: the acquire turns for 15 s before its last resort, and the climb-search climbs
+    # 1.5 m, where a cable across the sheet is narrower than the closing's kernel.
+    landing: {acquire_timeout: 15.0, search_climb: 1.5}   # [s], [m]
   # Blind flight (the board lost under a cable or the shadow, or not yet found) holds over where
   # the board was last seen on the autopilot's GNSS-aided position, instead of drifting with the
   # gusts on the learnt trim (controller/landing.h "Blind flight").
