@@ -40,6 +40,11 @@ void AddSceneStackFields(config::Schema<StackParams>& s) {
            "a frame delay further than this from the established one may be a clock step");
   s.Integer("clock_step_frames", &S::clock_step_frames, "", "[1, 100]",
             "frames in a row that agree on a new delay: a camera clock step");
+  s.Number("max_velocity_disagreement", &S::max_velocity_disagreement, "m/s", "[0, 100]",
+           "over a still board, a fused velocity this far from the autopilot's resets the fusion; "
+           "0 = off");
+  s.Number("velocity_disagreement_time", &S::velocity_disagreement_time, "s", "(0, 10]",
+           "for this long");
   s.Flag("blind_gnss", &S::blind_gnss,
          "blind flight over a static board holds over where it last saw the board on the "
          "autopilot's GNSS-aided position and velocity");
@@ -321,6 +326,36 @@ void FlightStack::OnNavigation(const NavigationEvent& e) {
   if (moving) board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
 }
 
+void FlightStack::CheckFusionVelocity(double t) {
+  const double max = config_.stack.max_velocity_disagreement;
+  const estimator::FusionState& fs = fusion_.state();
+  if (!(max > 0.0) || config_.board_motion.enabled || !fs.initialized) {
+    disagree_since_.reset();
+    return;
+  }
+  const double gap = config_.stack.max_imu_gap;
+  bool disagree = false;
+  if (altitude_ && Fresh(t, altitude_->t, gap)) {
+    disagree = std::abs(fs.v_G.z() - altitude_->climb) > max;
+  }
+  if (navigation_ && attitude_ && Fresh(t, navigation_->t, config_.board_motion.max_gap)) {
+    // A's velocity turned into G by the heading difference (the board stands still in A).
+    const Eigen::Vector2d v_G =
+        Eigen::Rotation2Dd(fs.yaw - attitude_->yaw) * navigation_->v_A_B.head<2>();
+    disagree = disagree || (fs.v_G.head<2>() - v_G).norm() > max;
+  }
+  if (!disagree) {
+    disagree_since_.reset();
+    return;
+  }
+  if (!disagree_since_) disagree_since_ = t;
+  if (t - *disagree_since_ < config_.stack.velocity_disagreement_time) return;
+  fusion_ = estimator::PoseFusion(config_.fusion);
+  ++resets_;
+  ++velocity_resets_;
+  disagree_since_.reset();
+}
+
 const StepRecord& FlightStack::Step(double t) {
   next_step_ += control_period_;
   if (next_step_ <= t) next_step_ = t + control_period_;  // a late caller: no burst of steps
@@ -331,6 +366,7 @@ const StepRecord& FlightStack::Step(double t) {
   const double gap = config_.stack.max_imu_gap;
   const bool imu_fresh = last_imu_t_ && Fresh(t, *last_imu_t_, gap);
   const bool altitude_fresh = altitude_ && Fresh(t, altitude_->t, gap);
+  CheckFusionVelocity(t);
   if (imu_fresh || (last_imu_t_ && altitude_fresh)) {
     // The controller's step: the nominal period on schedule, else the real interval.
     double dt = control_period_;

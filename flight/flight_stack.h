@@ -89,6 +89,14 @@ struct StackParams {
   // GNSS-aided position and velocity (OnNavigation), instead of drifting with the wind on the
   // learnt trim. With board_motion on the velocity is always used.
   bool blind_gnss = false;
+  // Over a still board, a fused velocity further than max_velocity_disagreement from the
+  // autopilot's own for velocity_disagreement_time is a fusion started or kept on wrong fixes
+  // (seen: three fixes from 4 m under a cable started it descending at 2.5 m/s and the vehicle
+  // climbed to 13 m): the fusion is reset and starts again on new fixes. Vertically against the
+  // baro-aided climb rate (OnAltitude), horizontally against the GNSS velocity when the stack
+  // takes it (blind_gnss). 0 = off.
+  double max_velocity_disagreement = 0.0;   // [m/s]
+  double velocity_disagreement_time = 0.3;  // [s]
 };
 
 // Everything the flight code is configured with, besides the board and the camera calibration.
@@ -198,6 +206,8 @@ class FlightStack {
   // The attitude prior the last frame was given (nullopt: none).
   const std::optional<Euler>& last_prior() const { return last_prior_; }
   int resets() const { return resets_; }
+  // Fusion resets for a velocity that disagreed with the autopilot's (max_velocity_disagreement).
+  int velocity_resets() const { return velocity_resets_; }
   std::int64_t frames_used() const { return frames_used_; }          // frames with a pose so far
   std::int64_t stale_frames() const { return stale_frames_; }        // frames refused as stale
   std::int64_t implausible_imu() const { return implausible_imu_; }  // specific forces held
@@ -227,6 +237,9 @@ class FlightStack {
   std::optional<Pose> PredictedCamera(double t) const;
   // The autopilot's heading at t (the latest before it in the short history).
   double HeadingAt(double t) const;
+  // Resets the fusion when its velocity has disagreed with the autopilot's for
+  // velocity_disagreement_time (StackParams::max_velocity_disagreement).
+  void CheckFusionVelocity(double t);
 
   FlightConfig config_;
   estimator::FrameEstimator estimator_;
@@ -262,6 +275,8 @@ class FlightStack {
   double next_step_ = 0.0;
   std::optional<double> last_step_t_;
   int resets_ = 0;
+  int velocity_resets_ = 0;
+  std::optional<double> disagree_since_;  // [s] start of the present velocity disagreement
   StepRecord record_;
 };
 

@@ -65,8 +65,9 @@ flight:                      # the flight code: estimator, fusion, controller, s
     landing: {acquire_timeout: 15.0, search_climb: 1.5}   # [s], [m]
   # Blind flight (the board lost under a cable or the shadow, or not yet found) holds over where
   # the board was last seen on the autopilot's GNSS-aided position, instead of drifting with the
-  # gusts on the learnt trim (controller/landing.h "Blind flight").
-  stack: {blind_gnss: true}
+  # gusts on the learnt trim (controller/landing.h "Blind flight"). A fused velocity 0.5 m/s from
+  # the autopilot's (baro climb, GNSS) for 0.3 s is a fusion started on wrong fixes: it is reset.
+  stack: {blind_gnss: true, max_velocity_disagreement: 0.5}   # [m/s]
 
 randomize:
   initial.position[0]: {uniform: [-0.7, 0.7]}     # [m] up to 1 m off

@@ -599,6 +599,35 @@ TEST(FailsafeClosedLoop, TheWindyTrialThatStartedOnOneBadFixLandsOnTarget) {
   EXPECT_LT(worst, 0.3) << "fused climb rate error in flight [m/s]";
 }
 
+// The harsh-sweep trial whose fusion started on three fixes from 3.7 m under a cable (trial 341
+// of `sweep_harsh --seed 1`): it believed the vehicle descended at 2.5 m/s, and braking that
+// descent climbed it to 13 m. sweep_harsh's stack.max_velocity_disagreement (0.5 m/s for 0.3 s
+// against the baro's climb and the GNSS velocity) resets that fusion: it starts again on new
+// fixes and lands on target, never above 6 m; with the check off it climbs past 10 m.
+TEST(FailsafeClosedLoop, TheHarshTrialWhoseFusionStartedOnWrongFixesIsResetAndLands) {
+  const std::uint64_t seed = 10436071773668028501ull;
+  const SampledScene harsh = LoadSampledScene(kRoot + "/scenes/sweep_harsh.yaml", seed);
+  ASSERT_EQ(harsh.scene.flight.stack.max_velocity_disagreement, 0.5);
+  const auto run = [&](const char* name, double max_disagreement, double* z_max) {
+    SampledScene s = harsh;
+    s.scene.flight.stack.max_velocity_disagreement = max_disagreement;
+    TrialOptions opt;
+    opt.trace_csv = TempDir(name) + "/trace.csv";
+    const TrialRun r = RunTrial(s, seed, opt);
+    *z_max = 0.0;
+    for (const Row& row : ReadTrace(opt.trace_csv)) *z_max = std::max(*z_max, row.z);
+    return r;
+  };
+  double z_checked = 0.0, z_unchecked = 0.0;
+  const TrialRun checked = run("harsh341", 0.5, &z_checked);
+  const TrialRun unchecked = run("harsh341_off", 0.0, &z_unchecked);
+  EXPECT_EQ(checked.result.outcome, Outcome::kLandedOnTarget)
+      << OutcomeName(checked.result.outcome) << ", " << checked.end_reason;
+  EXPECT_LT(z_checked, 6.0);
+  EXPECT_GT(z_unchecked, 10.0);
+  EXPECT_NE(unchecked.result.outcome, Outcome::kLandedOnTarget);
+}
+
 // Faults beyond the camera (sim/trial_params.h FaultParams), each from t = 3 s (the vehicle is
 // aligning over the board, 1 m up) against its configured safe outcome (README, "Faults").
 constexpr const char* kFaultAt = "3.0";
