@@ -46,7 +46,7 @@ void AddSceneStackFields(config::Schema<StackParams>& s) {
   s.Number("velocity_disagreement_time", &S::velocity_disagreement_time, "s", "(0, 10]",
            "for this long");
   s.Flag("blind_gnss", &S::blind_gnss,
-         "blind flight over a static board holds over where it last saw the board on the "
+         "blind flight over a still board holds over where it last saw the board on the "
          "autopilot's GNSS-aided position and velocity");
 }
 
@@ -352,7 +352,6 @@ void FlightStack::CheckFusionVelocity(double t) {
   if (t - *disagree_since_ < config_.stack.velocity_disagreement_time) return;
   fusion_ = estimator::PoseFusion(config_.fusion);
   ++resets_;
-  ++velocity_resets_;
   disagree_since_.reset();
 }
 

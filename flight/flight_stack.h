@@ -206,8 +206,6 @@ class FlightStack {
   // The attitude prior the last frame was given (nullopt: none).
   const std::optional<Euler>& last_prior() const { return last_prior_; }
   int resets() const { return resets_; }
-  // Fusion resets for a velocity that disagreed with the autopilot's (max_velocity_disagreement).
-  int velocity_resets() const { return velocity_resets_; }
   std::int64_t frames_used() const { return frames_used_; }          // frames with a pose so far
   std::int64_t stale_frames() const { return stale_frames_; }        // frames refused as stale
   std::int64_t implausible_imu() const { return implausible_imu_; }  // specific forces held
@@ -275,7 +273,6 @@ class FlightStack {
   double next_step_ = 0.0;
   std::optional<double> last_step_t_;
   int resets_ = 0;
-  int velocity_resets_ = 0;
   std::optional<double> disagree_since_;  // [s] start of the present velocity disagreement
   StepRecord record_;
 };

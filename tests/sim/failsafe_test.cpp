@@ -538,33 +538,40 @@ TEST(FailsafeClosedLoop, NoVisionFromTheStartClimbsAndStaysWithinTheExcursionBou
 }
 
 // Blind flight over a still board on the autopilot's GNSS (flight.stack.blind_gnss): the board
-// hidden for good mid-descent in a 2 m/s wind with gusts, no retries, last resort land. The hold
-// flies back over the target where the board was last seen, by the GNSS position, and the blind
-// landing comes down on the dock; on the learnt trim alone it drifts off with the gusts.
-TEST(FailsafeClosedLoop, BoardLostInWindBlindGnssLandsBackOnTheDock) {
+// hidden for good mid-descent in a 2 m/s wind with gusts, no retries, last resort hover, the
+// fused pose trusted for 0.6 s only, so that 6 s of the hold and the hover are blind (and the
+// fusion's velocity check on, as in sweep_harsh). On the GNSS
+// position the vehicle stays over the target where it last saw the board; on the learnt trim
+// alone it drifts off with the gusts.
+TEST(FailsafeClosedLoop, BoardLostInWindBlindGnssHoldsOverTheTarget) {
   const Nominal& n = NominalTimes();
   const auto run = [&](const char* name, bool gnss) {
-    return RunCase(name,
-                   "faults:\n  board_hidden: [[" + Num(n.t_mid) + ", 100.0]]\n" +
-                       "wind: {mean: [2.0, 1.0, 0.0], w20: 3.0}\n" +
-                       "flight:\n  stack: {blind_gnss: " + (gnss ? "true" : "false") +
-                       "}\n  controller:\n    landing: {max_retries: 0, last_resort: land}\n");
+    return RunCase(name, "faults:\n  board_hidden: [[" + Num(n.t_mid) + ", 100.0]]\n" +
+                             "wind: {mean: [2.0, 1.0, 0.0], w20: 3.0}\n" +
+                             "flight:\n  stack: {max_velocity_disagreement: 0.5, blind_gnss: " +
+                             (gnss ? "true" : "false") +
+                             "}\n  controller:\n    landing: {max_retries: 0, last_resort: hover, "
+                             "hold_timeout: 4.0, max_dead_reckoning: 0.6}\n");
   };
   const Case with = run("lost_gnss", true), without = run("lost_trim", false);
-  ExpectSafe(with);
-  ExpectLandedIntact(with);
+  const double x_d = with.scene.dock.centre_x, y_d = with.scene.dock.centre_y;
+  double worst[2] = {0.0, 0.0};
+  int k = 0;
   for (const Case* c : {&with, &without}) {
-    EXPECT_EQ(Join(c->States()),
-              "acquire -> align -> descend -> hold_lost -> land_in_place -> motors_off")
+    ExpectSafe(*c);
+    EXPECT_EQ(Join(c->States()), "acquire -> align -> descend -> hold_lost -> abort_hover")
         << c->Describe();
-    ASSERT_TRUE(c->run.result.touchdown_error_m) << c->Describe();
+    const auto hold = c->Entry("hold_lost");
+    ASSERT_TRUE(hold) << c->Describe();
+    for (const Row& r : c->rows) {
+      if (r.t >= *hold) worst[k] = std::max(worst[k], std::hypot(r.x - x_d, r.y - y_d));
+    }
+    ++k;
   }
-  const double e_gnss = *with.run.result.touchdown_error_m;
-  const double e_trim = *without.run.result.touchdown_error_m;
-  EXPECT_LT(e_gnss, 0.15) << with.Describe();  // on the 0.5 m dock, feet and all
-  EXPECT_GT(e_trim, 3.0 * e_gnss) << without.Describe();
-  std::printf("blind landing %.3f m from the target on GNSS, %.3f m on the trim alone\n", e_gnss,
-              e_trim);
+  EXPECT_LT(worst[0], 0.15) << with.Describe();  // within the 0.5 m dock, feet and all
+  EXPECT_GT(worst[1], 2.0 * worst[0]) << without.Describe();
+  std::printf("blind hold: %.3f m from the target at most on GNSS, %.3f m on the trim alone\n",
+              worst[0], worst[1]);
 }
 
 // The windy-sweep trial that flew away (started 1.05 m high and 0.5 m off, the board out of
