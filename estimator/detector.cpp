@@ -786,12 +786,14 @@ Detections MarkerDetector::DetectClosed(const cv::Mat& image, int max_kernel) co
     // The edges measured again on the frame itself, robustly (the cable's stretch an outlier):
     // the closing clips a square's corners and leaves a wedge where the cable met the border.
     for (MarkerDetection& m : d.markers) {
-      const std::size_t k = static_cast<std::size_t>(board_.Find(m.id) - board_.markers.data());
+      const BoardMarker* bm = board_.Find(m.id);
+      if (bm == nullptr) continue;
+      const auto i = static_cast<std::size_t>(bm - board_.markers.data());
       std::vector<double> v;
       EdgeLevels levels;
-      if (k >= cells_.size() || cells_[k].empty() ||
+      if (i >= cells_.size() || cells_[i].empty() ||
           !ReadCells(grey, CellGrid(m.corners, board_.MarkerCells()), &v) ||
-          !CodeMeans(v, cells_[k], &levels.paper, &levels.ink))
+          !CodeMeans(v, cells_[i], &levels.paper, &levels.ink))
         continue;
       RefineEdges(grey, &m, &levels);
     }

@@ -326,6 +326,10 @@ void FlightStack::OnNavigation(const NavigationEvent& e) {
   if (moving) board_motion_.UpdateVelocity(e.t, e.v_A_B, fusion_.state());
 }
 
+bool FlightStack::NavigationFresh(double t) const {
+  return navigation_ && Fresh(t, navigation_->t, config_.board_motion.max_gap);
+}
+
 void FlightStack::CheckFusionVelocity(double t) {
   const double max = config_.stack.max_velocity_disagreement;
   const estimator::FusionState& fs = fusion_.state();
@@ -338,7 +342,7 @@ void FlightStack::CheckFusionVelocity(double t) {
   if (altitude_ && Fresh(t, altitude_->t, gap)) {
     disagree = std::abs(fs.v_G.z() - altitude_->climb) > max;
   }
-  if (navigation_ && attitude_ && Fresh(t, navigation_->t, config_.board_motion.max_gap)) {
+  if (attitude_ && NavigationFresh(t)) {
     // A's velocity turned into G by the heading difference (the board stands still in A).
     const Eigen::Vector2d v_G =
         Eigen::Rotation2Dd(fs.yaw - attitude_->yaw) * navigation_->v_A_B.head<2>();
@@ -395,7 +399,7 @@ const StepRecord& FlightStack::Step(double t) {
       in.has_board_motion = true;
       in.board_accel_G = bm.a_D;
     }
-    if (navigation_ && Fresh(t, navigation_->t, config_.board_motion.max_gap)) {
+    if (NavigationFresh(t)) {
       in.has_navigation_A = true;
       in.p_A_B = navigation_->p_A_B.head<2>();
       in.v_A_B = navigation_->v_A_B.head<2>();

@@ -238,6 +238,8 @@ class FlightStack {
   // Resets the fusion when its velocity has disagreed with the autopilot's for
   // velocity_disagreement_time (StackParams::max_velocity_disagreement).
   void CheckFusionVelocity(double t);
+  // A navigation sample (OnNavigation) no older than board_motion.max_gap at t.
+  bool NavigationFresh(double t) const;
 
   FlightConfig config_;
   estimator::FrameEstimator estimator_;
